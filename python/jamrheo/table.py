@@ -1,0 +1,278 @@
+"""Tables of steady-state simple-shear state points.
+
+A table is a small dataclass of equal-length numpy columns.  Required columns are
+``phi, rate, mu, p, tau`` (dimensionless, d = rho_s = k_n = 1: ``rate`` is gamma_hat and
+``p``, ``tau`` are in units of k/d).  Optional columns are ``p_err, tau_err`` (standard
+errors of the time averages), ``z`` (coordination number) and ``p_std`` (temporal standard
+deviation of p, Fig. 3b).  A missing optional column is ``None``; inside a present optional
+column NaN marks a missing value.
+
+Tables come from CSV files (header line with column names, any order, extra columns
+ignored), from a list of dicts, or from a list of objects with those attributes.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "REQUIRED",
+    "OPTIONAL",
+    "TableError",
+    "StateTable",
+    "load_csv",
+    "save_csv",
+    "from_records",
+    "as_table",
+]
+
+REQUIRED = ("phi", "rate", "mu", "p", "tau")
+OPTIONAL = ("p_err", "tau_err", "z", "p_std")
+
+
+class TableError(ValueError):
+    """Invalid state-point data; ``column`` names the offending column (or None)."""
+
+    def __init__(self, column: str | None, message: str) -> None:
+        super().__init__(f"{column}: {message}" if column else message)
+        self.column = column
+
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class StateTable:
+    phi: Array
+    rate: Array
+    mu: Array
+    p: Array
+    tau: Array
+    p_err: Array | None = None
+    tau_err: Array | None = None
+    z: Array | None = None
+    p_std: Array | None = None
+
+    def __post_init__(self) -> None:
+        n = None
+        for name in REQUIRED + OPTIONAL:
+            v = getattr(self, name)
+            if v is None:
+                if name in REQUIRED:
+                    raise TableError(name, "required column is missing")
+                continue
+            try:
+                arr = np.array(v, dtype=float).reshape(-1)
+            except (TypeError, ValueError) as exc:
+                raise TableError(name, f"not numeric ({exc})") from None
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+            if n is None:
+                n = arr.size
+            elif arr.size != n:
+                raise TableError(name, f"has {arr.size} values, expected {n} like column phi")
+        for name in REQUIRED:
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise TableError(name, f"non-finite value in row {_first_bad(~np.isfinite(getattr(self, name)))}")
+        _positive(self, "phi", strict=True)
+        if np.any(self.phi >= 1.0):
+            raise TableError("phi", f"volume fraction >= 1 in row {_first_bad(self.phi >= 1.0)}")
+        _positive(self, "rate", strict=True)
+        _positive(self, "mu", strict=False)
+        _positive(self, "p", strict=True)
+        for name in OPTIONAL:
+            v = getattr(self, name)
+            if v is not None:
+                ok = np.isnan(v) | (np.isfinite(v) & (v >= 0.0))
+                if not np.all(ok):
+                    raise TableError(name, f"must be >= 0 or NaN, row {_first_bad(~ok)}")
+
+    # -- basic container protocol -------------------------------------------------------
+    def __len__(self) -> int:
+        return int(self.phi.size)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return REQUIRED + tuple(c for c in OPTIONAL if getattr(self, c) is not None)
+
+    def column(self, name: str) -> Array:
+        if name not in REQUIRED + OPTIONAL:
+            raise TableError(name, "unknown column")
+        v = getattr(self, name)
+        if v is None:
+            raise TableError(name, "column not present in this table")
+        return v
+
+    def has(self, name: str) -> bool:
+        """True if optional column ``name`` is present and has no NaN."""
+        v = getattr(self, name, None)
+        return v is not None and bool(np.all(np.isfinite(v)))
+
+    # -- derived quantities -------------------------------------------------------------
+    @property
+    def eta(self) -> Array:
+        """Stress ratio ``tau / p``."""
+        return self.tau / self.p
+
+    @property
+    def inertial_number(self) -> Array:
+        """``I = rate / sqrt(p)``."""
+        return self.rate / np.sqrt(self.p)
+
+    @property
+    def eta_err(self) -> Array | None:
+        """Standard error of eta from p_err and tau_err (uncorrelated), or None."""
+        if self.p_err is None or self.tau_err is None:
+            return None
+        return np.abs(self.eta) * np.hypot(self.p_err / self.p, self.tau_err / np.abs(np.where(self.tau == 0, np.nan, self.tau)))
+
+    # -- selection ----------------------------------------------------------------------
+    def select(self, mask: ArrayLike) -> "StateTable":
+        """Rows where boolean ``mask`` is True (or the given integer indices)."""
+        idx = np.asarray(mask)
+        kw = {name: (None if getattr(self, name) is None else getattr(self, name)[idx])
+              for name in REQUIRED + OPTIONAL}
+        return StateTable(**kw)
+
+    def sorted(self) -> "StateTable":
+        """Rows ordered by (mu, phi, rate)."""
+        return self.select(np.lexsort((self.rate, self.phi, self.mu)))
+
+    def mus(self) -> Array:
+        return np.unique(self.mu)
+
+    def for_mu(self, mu: float | None = None, *, atol: float = 1e-9) -> "StateTable":
+        """Rows at friction ``mu``; with ``mu=None`` the table must hold a single mu."""
+        mus = self.mus()
+        if mu is None:
+            if mus.size != 1:
+                raise TableError("mu", f"table holds several friction coefficients {mus.tolist()}; choose one")
+            return self
+        sel = np.abs(self.mu - mu) <= atol
+        if not np.any(sel):
+            raise TableError("mu", f"no rows with mu = {mu}; table has {mus.tolist()}")
+        return self.select(sel)
+
+    def isochores(self, *, decimals: int = 10) -> list[tuple[float, float, NDArray[np.intp]]]:
+        """``[(mu, phi, row indices sorted by rate), ...]`` grouping rows of equal (mu, phi)."""
+        key_mu = np.round(self.mu, decimals)
+        key_phi = np.round(self.phi, decimals)
+        out = []
+        for m, f in sorted(set(zip(key_mu.tolist(), key_phi.tolist()))):
+            idx = np.flatnonzero((key_mu == m) & (key_phi == f))
+            idx = idx[np.argsort(self.rate[idx], kind="stable")]
+            out.append((float(self.mu[idx[0]]), float(self.phi[idx[0]]), idx))
+        return out
+
+    def to_records(self) -> list[dict[str, float]]:
+        cols = self.columns
+        return [{c: float(getattr(self, c)[i]) for c in cols} for i in range(len(self))]
+
+    def to_dict(self) -> dict[str, Array]:
+        return {c: getattr(self, c) for c in self.columns}
+
+    def replace(self, **changes: Any) -> "StateTable":
+        return dataclasses.replace(self, **changes)
+
+
+def _first_bad(mask: NDArray[np.bool_]) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+def _positive(t: StateTable, name: str, *, strict: bool) -> None:
+    v = getattr(t, name)
+    bad = v <= 0.0 if strict else v < 0.0
+    if np.any(bad):
+        op = ">" if strict else ">="
+        raise TableError(name, f"must be {op} 0, got {v[bad][0]} in row {_first_bad(bad)}")
+
+
+def from_records(records: Iterable[Mapping[str, Any] | Any]) -> StateTable:
+    """Build a table from dicts or from objects with attributes ``phi, rate, mu, p, tau`` (+ optional)."""
+    recs = list(records)
+    if not recs:
+        raise TableError(None, "no state points")
+    cols: dict[str, list[float]] = {}
+    for name in REQUIRED + OPTIONAL:
+        vals = []
+        present = False
+        for i, r in enumerate(recs):
+            if isinstance(r, Mapping):
+                has, v = name in r, r.get(name)
+            else:
+                has, v = hasattr(r, name), getattr(r, name, None)
+            if not has or v is None:
+                if name in REQUIRED:
+                    raise TableError(name, f"required column is missing (record {i})")
+                vals.append(np.nan)
+                continue
+            present = True
+            try:
+                vals.append(float(v))
+            except (TypeError, ValueError):
+                raise TableError(name, f"non-numeric value {v!r} in record {i}") from None
+        if present:
+            cols[name] = vals
+    return StateTable(**{k: np.asarray(v) for k, v in cols.items()})
+
+
+def as_table(data: StateTable | Iterable[Mapping[str, Any] | Any] | str | Path) -> StateTable:
+    """Accept a table, a CSV path, or records."""
+    if isinstance(data, StateTable):
+        return data
+    if isinstance(data, (str, Path)):
+        return load_csv(data)
+    return from_records(data)
+
+
+def load_csv(path: str | Path) -> StateTable:
+    """Read a comma-separated table with a header line naming the columns."""
+    path = Path(path)
+    try:
+        with path.open(newline="") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise TableError(None, f"cannot read {path}: {exc.strerror}") from None
+    if not rows:
+        raise TableError(None, f"{path} is empty (expected a header line with {', '.join(REQUIRED)})")
+    header = [h.strip() for h in rows[0]]
+    for name in REQUIRED:
+        if name not in header:
+            raise TableError(name, f"required column is missing from {path} (header: {', '.join(header)})")
+    data = rows[1:]
+    if not data:
+        raise TableError(None, f"{path} has a header but no data rows")
+    cols: dict[str, NDArray[np.float64]] = {}
+    for name in REQUIRED + OPTIONAL:
+        if name not in header:
+            continue
+        j = header.index(name)
+        vals = np.empty(len(data))
+        for i, r in enumerate(data):
+            s = r[j].strip() if j < len(r) else ""
+            if s == "" or s.lower() == "nan":
+                if name in REQUIRED:
+                    raise TableError(name, f"empty value in data row {i + 1} of {path}")
+                vals[i] = np.nan
+                continue
+            try:
+                vals[i] = float(s)
+            except ValueError:
+                raise TableError(name, f"non-numeric value {s!r} in data row {i + 1} of {path}") from None
+        cols[name] = vals
+    return StateTable(**cols)
+
+
+def save_csv(table: StateTable, path: str | Path) -> Path:
+    """Write ``table`` as CSV (present columns only, full float precision)."""
+    path = Path(path)
+    cols = table.columns
+    arr = np.column_stack([getattr(table, c) for c in cols])
+    np.savetxt(path, arr, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    return path
