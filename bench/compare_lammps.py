@@ -1,0 +1,325 @@
+#!/usr/bin/env python3
+"""Side-by-side speed comparison of jamrheo and LAMMPS on the Chialvo-Sun-Sundaresan shear scene,
+plus a --physics mode producing LAMMPS reference state points (bench/lammps/results/*.json).
+
+LAMMPS is a benchmark/cross-check peer only (pip install lammps mpich); jamrheo never depends on it.
+
+Speed mode (default):
+    python3 bench/compare_lammps.py [--n 2000 --phi 0.60 --mu 0.5 --rate 1e-3 --steps 20000
+                                     --threads 1 --repeats 3 --lmp PATH]
+  Each repeat runs LAMMPS then jamrheo (interleaved); the reported ratio is the median over repeats
+  of jamrheo/LAMMPS particle-steps/s.  LAMMPS timing = "Loop time" of the shear run only
+  (preparation excluded); particle-steps/s = N * steps / loop_time.  jamrheo's number is the last
+  line `particle_steps_per_s=<x>` of
+    cargo run --release -p dem-core --example shear_bench -- --n N --phi PHI --mu MU --rate R
+              --steps S --threads T
+  --threads T: LAMMPS runs as T MPI ranks (mpirun from the mpich wheel), 1 OpenMP thread per rank.
+
+Physics mode:
+    python3 bench/compare_lammps.py --physics --name NAME --phi 0.5 --mu 0.5 --rate 1e-3
+                                    --strain 8 --discard 2
+  runs LAMMPS for `strain` units of shear strain, discards the first `discard`, and writes mean
+  p, tau, Z, mean overlap, ... with block-averaged standard errors to bench/lammps/results/NAME.json.
+  Sign convention (project): p > 0 in compression, tau > 0 for a positive shear rate
+  (tau = -pxz of LAMMPS, whose pressure tensor is positive in compression).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import re
+import statistics
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(HERE, "lammps"))
+from deck import Scene, derived, run_lammps, find_lmp, find_mpirun  # noqa: E402
+
+RUNS = os.path.join(HERE, "lammps", "runs")
+RESULTS = os.path.join(HERE, "lammps", "results")
+
+
+# ------------------------------------------------------------------ machine
+
+def machine_info() -> dict:
+    cpu = "unknown"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = os.getloadavg()
+    except OSError:
+        load = None
+    return dict(nproc=os.cpu_count(), cpu_model=cpu, platform=platform.platform(), loadavg=load)
+
+
+def lammps_version(lmp: str, env: dict) -> str:
+    try:
+        out = subprocess.run([lmp, "-h"], env=env, capture_output=True, text=True, timeout=60).stdout
+        for line in out.splitlines():
+            if line.startswith("Large-scale Atomic/Molecular"):
+                return line.split(" - ", 1)[1].strip()
+    except Exception:  # pragma: no cover - informational only
+        pass
+    return "unknown"
+
+
+# ------------------------------------------------------------------ jamrheo side
+
+JAM_EXAMPLE_CANDIDATES = ["crates/dem-core/examples/shear_bench.rs",
+                          "crates/dem-core/examples/shear_bench/main.rs"]
+
+
+def jamrheo_cmd(a) -> list[str]:
+    return ["cargo", "run", "--release", "-p", "dem-core", "--example", "shear_bench", "--",
+            "--n", str(a.n), "--phi", repr(a.phi), "--mu", repr(a.mu), "--rate", repr(a.rate),
+            "--steps", str(a.steps), "--threads", str(a.threads)]
+
+
+def jamrheo_available() -> str | None:
+    """None if usable, else a human-readable reason."""
+    if not any(os.path.exists(os.path.join(REPO, c)) for c in JAM_EXAMPLE_CANDIDATES):
+        return ("jamrheo benchmark example not found (expected "
+                + " or ".join(JAM_EXAMPLE_CANDIDATES)
+                + "); it is being written separately -- only LAMMPS is measured")
+    return None
+
+
+def jamrheo_build() -> str | None:
+    cmd = ["cargo", "build", "--release", "-p", "dem-core", "--example", "shear_bench"]
+    print("# building jamrheo (untimed):", " ".join(cmd), flush=True)
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    if r.returncode != 0:
+        return "cargo build of shear_bench failed:\n" + "\n".join(r.stderr.splitlines()[-15:])
+    return None
+
+
+PSS_RE = re.compile(r"particle_steps_per_s\s*=\s*([0-9.eE+-]+)")
+
+
+def run_jamrheo(a) -> float:
+    cmd = jamrheo_cmd(a)
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"jamrheo failed (rc={r.returncode}): {' '.join(cmd)}\n"
+                           + "\n".join(r.stderr.splitlines()[-15:]))
+    lines = [l for l in r.stdout.strip().splitlines() if l.strip()]
+    m = PSS_RE.search(lines[-1]) if lines else None
+    if not m:
+        raise RuntimeError("jamrheo output's last line is not `particle_steps_per_s=<x>`:\n"
+                           + "\n".join(lines[-5:]))
+    return float(m.group(1))
+
+
+# ------------------------------------------------------------------ speed mode
+
+def scene_from(a, **kw) -> Scene:
+    return Scene(n=a.n, phi=a.phi, mu=a.mu, rate=a.rate, e=a.e, model=a.model, seed=a.seed,
+                 steps=a.steps, **kw)
+
+
+def speed(a):
+    mach = machine_info()
+    lmp, env = find_lmp(a.lmp)
+    print(f"# machine: nproc={mach['nproc']} cpu='{mach['cpu_model']}' load={mach['loadavg']}")
+    print(f"# LAMMPS: {lmp} ({lammps_version(lmp, env)}), LD_LIBRARY_PATH={env['LD_LIBRARY_PATH']}, "
+          f"OMP_NUM_THREADS={env['OMP_NUM_THREADS']}, "
+          + (f"{a.threads} MPI ranks via {find_mpirun()}" if a.threads > 1 else "1 MPI rank"))
+    s = scene_from(a, observables=False, thermo=max(1, a.steps // 20))
+    p = derived(s)
+    print(f"# scene: N={s.n} phi={s.phi} mu={s.mu} rate={s.rate} model={s.model} e={s.e} "
+          f"kt/kn={s.kt_over_kn:.6g} gamma_t={s.gamma_t} gamma_n={p['gamma_n']:.6g} "
+          f"dt=t_c/{s.dt_frac:g}={p['dt']:.6g} steps={s.steps} threads={a.threads}")
+    why = jamrheo_available()
+    if why is None:
+        why = jamrheo_build()
+    if why is not None:
+        print("# NOTE:", why)
+    else:
+        print("# jamrheo:", " ".join(jamrheo_cmd(a)))
+    lam, jam, ratios = [], [], []
+    for i in range(a.repeats):
+        r = run_lammps(s, os.path.join(RUNS, "speed"), a.lmp, nprocs=a.threads, tag=f"speed{i}")
+        if i == 0:
+            print("# LAMMPS command (cwd " + r["cwd"] + "):", " ".join(r["cmd"]))
+        lam.append(r["particle_steps_per_s"])
+        line = (f"repeat {i}: LAMMPS {r['particle_steps_per_s']:.4g} particle-steps/s "
+                f"(loop {r['loop_time']:.3f} s, {r['steps']} steps, {r['natoms']} atoms)")
+        if why is None:
+            try:
+                j = run_jamrheo(a)
+            except RuntimeError as ex:
+                print("# NOTE: jamrheo run failed, continuing with LAMMPS only:\n" + str(ex))
+                why = "jamrheo run failed"
+            else:
+                jam.append(j)
+                ratios.append(j / r["particle_steps_per_s"])
+                line += f" | jamrheo {j:.4g} particle-steps/s | ratio jamrheo/LAMMPS {ratios[-1]:.3f}"
+        print(line, flush=True)
+    print(f"LAMMPS  median particle_steps_per_s = {statistics.median(lam):.4g}")
+    if jam:
+        print(f"jamrheo median particle_steps_per_s = {statistics.median(jam):.4g}")
+        print(f"median ratio jamrheo/LAMMPS = {statistics.median(ratios):.3f}")
+    else:
+        print("jamrheo: not measured (see NOTE above)")
+    print(f"# load after: {os.getloadavg()}")
+
+
+# ------------------------------------------------------------------ physics mode
+
+def block_stats(x: list[float], nblocks: int) -> tuple[float, float]:
+    nb = len(x) // nblocks
+    means = [sum(x[k * nb:(k + 1) * nb]) / nb for k in range(nblocks)]
+    m = sum(x) / len(x)
+    se = statistics.stdev(means) / math.sqrt(nblocks)
+    return m, se
+
+
+def read_ts(path: str) -> tuple[list[str], list[list[float]]]:
+    cols, rows = [], []
+    for line in open(path):
+        if line.startswith("# TimeStep"):
+            cols = line[2:].split()
+        elif line.startswith("#") or not line.strip():
+            continue
+        else:
+            rows.append([float(v) for v in line.split()])
+    return cols, rows
+
+
+def physics(a):
+    if not a.name:
+        sys.exit("--physics needs --name")
+    s0 = scene_from(a)
+    p = derived(s0)
+    steps = int(math.ceil(a.strain * p["steps_per_strain"]))
+    ts_every = a.ts_every or max(10, int(round(p["steps_per_strain"] / 250)))
+    s = scene_from(a, ts_every=ts_every, thermo=max(ts_every, steps // 50), observables=True)
+    s.steps = steps
+    wd = os.path.join(RUNS, a.name)
+    t0 = time.time()
+    r = run_lammps(s, wd, a.lmp, nprocs=a.threads, tag=a.name)
+    wall = time.time() - t0
+    cols, rows = read_ts(os.path.join(wd, s.ts_file))
+    ix = {c: k for k, c in enumerate(cols)}
+    keep = [row for row in rows if row[ix["v_strain"]] >= a.discard]
+    if len(keep) < 10 * a.blocks:
+        sys.exit(f"too few steady samples ({len(keep)})")
+    nc = [row[ix["v_nc"]] for row in keep]
+    series = {
+        "p": [row[ix["v_p"]] for row in keep],
+        "tau": [row[ix["v_tau"]] for row in keep],
+        "Z": [row[ix["v_Z"]] for row in keep],
+        "p_kinetic": [row[ix["v_pk"]] for row in keep],
+        "sxx": [row[ix["c_P[1]"]] for row in keep],
+        "syy": [row[ix["c_P[2]"]] for row in keep],
+        "szz": [row[ix["c_P[3]"]] for row in keep],
+        "sxy": [row[ix["c_P[4]"]] for row in keep],
+        "sxz": [row[ix["c_P[5]"]] for row in keep],
+        "syz": [row[ix["c_P[6]"]] for row in keep],
+    }
+    ov = [(row[ix["v_nc"]] * s.d - row[ix["v_dsum"]]) / row[ix["v_nc"]]
+          for row in keep if row[ix["v_nc"]] > 0]
+    stats = {}
+    for k, x in series.items():
+        m, se = block_stats(x, a.blocks)
+        stats[k] = {"mean": m, "se": se,
+                    "se_by_blocks": {str(b): block_stats(x, b)[1] for b in (5, 10, 20) if len(x) >= 10 * b},
+                    "std": statistics.pstdev(x)}
+    if len(ov) >= 10 * a.blocks:
+        m, se = block_stats(ov, a.blocks)
+        stats["mean_overlap"] = {"mean": m, "se": se, "std": statistics.pstdev(ov),
+                                 "note": "mean of delta = d - r over contacting pairs, time-averaged "
+                                         "over samples with >= 1 contact",
+                                 "samples_with_contacts": len(ov), "samples": len(keep)}
+    # macroscopic friction tau/p from block means
+    nb = len(keep) // a.blocks
+    rat = [sum(series["tau"][k * nb:(k + 1) * nb]) / sum(series["p"][k * nb:(k + 1) * nb])
+           for k in range(a.blocks)]
+    stats["tau_over_p"] = {"mean": stats["tau"]["mean"] / stats["p"]["mean"],
+                           "se": statistics.stdev(rat) / math.sqrt(a.blocks)}
+    stats["mean_contacts"] = sum(nc) / len(nc)
+    pm = stats["p"]["mean"]
+    stats["inertial_number"] = s.rate * s.d / math.sqrt(pm / s.rho) if pm > 0 else None
+    stats["p_d_over_kn"] = pm * s.d / s.kn
+    # coarse time series (transient included) for eyeballing steady state
+    stride = max(1, len(rows) // 200)
+    coarse = {c: [row[ix[c]] for row in rows[::stride]] for c in ("v_strain", "v_p", "v_tau", "v_Z")}
+    lmp, env = find_lmp(a.lmp)
+    out = {
+        "name": a.name,
+        "engine": "LAMMPS " + lammps_version(lmp, env),
+        "state_point": {"n": s.n, "phi": s.phi, "mu": s.mu, "rate": s.rate, "e": s.e, "model": s.model,
+                        "kn": s.kn, "kt_over_kn": s.kt_over_kn, "gamma_t": s.gamma_t,
+                        "dt_over_tc": 1.0 / s.dt_frac, "d": s.d, "rho_s": s.rho,
+                        "gammadot_hat": p["gammadot_hat"]},
+        "derived": {k: p[k] for k in ("mass", "meff", "gamma_n", "tc", "dt", "L", "steps_per_strain",
+                                      "lmp_kn", "lmp_kt", "lmp_gamma_n", "pair_style")},
+        "run": {"shear_steps": steps, "total_strain": steps * p["dt"] * s.rate,
+                "discarded_strain": a.discard,
+                "averaged_strain": steps * p["dt"] * s.rate - a.discard,
+                "sample_every_steps": ts_every, "samples": len(keep), "blocks": a.blocks,
+                "seed": s.seed, "skin": s.skin, "loop_time_s": r["loop_time"], "wall_s": wall,
+                "mpi_ranks": a.threads,
+                "preparation": f"create_atoms random at phi={min(s.phi, 0.25)} (no overlap), "
+                               f"frictionless viscous compression {s.compress_steps} + relax "
+                               f"{s.relax_steps} steps, velocities set to the shear profile"},
+        "conventions": "p=(sxx+syy+szz)/3 > 0 in compression; tau = -pxz(LAMMPS) > 0 for rate > 0; "
+                       "s** = LAMMPS pressure tensor (compressive positive, kinetic part about the "
+                       "streaming profile via compute temp/deform); Z = 2 N_c / N (all particles, "
+                       "contact = r < d); se = standard error from `blocks` block means of "
+                       "instantaneous samples",
+        "stats": stats,
+        "timeseries_coarse": coarse,
+        "machine": machine_info(),
+    }
+    os.makedirs(RESULTS, exist_ok=True)
+    path = os.path.join(RESULTS, a.name + ".json")
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"wrote {path}")
+    for k in ("p", "tau", "Z", "mean_overlap", "tau_over_p"):
+        if k in stats:
+            print(f"  {k:13s} = {stats[k]['mean']:.6g} +- {stats[k]['se']:.2g}")
+    print(f"  strain {out['run']['total_strain']:.2f} (discard {a.discard}), "
+          f"{steps} steps, loop {r['loop_time']:.1f} s")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=2000)
+    ap.add_argument("--phi", type=float, default=0.60)
+    ap.add_argument("--mu", type=float, default=0.5)
+    ap.add_argument("--rate", type=float, default=1e-3)
+    ap.add_argument("--e", type=float, default=0.7)
+    ap.add_argument("--model", choices=("hooke", "hertz"), default="hooke")
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--threads", type=int, default=1, help="LAMMPS MPI ranks / jamrheo threads")
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=12345)
+    ap.add_argument("--lmp", default=None, help="LAMMPS executable (default: the PyPI wheel's lmp)")
+    ap.add_argument("--physics", action="store_true")
+    ap.add_argument("--name", default=None)
+    ap.add_argument("--strain", type=float, default=8.0)
+    ap.add_argument("--discard", type=float, default=2.0)
+    ap.add_argument("--blocks", type=int, default=10)
+    ap.add_argument("--ts-every", type=int, default=0)
+    a = ap.parse_args(argv)
+    if a.physics:
+        physics(a)
+    else:
+        speed(a)
+
+
+if __name__ == "__main__":
+    main()
