@@ -1,0 +1,248 @@
+//! Contact law of Eqs. 1-2: normal spring-dashpot (Hooke or Hertz), tangential
+//! spring on the elastic shear displacement with Coulomb sliding. The law is
+//! chosen once per run through the `Shape` type parameter and the `FRICTION`
+//! constant, so the hot loop has no per-pair dispatch and a frictionless run
+//! carries no tangential history at all.
+
+use crate::config::{ContactModel, Damping, SimConfig};
+use crate::error::{DemError, Result};
+use crate::math::{Real, Vector};
+
+/// Derived contact constants of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub model: ContactModel,
+    pub kn: Real,
+    pub kt: Real,
+    /// Normal damping per unit effective mass (Eq. 1: F = -f gamma_n m_eff v_n).
+    pub gamma_n: Real,
+    pub gamma_t: Real,
+    pub mu: Real,
+    /// Binary collision time of two mean spheres (Hertz: of the reference collision).
+    pub t_c: Real,
+    pub dt: Real,
+    /// Restitution of the mean pair's (reference) collision.
+    pub restitution: Real,
+}
+
+/// Integral 2 * int_0^1 dx / sqrt(1 - x^(5/2)) = 2 sqrt(pi) Gamma(7/5) / Gamma(9/10):
+/// the Hertz elastic collision lasts `HERTZ_TC_FACTOR * delta_max / v_0`.
+pub const HERTZ_TC_FACTOR: Real = 2.943_205_016_014_177;
+
+impl Material {
+    pub fn from_config(c: &SimConfig) -> Result<Self> {
+        c.validate()?;
+        let m = c.density * std::f64::consts::PI / 6.0 * c.diameter.powi(3);
+        let meff = 0.5 * m;
+        let kn = c.kn;
+        let kt = c.kt_over_kn * kn;
+        let (gamma_n, t_c, e) = match c.contact {
+            ContactModel::Hooke => {
+                let gamma_n = match c.damping {
+                    // Invert e = exp(-g pi / sqrt(4 k/m - g^2)).
+                    Damping::Restitution(e) => {
+                        let le = e.ln();
+                        (4.0 * kn / meff * le * le / (std::f64::consts::PI.powi(2) + le * le)).sqrt()
+                    }
+                    Damping::GammaN(g) => g,
+                };
+                let w2 = kn / meff - 0.25 * gamma_n * gamma_n;
+                if w2 <= 0.0 {
+                    return Err(DemError::param("gamma_n", gamma_n, "overdamped: no collision time (gamma_n >= 2 sqrt(k_n/m_eff))"));
+                }
+                let t_c = std::f64::consts::PI / w2.sqrt();
+                (gamma_n, t_c, (-0.5 * gamma_n * t_c).exp())
+            }
+            ContactModel::Hertz => {
+                let d = c.diameter;
+                let dref = c.hertz_ref_overlap * d;
+                let kh = kn / d.sqrt();
+                // Elastic impact speed that reaches delta_ref: m v^2/2 = (2/5) K delta^(5/2).
+                let v0 = (0.8 * kh * dref.powf(2.5) / meff).sqrt();
+                let t_c = HERTZ_TC_FACTOR * dref / v0;
+                let gamma_n = match c.damping {
+                    Damping::Restitution(e) => hertz_gamma_for_restitution(e, kh, meff, v0, t_c)?,
+                    Damping::GammaN(g) => g,
+                };
+                let e = hertz_collision(gamma_n, kh, meff, v0, t_c).0;
+                (gamma_n, t_c, e)
+            }
+        };
+        Ok(Material { model: c.contact, kn, kt, gamma_n, gamma_t: c.gamma_t, mu: c.mu, t_c, dt: c.dt_over_tc * t_c, restitution: e })
+    }
+}
+
+/// Integrate the 1D damped Hertz collision m x'' = -sqrt(x) (K x + g m x') with
+/// RK4 (fine step, fixed count) and return (restitution, duration).
+pub fn hertz_collision(g: Real, kh: Real, meff: Real, v0: Real, t_c_guess: Real) -> (Real, Real) {
+    let h = t_c_guess / 20_000.0;
+    let acc = |x: Real, v: Real| -> Real {
+        if x <= 0.0 {
+            0.0
+        } else {
+            -x.sqrt() * (kh * x / meff + g * v)
+        }
+    };
+    let (mut x, mut v, mut t) = (0.0, v0, 0.0);
+    for _ in 0..400_000 {
+        let (k1x, k1v) = (v, acc(x, v));
+        let (k2x, k2v) = (v + 0.5 * h * k1v, acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v));
+        let (k3x, k3v) = (v + 0.5 * h * k2v, acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v));
+        let (k4x, k4v) = (v + h * k3v, acc(x + h * k3x, v + h * k3v));
+        let xn = x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+        let vn = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        if xn <= 0.0 && t > 0.0 {
+            // Linear interpolation of the exit time and speed.
+            let frac = x / (x - xn);
+            return (-(v + frac * (vn - v)) / v0, t + frac * h);
+        }
+        x = xn;
+        v = vn;
+        t += h;
+    }
+    (0.0, t)
+}
+
+/// gamma_n such that the reference Hertz collision has restitution e (bisection;
+/// e falls monotonically with gamma_n).
+fn hertz_gamma_for_restitution(e: Real, kh: Real, meff: Real, v0: Real, t_c: Real) -> Result<Real> {
+    if e >= 1.0 {
+        return Ok(0.0);
+    }
+    let mut hi = 1.0 / t_c;
+    while hertz_collision(hi, kh, meff, v0, t_c).0 > e {
+        hi *= 2.0;
+        if hi > 1e6 / t_c {
+            return Err(DemError::param("restitution", e, "no Hertz damping reaches this restitution"));
+        }
+    }
+    let mut lo = 0.0;
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if hertz_collision(mid, kh, meff, v0, t_c).0 > e {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(0.5 * (lo + hi))
+}
+
+/// f(delta / d_ij) of Eqs. 1-2.
+pub trait Shape: Copy + Send + Sync + 'static {
+    fn f(delta: Real, dij: Real) -> Real;
+}
+
+#[derive(Clone, Copy)]
+pub struct HookeShape;
+#[derive(Clone, Copy)]
+pub struct HertzShape;
+
+impl Shape for HookeShape {
+    #[inline(always)]
+    fn f(_delta: Real, _dij: Real) -> Real {
+        1.0
+    }
+}
+impl Shape for HertzShape {
+    #[inline(always)]
+    fn f(delta: Real, dij: Real) -> Real {
+        (delta / dij).sqrt()
+    }
+}
+
+/// Everything the kernel needs to know about one particle.
+#[derive(Clone, Copy)]
+pub struct Body {
+    pub x: Vector,
+    pub v: Vector,
+    pub w: Vector,
+    pub r: Real,
+    pub m: Real,
+}
+
+/// Result of one touching pair: force on i (j gets minus it), and `c = n x F_t`
+/// so that torque_i = -r_i c and torque_j = -r_j c.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairForce {
+    pub f: Vector,
+    pub c: Vector,
+}
+
+/// What an observation step wants from a pair besides the force.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairExtra {
+    pub delta: Real,
+    /// Normal + tangential dashpot power (>= 0).
+    pub dashpot_power: Real,
+    /// Elastic tangential energy destroyed by the Coulomb cap this step.
+    pub slip_loss: Real,
+}
+
+/// Force of a touching pair. `d` is `r_i - r_j` (minimum image), `dvx` the
+/// Lees-Edwards velocity correction, `rsq = |d|^2 < (r_i + r_j)^2`.
+#[inline(always)]
+pub fn pair_force<S: Shape, const FRICTION: bool>(
+    mat: &Material,
+    bi: &Body,
+    bj: &Body,
+    d: Vector,
+    dvx: Real,
+    rsq: Real,
+    hist: &mut Vector,
+) -> (PairForce, PairExtra) {
+    let r = rsq.sqrt();
+    let rinv = 1.0 / r;
+    let n = d * rinv;
+    let radsum = bi.r + bj.r;
+    let delta = radsum - r;
+    let meff = bi.m * bj.m / (bi.m + bj.m);
+    let reff = bi.r * bj.r / radsum;
+    let f = S::f(delta, 4.0 * reff);
+
+    let mut vrel = bi.v - bj.v;
+    vrel.x += dvx;
+    let vn_mag = vrel.dot(n);
+    // Normal force on i (Eq. 1): spring along n, dashpot against v_n. Not clamped:
+    // like Eq. 1 and LAMMPS, the dashpot may pull during unloading.
+    let fn_mag = f * (mat.kn * delta - mat.gamma_n * meff * vn_mag);
+    let mut force = n * fn_mag;
+    let mut extra = PairExtra { delta, dashpot_power: f * mat.gamma_n * meff * vn_mag * vn_mag, slip_loss: 0.0 };
+    let mut c = Vector::ZERO;
+
+    if FRICTION {
+        // Velocity of i's contact point relative to j's: spins enter through
+        // -(r_i w_i + r_j w_j) x n.
+        let vt = vrel - n * vn_mag - (bi.w * bi.r + bj.w * bj.r).cross(n);
+        // Keep the stored displacement in the current tangent plane as the
+        // contact turns: a rigid rotation, so its magnitude is preserved.
+        let mut u = *hist;
+        let umag2 = u.length_squared();
+        if umag2 > 0.0 {
+            let un = u - n * u.dot(n);
+            let unmag2 = un.length_squared();
+            u = if unmag2 > 0.0 { un * (umag2 / unmag2).sqrt() } else { Vector::ZERO };
+        }
+        u += vt * mat.dt;
+        let ft = -(u * mat.kt + vt * (mat.gamma_t * meff)) * f;
+        let ft2 = ft.length_squared();
+        let cap = mat.mu * fn_mag.abs();
+        let ft = if ft2 > cap * cap {
+            // Coulomb sliding: cap the force and shrink the spring so that it
+            // carries exactly the capped force.
+            let scale = cap / ft2.sqrt();
+            let ftc = ft * scale;
+            let unew = if mat.kt > 0.0 && f > 0.0 { -(ftc / f + vt * (mat.gamma_t * meff)) / mat.kt } else { Vector::ZERO };
+            extra.slip_loss = 0.5 * mat.kt * f * (u.length_squared() - unew.length_squared()).max(0.0);
+            u = unew;
+            ftc
+        } else {
+            extra.dashpot_power += f * mat.gamma_t * meff * vt.length_squared();
+            ft
+        };
+        *hist = u;
+        force += ft;
+        c = n.cross(ft);
+    }
+    (PairForce { f: force, c }, extra)
+}

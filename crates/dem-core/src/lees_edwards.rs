@@ -1,0 +1,108 @@
+//! The sheared periodic box: flow along x, gradient along z, Lees-Edwards
+//! images. The image box above (z + L_z) is displaced by `offset` along x and
+//! moves faster by `rate * L_z`; the streaming velocity is
+//! `u_x(z) = rate * (z - L_z / 2)`, so the mean momentum is zero.
+
+use crate::math::{Real, Vector};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShearBox {
+    pub l: Vector,
+    pub rate: Real,
+    /// x displacement of the upper image, kept in [0, L_x).
+    pub offset: Real,
+}
+
+impl ShearBox {
+    pub fn new(l: Vector, rate: Real) -> Self {
+        ShearBox { l, rate, offset: 0.0 }
+    }
+
+    pub fn volume(&self) -> Real {
+        self.l.x * self.l.y * self.l.z
+    }
+
+    /// Velocity jump across the z faces.
+    #[inline(always)]
+    pub fn jump(&self) -> Real {
+        self.rate * self.l.z
+    }
+
+    #[inline(always)]
+    pub fn streaming_vx(&self, z: Real) -> Real {
+        self.rate * (z - 0.5 * self.l.z)
+    }
+
+    /// Advance the image offset by one step.
+    pub fn advance(&mut self, dt: Real) {
+        self.offset = (self.offset + self.jump() * dt).rem_euclid(self.l.x);
+    }
+
+    /// Minimum-image separation `r_i - r_j` and the velocity correction to add
+    /// to `v_i - v_j`. Valid for pairs closer than half the box in each direction.
+    #[inline(always)]
+    pub fn separation(&self, xi: Vector, xj: Vector) -> (Vector, Real) {
+        let mut d = xi - xj;
+        let mut dvx = 0.0;
+        // z first: crossing a z face shifts x by the offset and v_x by the jump.
+        if d.z > 0.5 * self.l.z {
+            d.z -= self.l.z;
+            d.x -= self.offset;
+            dvx = -self.jump();
+        } else if d.z < -0.5 * self.l.z {
+            d.z += self.l.z;
+            d.x += self.offset;
+            dvx = self.jump();
+        }
+        // Branches instead of round(): baseline x86-64 has no rounding
+        // instruction, and list pairs almost never need the second fold.
+        d.x = fold(d.x, self.l.x);
+        d.y = fold(d.y, self.l.y);
+        (d, dvx)
+    }
+
+    /// Wrap a particle back into the primary box after a drift, applying the
+    /// Lees-Edwards shift to x and the jump to v_x when it crosses a z face.
+    #[inline(always)]
+    pub fn wrap(&self, x: &mut Vector, v: &mut Vector) {
+        if x.z >= self.l.z {
+            x.z -= self.l.z;
+            x.x -= self.offset;
+            v.x -= self.jump();
+        } else if x.z < 0.0 {
+            x.z += self.l.z;
+            x.x += self.offset;
+            v.x += self.jump();
+        }
+        // rem_euclid can return L itself for tiny negative inputs; fold that to 0.
+        x.x = x.x.rem_euclid(self.l.x);
+        if x.x >= self.l.x {
+            x.x = 0.0;
+        }
+        x.y = x.y.rem_euclid(self.l.y);
+        if x.y >= self.l.y {
+            x.y = 0.0;
+        }
+        if x.z >= self.l.z {
+            x.z = 0.0;
+        }
+    }
+}
+
+/// Fold a coordinate difference in (-2L, 2L) into [-L/2, L/2].
+#[inline(always)]
+fn fold(mut a: Real, l: Real) -> Real {
+    let h = 0.5 * l;
+    if a > h {
+        a -= l;
+        if a > h {
+            a -= l;
+        }
+    } else if a < -h {
+        a += l;
+        if a < -h {
+            a += l;
+        }
+    }
+    a
+}

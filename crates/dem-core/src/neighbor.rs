@@ -1,0 +1,270 @@
+//! Cell lists feeding a Verlet half list (pairs i < j within r_i + r_j + skin),
+//! with the tangential history stored beside each pair.
+//!
+//! Rebuild rule. Under shear the lab-frame displacement is dominated by the
+//! streaming flow, which says nothing about pair approach. Each particle
+//! accumulates its non-affine displacement u_i = int (v_i - rate z_i e_x) dt
+//! (continuous across Lees-Edwards crossings). The separation of any pair then
+//! changes by u_i - u_j + rate int dz_ij dt e_x, and a pair can only come into
+//! contact after its z separation is below the cutoff, so the list stays exact
+//! while 2 max|u| + rate (2 r_max + skin) (t - t_build) < skin.
+//! Brute-force detection in the tests checks this at every step.
+
+use crate::lees_edwards::ShearBox;
+use crate::math::{Real, Vector};
+use crate::particles::Particles;
+use rayon::prelude::*;
+
+/// Particles per parallel task: fixed, so the split never depends on the
+/// thread count.
+pub const PARTICLE_CHUNK: usize = 512;
+
+#[derive(Clone, Debug, Default)]
+pub struct NeighborList {
+    /// First particle of each pair.
+    pub pi: Vec<u32>,
+    /// Second particle (pj > pi), rows sorted by (pi, pj).
+    pub pj: Vec<u32>,
+    /// Start of particle i's row in the pair arrays (length n + 1).
+    pub row_start: Vec<u32>,
+    /// Tangential displacement per pair (empty for frictionless runs).
+    pub history: Vec<Vector>,
+    /// Pairs in which particle i is the second member, in ascending pair order
+    /// (CSR via `incoming_start`): what a gather needs to sum in scatter order.
+    pub incoming: Vec<u32>,
+    pub incoming_start: Vec<u32>,
+    pub skin: Real,
+    /// Time of the last rebuild.
+    pub built_at: Real,
+    pub rebuilds: u64,
+}
+
+/// Uniform cells of at least the cutoff in each direction.
+struct CellGrid {
+    n: [usize; 3],
+    size: Vector,
+    start: Vec<u32>,
+    members: Vec<u32>,
+}
+
+impl CellGrid {
+    fn build(p: &Particles, bx: &ShearBox, cutoff: Real) -> Self {
+        let n = [
+            ((bx.l.x / cutoff).floor() as usize).max(1),
+            ((bx.l.y / cutoff).floor() as usize).max(1),
+            ((bx.l.z / cutoff).floor() as usize).max(1),
+        ];
+        let size = Vector::new(bx.l.x / n[0] as Real, bx.l.y / n[1] as Real, bx.l.z / n[2] as Real);
+        let ncell = n[0] * n[1] * n[2];
+        let cell_of: Vec<u32> = p.x.iter().map(|x| Self::index(n, size, *x) as u32).collect();
+        // Counting sort: members of a cell in ascending particle order.
+        let mut start = vec![0u32; ncell + 1];
+        for &c in &cell_of {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut members = vec![0u32; p.len()];
+        for (i, &c) in cell_of.iter().enumerate() {
+            members[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        CellGrid { n, size, start, members }
+    }
+
+    #[inline]
+    fn coord(n: usize, size: Real, x: Real) -> usize {
+        ((x / size).floor() as isize).clamp(0, n as isize - 1) as usize
+    }
+
+    #[inline]
+    fn index(n: [usize; 3], size: Vector, x: Vector) -> usize {
+        let cx = Self::coord(n[0], size.x, x.x);
+        let cy = Self::coord(n[1], size.y, x.y);
+        let cz = Self::coord(n[2], size.z, x.z);
+        (cz * n[1] + cy) * n[0] + cx
+    }
+
+    fn members(&self, cx: usize, cy: usize, cz: usize) -> &[u32] {
+        let c = (cz * self.n[1] + cy) * self.n[0] + cx;
+        &self.members[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+}
+
+/// Partners j > i of particle i within r_i + r_j + skin, ascending.
+fn row_of(i: usize, p: &Particles, bx: &ShearBox, grid: &CellGrid, skin: Real, reach: Real, out: &mut Vec<u32>) {
+    out.clear();
+    let xi = p.x[i];
+    let ri = p.radius[i];
+    let [nx, ny, nz] = grid.n;
+    let cy = CellGrid::coord(ny, grid.size.y, xi.y) as isize;
+    let cz = CellGrid::coord(nz, grid.size.z, xi.z) as isize;
+    for dz in -1isize..=1 {
+        let mut z = cz + dz;
+        // Rows across a z face hold particles whose images are shifted by the offset.
+        let shift = if z < 0 {
+            z += nz as isize;
+            -bx.offset
+        } else if z >= nz as isize {
+            z -= nz as isize;
+            bx.offset
+        } else {
+            0.0
+        };
+        // x cells covering [x_i - reach, x_i + reach] in the frame of that row.
+        let xlo = ((xi.x - shift - reach) / grid.size.x).floor() as isize;
+        let xhi = ((xi.x - shift + reach) / grid.size.x).floor() as isize;
+        for dy in -1isize..=1 {
+            let y = (cy + dy).rem_euclid(ny as isize) as usize;
+            for xc in xlo..=xhi {
+                let x = xc.rem_euclid(nx as isize) as usize;
+                for &j in grid.members(x, y, z as usize) {
+                    if (j as usize) <= i {
+                        continue;
+                    }
+                    let (d, _) = bx.separation(xi, p.x[j as usize]);
+                    let cut = ri + p.radius[j as usize] + skin;
+                    if d.length_squared() < cut * cut {
+                        out.push(j);
+                    }
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+}
+
+impl NeighborList {
+    pub fn new(skin: Real) -> Self {
+        NeighborList { skin, ..Default::default() }
+    }
+
+    /// Largest pair cutoff: a cell edge must be at least this.
+    pub fn reach(p: &Particles, skin: Real) -> Real {
+        2.0 * p.max_radius() + skin
+    }
+
+    /// True when the list may have missed a pair (see the module docs).
+    pub fn needs_rebuild(&self, max_drift: Real, rate: Real, reach: Real, time: Real) -> bool {
+        2.0 * max_drift + rate.abs() * reach * (time - self.built_at) >= self.skin
+    }
+
+    /// Rebuild from the current positions, carrying the tangential history of
+    /// every pair that is in both the old and the new list.
+    pub fn rebuild(&mut self, p: &mut Particles, bx: &ShearBox, time: Real, friction: bool) {
+        let n = p.len();
+        let reach = Self::reach(p, self.skin);
+        let grid = CellGrid::build(p, bx, reach);
+        let skin = self.skin;
+        let rows: Vec<Vec<u32>> = {
+            let p: &Particles = p;
+            (0..n.div_ceil(PARTICLE_CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let mut out = Vec::new();
+                    let mut buf = Vec::new();
+                    for i in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
+                        row_of(i, p, bx, &grid, skin, reach, &mut buf);
+                        out.push(buf.len() as u32);
+                        out.extend_from_slice(&buf);
+                    }
+                    out
+                })
+                .collect()
+        };
+        let mut row_start = Vec::with_capacity(n + 1);
+        let mut pi = Vec::new();
+        let mut pj = Vec::new();
+        row_start.push(0u32);
+        let mut i = 0u32;
+        for chunk in &rows {
+            let mut k = 0;
+            while k < chunk.len() {
+                let len = chunk[k] as usize;
+                pj.extend_from_slice(&chunk[k + 1..k + 1 + len]);
+                pi.extend(std::iter::repeat_n(i, len));
+                row_start.push(pj.len() as u32);
+                k += 1 + len;
+                i += 1;
+            }
+        }
+        let history = if friction { self.transfer_history(&row_start, &pj) } else { Vec::new() };
+
+        // Transpose: for each particle, the pairs where it is second, ascending.
+        let mut incoming_start = vec![0u32; n + 1];
+        for &j in &pj {
+            incoming_start[j as usize + 1] += 1;
+        }
+        for j in 0..n {
+            incoming_start[j + 1] += incoming_start[j];
+        }
+        let mut fill = incoming_start.clone();
+        let mut incoming = vec![0u32; pj.len()];
+        for (k, &j) in pj.iter().enumerate() {
+            incoming[fill[j as usize] as usize] = k as u32;
+            fill[j as usize] += 1;
+        }
+
+        self.pi = pi;
+        self.pj = pj;
+        self.row_start = row_start;
+        self.history = history;
+        self.incoming = incoming;
+        self.incoming_start = incoming_start;
+        self.built_at = time;
+        self.rebuilds += 1;
+        p.drift.iter_mut().for_each(|u| *u = Vector::ZERO);
+    }
+
+    /// Merge each new row with the old one (both sorted by partner).
+    fn transfer_history(&self, row_start: &[u32], pj: &[u32]) -> Vec<Vector> {
+        let mut history = vec![Vector::ZERO; pj.len()];
+        if self.history.is_empty() || self.row_start.len() != row_start.len() {
+            return history;
+        }
+        for i in 0..row_start.len() - 1 {
+            let (mut a, a_end) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
+            for k in row_start[i] as usize..row_start[i + 1] as usize {
+                while a < a_end && self.pj[a] < pj[k] {
+                    a += 1;
+                }
+                if a < a_end && self.pj[a] == pj[k] {
+                    history[k] = self.history[a];
+                }
+            }
+        }
+        history
+    }
+
+    pub fn len(&self) -> usize {
+        self.pj.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pj.is_empty()
+    }
+
+    /// Nonzero tangential histories as (i, j, u): what a checkpoint must keep.
+    pub fn contact_histories(&self) -> Vec<(u32, u32, Vector)> {
+        self.history
+            .iter()
+            .enumerate()
+            .filter(|(_, u)| **u != Vector::ZERO)
+            .map(|(k, u)| (self.pi[k], self.pj[k], *u))
+            .collect()
+    }
+
+    /// Put back histories from a checkpoint; pairs must exist in the list.
+    pub fn restore_histories(&mut self, entries: &[(u32, u32, Vector)]) -> Result<(), String> {
+        for &(i, j, u) in entries {
+            let (s, e) = (self.row_start[i as usize] as usize, self.row_start[i as usize + 1] as usize);
+            match self.pj[s..e].binary_search(&j) {
+                Ok(k) => self.history[s + k] = u,
+                Err(_) => return Err(format!("history for pair ({i}, {j}) but the pair is not within the cutoff")),
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,720 @@
+//! The step pipeline: neighbour search -> contact forces -> integration ->
+//! observation. State lives in `Particles`, `ShearBox` and `NeighborList`; the
+//! pipeline holds only scratch buffers and timers.
+//!
+//! Determinism: every particle sums its pair forces in ascending pair order,
+//! whether the pass is serial (scatter) or parallel (pair forces into a buffer,
+//! then a gather in that same order), so 1, 2 or N threads give bitwise the
+//! same trajectory. Observation steps always take the serial pass, so their
+//! sums are in one fixed order too.
+
+use crate::config::{ContactModel, SimConfig};
+use crate::contact::{pair_force, Body, HertzShape, HookeShape, Material, PairForce, Shape};
+use crate::error::{DemError, Result};
+use crate::lees_edwards::ShearBox;
+use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
+use crate::neighbor::{NeighborList, PARTICLE_CHUNK};
+use crate::observe::{PairSums, Sample};
+use crate::particles::Particles;
+use crate::prepare;
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Pairs per parallel task in the force pass.
+const PAIR_CHUNK: usize = 4096;
+
+/// The stages of one step, for timing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    Neighbors,
+    Forces,
+    Integrate,
+    Observe,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct StageTimes {
+    pub neighbors: Duration,
+    pub forces: Duration,
+    pub integrate: Duration,
+    pub observe: Duration,
+}
+
+impl StageTimes {
+    fn add(&mut self, s: Stage, d: Duration) {
+        match s {
+            Stage::Neighbors => self.neighbors += d,
+            Stage::Forces => self.forces += d,
+            Stage::Integrate => self.integrate += d,
+            Stage::Observe => self.observe += d,
+        }
+    }
+}
+
+pub struct Simulation {
+    pub(crate) config: SimConfig,
+    pub(crate) material: Material,
+    pub(crate) particles: Particles,
+    pub(crate) bx: ShearBox,
+    pub(crate) nlist: NeighborList,
+    pub(crate) step: u64,
+    pub(crate) time: Real,
+    pub(crate) strain: Real,
+    pub(crate) samples: Vec<Sample>,
+    timers: StageTimes,
+    pool: Option<rayon::ThreadPool>,
+    pair_buf: Vec<PairForce>,
+}
+
+impl std::fmt::Debug for Simulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Simulation").field("n", &self.particles.len()).field("step", &self.step).finish()
+    }
+}
+
+/// Cells per direction needed for an unambiguous Lees-Edwards minimum image and
+/// duplicate-free cell stencils.
+const MIN_CELLS: Real = 3.0;
+
+impl Simulation {
+    /// A random initial state at `config.phi` (see `prepare`), sheared from the
+    /// linear streaming profile.
+    pub fn new(config: SimConfig) -> Result<Self> {
+        let material = Material::from_config(&config)?;
+        let (particles, bx) = prepare::random_packing(&config)?;
+        Self::assemble(config, material, particles, bx, 0, 0.0, 0.0, None)
+    }
+
+    /// A state given by the caller: box lengths, positions, velocities, spins
+    /// and diameters. Positions are wrapped into the box.
+    pub fn from_state(
+        config: SimConfig,
+        box_lengths: Vector,
+        positions: &[Vector],
+        velocities: &[Vector],
+        spins: &[Vector],
+        diameters: &[Real],
+    ) -> Result<Self> {
+        let material = Material::from_config(&config)?;
+        let n = positions.len();
+        if n != config.n {
+            return Err(DemError::InvalidState { name: "positions", reason: format!("{n} rows but config.n = {}", config.n) });
+        }
+        for (name, len) in [("velocities", velocities.len()), ("spins", spins.len()), ("diameters", diameters.len())] {
+            if len != n {
+                return Err(DemError::InvalidState { name, reason: format!("{len} rows, expected {n}") });
+            }
+        }
+        if !(box_lengths.is_finite() && box_lengths.min_element() > 0.0) {
+            return Err(DemError::InvalidState { name: "box", reason: "lengths must be positive and finite".into() });
+        }
+        if diameters.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+            return Err(DemError::InvalidState { name: "diameters", reason: "must be positive and finite".into() });
+        }
+        for (name, a) in [("positions", positions), ("velocities", velocities), ("spins", spins)] {
+            if a.iter().any(|v| !v.is_finite()) {
+                return Err(DemError::InvalidState { name, reason: "contains a non-finite value".into() });
+            }
+        }
+        let mut p = Particles::new(diameters, config.density);
+        let bx = ShearBox::new(box_lengths, config.shear_rate);
+        for k in 0..n {
+            let (mut x, mut v) = (positions[k], velocities[k]);
+            bx.wrap(&mut x, &mut v);
+            p.x[k] = x;
+            p.v[k] = v;
+            p.w[k] = spins[k];
+        }
+        Self::assemble(config, material, p, bx, 0, 0.0, 0.0, None)
+    }
+
+    /// Common tail of every constructor. `saved_forces` comes from a checkpoint:
+    /// the forces of the last step (computed from half-step velocities) and the
+    /// pair histories, which must not be recomputed or a restart would differ.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn assemble(
+        config: SimConfig,
+        material: Material,
+        particles: Particles,
+        mut bx: ShearBox,
+        step: u64,
+        time: Real,
+        strain: Real,
+        saved: Option<(Vec<Vector>, Vec<Vector>, Vec<(u32, u32, Vector)>, Real, Vec<Sample>)>,
+    ) -> Result<Self> {
+        bx.rate = config.shear_rate;
+        let reach = NeighborList::reach(&particles, config.skin * config.diameter);
+        for (axis, l) in [("x", bx.l.x), ("y", bx.l.y), ("z", bx.l.z)] {
+            if l < MIN_CELLS * reach {
+                return Err(DemError::param(
+                    "n",
+                    config.n,
+                    format!("box too small for the cutoff: L_{axis} = {l:.3} < {MIN_CELLS} x (2 r_max + skin) = {:.3}; use more particles", MIN_CELLS * reach),
+                ));
+            }
+        }
+        let threads = if config.threads == 0 { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) } else { config.threads };
+        let pool = if threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| DemError::param("threads", threads, format!("cannot start thread pool: {e}")))?,
+            )
+        } else {
+            None
+        };
+        let mut sim = Simulation {
+            nlist: NeighborList::new(config.skin * config.diameter),
+            config,
+            material,
+            particles,
+            bx,
+            step,
+            time,
+            strain,
+            samples: Vec::new(),
+            timers: StageTimes::default(),
+            pool,
+            pair_buf: Vec::new(),
+        };
+        let friction = sim.config.frictional();
+        match saved {
+            Some((f, torque, hist, offset, samples)) => {
+                sim.bx.offset = offset;
+                sim.run_in_pool(|s| s.nlist.rebuild(&mut s.particles, &s.bx, s.time, friction));
+                sim.particles.f = f;
+                sim.particles.torque = torque;
+                if friction {
+                    sim.nlist.restore_histories(&hist).map_err(DemError::Checkpoint)?;
+                }
+                sim.samples = samples;
+            }
+            None => {
+                sim.run_in_pool(|s| s.nlist.rebuild(&mut s.particles, &s.bx, s.time, friction));
+                let mut sums = PairSums::default();
+                let max_ov = sim.dispatch_serial::<false>(&mut sums);
+                // A fresh state has no tangential history yet.
+                sim.nlist.history.iter_mut().for_each(|u| *u = Vector::ZERO);
+                sim.check_overlap(max_ov)?;
+            }
+        }
+        Ok(sim)
+    }
+
+    fn run_in_pool<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
+        match self.pool.take() {
+            Some(pool) => {
+                let r = pool.install(|| f(self));
+                self.pool = Some(pool);
+                r
+            }
+            None => f(self),
+        }
+    }
+
+    // ----- accessors -------------------------------------------------------
+
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+    pub fn material(&self) -> &Material {
+        &self.material
+    }
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+    pub fn shear_box(&self) -> &ShearBox {
+        &self.bx
+    }
+    pub fn neighbor_list(&self) -> &NeighborList {
+        &self.nlist
+    }
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+    pub fn time(&self) -> Real {
+        self.time
+    }
+    pub fn strain(&self) -> Real {
+        self.strain
+    }
+    pub fn dt(&self) -> Real {
+        self.material.dt
+    }
+    pub fn collision_time(&self) -> Real {
+        self.material.t_c
+    }
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
+    }
+    pub fn take_samples(&mut self) -> Vec<Sample> {
+        std::mem::take(&mut self.samples)
+    }
+    pub fn stage_times(&self) -> &StageTimes {
+        &self.timers
+    }
+    pub fn volume_fraction(&self) -> Real {
+        let v: Real = self.particles.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r).sum();
+        v / self.bx.volume()
+    }
+
+    /// Change the imposed shear rate from the next step on (the streaming
+    /// profile is not reset; the flow relaxes to the new rate).
+    pub fn set_shear_rate(&mut self, rate: Real) -> Result<()> {
+        if !rate.is_finite() {
+            return Err(DemError::param("shear_rate", rate, "must be finite"));
+        }
+        self.config.shear_rate = rate;
+        self.bx.rate = rate;
+        Ok(())
+    }
+
+    // ----- stepping --------------------------------------------------------
+
+    /// Number of steps that shear the box by `strain` at the current rate.
+    pub fn steps_for_strain(&self, strain: Real) -> Result<u64> {
+        if !(strain.is_finite() && strain >= 0.0) {
+            return Err(DemError::param("strain", strain, "must be finite and >= 0"));
+        }
+        if self.config.shear_rate == 0.0 {
+            return Err(DemError::param("shear_rate", 0.0, "cannot advance by strain at zero shear rate"));
+        }
+        Ok((strain / (self.config.shear_rate.abs() * self.material.dt)).round() as u64)
+    }
+
+    /// Advance `nsteps` velocity-Verlet steps. On `Unstable` the state is left
+    /// at the failing step and the samples taken so far are kept.
+    pub fn run(&mut self, nsteps: u64) -> Result<()> {
+        match self.pool.take() {
+            Some(pool) => {
+                let r = pool.install(|| self.run_steps(nsteps));
+                self.pool = Some(pool);
+                r
+            }
+            None => self.run_steps(nsteps),
+        }
+    }
+
+    fn run_steps(&mut self, nsteps: u64) -> Result<()> {
+        for _ in 0..nsteps {
+            self.one_step()?;
+        }
+        Ok(())
+    }
+
+    fn one_step(&mut self) -> Result<()> {
+        let dt = self.material.dt;
+        let observe = (self.step + 1) % self.config.sample_interval == 0;
+        let parallel = self.pool.is_some();
+
+        let t0 = Instant::now();
+        self.bx.advance(dt);
+        let (max_drift2, bad) = initial_integrate(&mut self.particles, &self.bx, dt, self.config.frictional(), parallel);
+        if bad {
+            return Err(DemError::Unstable { step: self.step + 1, cause: "non-finite position or velocity".into() });
+        }
+        let t1 = Instant::now();
+        self.timers.add(Stage::Integrate, t1 - t0);
+
+        let reach = NeighborList::reach(&self.particles, self.nlist.skin);
+        if self.nlist.needs_rebuild(max_drift2.sqrt(), self.bx.rate, reach, self.time + dt) {
+            self.nlist.rebuild(&mut self.particles, &self.bx, self.time + dt, self.config.frictional());
+        }
+        let t2 = Instant::now();
+        self.timers.add(Stage::Neighbors, t2 - t1);
+
+        let mut sums = PairSums::default();
+        let max_ov = if observe || !parallel { self.dispatch_serial::<true>(&mut sums) } else { self.dispatch_parallel() };
+        let t3 = Instant::now();
+        self.timers.add(Stage::Forces, t3 - t2);
+        self.check_overlap(max_ov)?;
+
+        final_integrate(&mut self.particles, dt, self.config.frictional(), parallel);
+        self.step += 1;
+        self.time = self.step as Real * dt;
+        self.strain += self.bx.rate * dt;
+        let t4 = Instant::now();
+        self.timers.add(Stage::Integrate, t4 - t3);
+
+        if observe {
+            let s = self.observe(&sums);
+            if !(s.p.is_finite() && s.tau.is_finite()) {
+                return Err(DemError::Unstable { step: self.step, cause: "non-finite stress".into() });
+            }
+            self.samples.push(s);
+            self.timers.add(Stage::Observe, t4.elapsed());
+        }
+        Ok(())
+    }
+
+    fn check_overlap(&self, max_ov: Real) -> Result<()> {
+        if max_ov.is_nan() {
+            return Err(DemError::Unstable { step: self.step, cause: "non-finite overlap".into() });
+        }
+        if max_ov > self.config.max_overlap {
+            return Err(DemError::Unstable {
+                step: self.step,
+                cause: format!("overlap delta/d = {max_ov:.4} exceeds max_overlap = {}", self.config.max_overlap),
+            });
+        }
+        Ok(())
+    }
+
+    // ----- forces ----------------------------------------------------------
+
+    fn dispatch_serial<const OBS: bool>(&mut self, sums: &mut PairSums) -> Real {
+        let (m, p, b, nl) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist);
+        match (m.model, self.config.frictional()) {
+            (ContactModel::Hooke, true) => forces_serial::<HookeShape, true, OBS>(m, p, b, nl, sums),
+            (ContactModel::Hooke, false) => forces_serial::<HookeShape, false, OBS>(m, p, b, nl, sums),
+            (ContactModel::Hertz, true) => forces_serial::<HertzShape, true, OBS>(m, p, b, nl, sums),
+            (ContactModel::Hertz, false) => forces_serial::<HertzShape, false, OBS>(m, p, b, nl, sums),
+        }
+    }
+
+    fn dispatch_parallel(&mut self) -> Real {
+        let (m, p, b, nl, buf) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.pair_buf);
+        match (m.model, self.config.frictional()) {
+            (ContactModel::Hooke, true) => forces_parallel::<HookeShape, true>(m, p, b, nl, buf),
+            (ContactModel::Hooke, false) => forces_parallel::<HookeShape, false>(m, p, b, nl, buf),
+            (ContactModel::Hertz, true) => forces_parallel::<HertzShape, true>(m, p, b, nl, buf),
+            (ContactModel::Hertz, false) => forces_parallel::<HertzShape, false>(m, p, b, nl, buf),
+        }
+    }
+
+    // ----- observation -----------------------------------------------------
+
+    /// Kinetic stress sum_i m v' v' (not divided by V) and the kinetic energies.
+    pub fn kinetic_sums(&self) -> (Tensor, Real, Real) {
+        let p = &self.particles;
+        let mut k = ZERO_TENSOR;
+        let (mut ke, mut kr) = (0.0, 0.0);
+        for i in 0..p.len() {
+            let mut v = p.v[i];
+            v.x -= self.bx.streaming_vx(p.x[i].z);
+            let va = v.to_array();
+            for a in 0..3 {
+                for b in 0..3 {
+                    k[a][b] += p.mass[i] * va[a] * va[b];
+                }
+            }
+            ke += 0.5 * p.mass[i] * v.length_squared();
+            kr += 0.5 * p.w[i].length_squared() / p.inv_inertia[i];
+        }
+        (k, ke, kr)
+    }
+
+    fn observe(&self, sums: &PairSums) -> Sample {
+        let vol = self.bx.volume();
+        let n = self.particles.len() as Real;
+        let (kin, ke, kr) = self.kinetic_sums();
+        let mut stress = ZERO_TENSOR;
+        let mut kinetic = ZERO_TENSOR;
+        for a in 0..3 {
+            for b in 0..3 {
+                kinetic[a][b] = kin[a][b] / vol;
+                stress[a][b] = (sums.virial[a][b] + kin[a][b]) / vol;
+            }
+        }
+        let p = (stress[0][0] + stress[1][1] + stress[2][2]) / 3.0;
+        let tau = -0.5 * (stress[0][2] + stress[2][0]);
+        let nc = sums.n_contacts;
+        Sample {
+            step: self.step,
+            time: self.time,
+            strain: self.strain,
+            stress,
+            kinetic_stress: kinetic,
+            p,
+            tau,
+            z: 2.0 * nc as Real / n,
+            n_contacts: nc,
+            mean_overlap: if nc > 0 { sums.sum_overlap / nc as Real } else { 0.0 },
+            max_overlap: sums.max_overlap,
+            ke_fluct: ke / n,
+            ke_rot: kr / n,
+            dissipation: sums.dashpot_power + sums.lost_energy / self.material.dt,
+            power_input: tau * self.bx.rate * vol,
+        }
+    }
+
+    /// Touching pairs (i < j) found by an O(N^2) scan: the reference that the
+    /// neighbour list must reproduce.
+    pub fn brute_force_contacts(&self) -> Vec<(u32, u32)> {
+        let p = &self.particles;
+        let mut out = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let (d, _) = self.bx.separation(p.x[i], p.x[j]);
+                let rs = p.radius[i] + p.radius[j];
+                if d.length_squared() < rs * rs {
+                    out.push((i as u32, j as u32));
+                }
+            }
+        }
+        out
+    }
+
+    /// Touching pairs according to the neighbour list.
+    pub fn list_contacts(&self) -> Vec<(u32, u32)> {
+        let p = &self.particles;
+        (0..self.nlist.len())
+            .filter_map(|k| {
+                let (i, j) = (self.nlist.pi[k], self.nlist.pj[k]);
+                let (d, _) = self.bx.separation(p.x[i as usize], p.x[j as usize]);
+                let rs = p.radius[i as usize] + p.radius[j as usize];
+                (d.length_squared() < rs * rs).then_some((i, j))
+            })
+            .collect()
+    }
+
+    /// Touching pairs with their overlap, unit normal (j to i) and force on i.
+    pub fn contacts(&self) -> Vec<(u32, u32, Real, Vector, Vector)> {
+        let p = &self.particles;
+        let mut out = Vec::new();
+        for k in 0..self.nlist.len() {
+            let (i, j) = (self.nlist.pi[k] as usize, self.nlist.pj[k] as usize);
+            let (d, _) = self.bx.separation(p.x[i], p.x[j]);
+            let rs = p.radius[i] + p.radius[j];
+            let r2 = d.length_squared();
+            if r2 < rs * rs {
+                let r = r2.sqrt();
+                let u = if self.nlist.history.is_empty() { Vector::ZERO } else { self.nlist.history[k] };
+                out.push((i as u32, j as u32, rs - r, d / r, u));
+            }
+        }
+        out
+    }
+
+    /// Total momentum (lab frame) and angular momentum about the origin of the
+    /// spins alone, for conservation checks.
+    pub fn momentum(&self) -> Vector {
+        let p = &self.particles;
+        (0..p.len()).fold(Vector::ZERO, |acc, i| acc + p.v[i] * p.mass[i])
+    }
+
+    /// Kinetic (translational + rotational) plus elastic energy of the normal
+    /// springs, lab frame. Exact for frictionless Hooke and Hertz contacts.
+    pub fn total_energy(&self) -> Real {
+        let p = &self.particles;
+        let mut e = 0.0;
+        for i in 0..p.len() {
+            e += 0.5 * p.mass[i] * p.v[i].length_squared() + 0.5 * p.w[i].length_squared() / p.inv_inertia[i];
+        }
+        for (i, j, delta, _, u) in self.contacts() {
+            let (ri, rj) = (p.radius[i as usize], p.radius[j as usize]);
+            let dij = 4.0 * ri * rj / (ri + rj);
+            e += match self.material.model {
+                ContactModel::Hooke => 0.5 * self.material.kn * delta * delta + 0.5 * self.material.kt * u.length_squared(),
+                ContactModel::Hertz => {
+                    0.4 * self.material.kn * delta.powf(2.5) / dij.sqrt() + 0.5 * self.material.kt * (delta / dij).sqrt() * u.length_squared()
+                }
+            };
+        }
+        e
+    }
+}
+
+// ----- kernels ------------------------------------------------------------
+
+#[inline(always)]
+fn body(p: &Particles, i: usize) -> Body {
+    Body { x: p.x[i], v: p.v[i], w: p.w[i], r: p.radius[i], m: p.mass[i] }
+}
+
+/// Serial pass: scatter each pair's force to both particles in ascending pair
+/// order; on observation steps also gather the virial and dissipation.
+fn forces_serial<S: Shape, const FR: bool, const OBS: bool>(
+    mat: &Material,
+    p: &mut Particles,
+    bx: &ShearBox,
+    nl: &mut NeighborList,
+    sums: &mut PairSums,
+) -> Real {
+    p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
+    if FR {
+        p.torque.iter_mut().for_each(|t| *t = Vector::ZERO);
+    }
+    let mut max_ov: Real = 0.0;
+    for k in 0..nl.pj.len() {
+        let (i, j) = (nl.pi[k] as usize, nl.pj[k] as usize);
+        let (d, dvx) = bx.separation(p.x[i], p.x[j]);
+        let rsq = d.length_squared();
+        let radsum = p.radius[i] + p.radius[j];
+        if rsq >= radsum * radsum {
+            if FR {
+                let u = &mut nl.history[k];
+                if OBS && *u != Vector::ZERO && mat.model == ContactModel::Hooke {
+                    // The spring's energy is lost when the contact opens.
+                    sums.lost_energy += 0.5 * mat.kt * u.length_squared();
+                }
+                *u = Vector::ZERO;
+            }
+            continue;
+        }
+        let mut dummy = Vector::ZERO;
+        let hist = if FR { &mut nl.history[k] } else { &mut dummy };
+        let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), d, dvx, rsq, hist);
+        p.f[i] += pf.f;
+        p.f[j] -= pf.f;
+        if FR {
+            p.torque[i] -= pf.c * p.radius[i];
+            p.torque[j] -= pf.c * p.radius[j];
+        }
+        let ov = extra.delta / radsum;
+        max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
+        if OBS {
+            sums.add_virial(d, pf.f);
+            sums.n_contacts += 1;
+            sums.sum_overlap += ov;
+            sums.max_overlap = sums.max_overlap.max(ov);
+            sums.dashpot_power += extra.dashpot_power;
+            sums.lost_energy += extra.slip_loss;
+        }
+    }
+    max_ov
+}
+
+/// Parallel pass: pair forces into `buf` in fixed-size chunks, then each
+/// particle gathers its pairs in ascending pair order (the scatter order).
+fn forces_parallel<S: Shape, const FR: bool>(
+    mat: &Material,
+    p: &mut Particles,
+    bx: &ShearBox,
+    nl: &mut NeighborList,
+    buf: &mut Vec<PairForce>,
+) -> Real {
+    let npairs = nl.pj.len();
+    buf.resize(npairs, PairForce::default());
+    let max_ov = {
+        let p: &Particles = p;
+        let (pi, pj) = (&nl.pi, &nl.pj);
+        let work = |k0: usize, out: &mut [PairForce], hist: &mut [Vector]| -> Real {
+            let mut max_ov: Real = 0.0;
+            for (o, pf_out) in out.iter_mut().enumerate() {
+                let k = k0 + o;
+                let (i, j) = (pi[k] as usize, pj[k] as usize);
+                let (d, dvx) = bx.separation(p.x[i], p.x[j]);
+                let rsq = d.length_squared();
+                let radsum = p.radius[i] + p.radius[j];
+                if rsq >= radsum * radsum {
+                    if FR {
+                        hist[o] = Vector::ZERO;
+                    }
+                    *pf_out = PairForce::default();
+                    continue;
+                }
+                let mut dummy = Vector::ZERO;
+                let h = if FR { &mut hist[o] } else { &mut dummy };
+                let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), d, dvx, rsq, h);
+                *pf_out = pf;
+                let ov = extra.delta / radsum;
+                max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
+            }
+            max_ov
+        };
+        let nan_max = |a: Real, b: Real| if a.is_nan() || b.is_nan() { Real::NAN } else { a.max(b) };
+        if FR {
+            buf.par_chunks_mut(PAIR_CHUNK)
+                .zip(nl.history.par_chunks_mut(PAIR_CHUNK))
+                .enumerate()
+                .map(|(c, (out, hist))| work(c * PAIR_CHUNK, out, hist))
+                .reduce(|| 0.0, nan_max)
+        } else {
+            buf.par_chunks_mut(PAIR_CHUNK).enumerate().map(|(c, out)| work(c * PAIR_CHUNK, out, &mut [])).reduce(|| 0.0, nan_max)
+        }
+    };
+    let buf: &[PairForce] = buf;
+    let radius = &p.radius;
+    let (rs, inc, incs) = (&nl.row_start, &nl.incoming, &nl.incoming_start);
+    p.f.par_chunks_mut(PARTICLE_CHUNK).zip(p.torque.par_chunks_mut(PARTICLE_CHUNK)).enumerate().for_each(|(c, (f, t))| {
+        for o in 0..f.len() {
+            let i = c * PARTICLE_CHUNK + o;
+            let mut fi = Vector::ZERO;
+            let mut ti = Vector::ZERO;
+            for &k in &inc[incs[i] as usize..incs[i + 1] as usize] {
+                let pf = &buf[k as usize];
+                fi -= pf.f;
+                if FR {
+                    ti -= pf.c * radius[i];
+                }
+            }
+            for pf in &buf[rs[i] as usize..rs[i + 1] as usize] {
+                fi += pf.f;
+                if FR {
+                    ti -= pf.c * radius[i];
+                }
+            }
+            f[o] = fi;
+            if FR {
+                t[o] = ti;
+            }
+        }
+    });
+    max_ov
+}
+
+/// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
+/// drift since the last rebuild, any non-finite value seen).
+fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, parallel: bool) -> (Real, bool) {
+    let half = 0.5 * dt;
+    let (f, torque, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
+    let kernel = |s: usize, x: &mut [Vector], v: &mut [Vector], w: &mut [Vector], u: &mut [Vector]| -> (Real, bool) {
+        let mut m2: Real = 0.0;
+        let mut bad = false;
+        for o in 0..x.len() {
+            let i = s + o;
+            v[o] += f[i] * (half * im[i]);
+            if friction {
+                w[o] += torque[i] * (half * ii[i]);
+            }
+            let step = v[o] * dt;
+            // Non-affine part of this step's displacement, at the mid-step height.
+            let zmid = x[o].z + 0.5 * step.z;
+            let mut du = step;
+            du.x -= bx.streaming_vx(zmid) * dt;
+            u[o] += du;
+            x[o] += step;
+            bx.wrap(&mut x[o], &mut v[o]);
+            m2 = m2.max(u[o].length_squared());
+            bad |= !(x[o].is_finite() && v[o].is_finite());
+        }
+        (m2, bad)
+    };
+    let (x, v, w, u) = (&mut p.x, &mut p.v, &mut p.w, &mut p.drift);
+    let c = PARTICLE_CHUNK;
+    let merge = |a: (Real, bool), b: (Real, bool)| (a.0.max(b.0), a.1 | b.1);
+    if parallel {
+        x.par_chunks_mut(c)
+            .zip(v.par_chunks_mut(c))
+            .zip(w.par_chunks_mut(c))
+            .zip(u.par_chunks_mut(c))
+            .enumerate()
+            .map(|(k, (((x, v), w), u))| kernel(k * c, x, v, w, u))
+            .reduce(|| (0.0, false), merge)
+    } else {
+        kernel(0, x, v, w, u)
+    }
+}
+
+/// Second half kick.
+fn final_integrate(p: &mut Particles, dt: Real, friction: bool, parallel: bool) {
+    let half = 0.5 * dt;
+    let (f, torque, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
+    let kernel = |s: usize, v: &mut [Vector], w: &mut [Vector]| {
+        for o in 0..v.len() {
+            let i = s + o;
+            v[o] += f[i] * (half * im[i]);
+            if friction {
+                w[o] += torque[i] * (half * ii[i]);
+            }
+        }
+    };
+    let c = PARTICLE_CHUNK;
+    if parallel {
+        p.v.par_chunks_mut(c).zip(p.w.par_chunks_mut(c)).enumerate().for_each(|(k, (v, w))| kernel(k * c, v, w));
+    } else {
+        kernel(0, &mut p.v, &mut p.w);
+    }
+}
