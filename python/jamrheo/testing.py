@@ -32,7 +32,7 @@ __all__ = [
 
 DEFAULT_OFFSETS = np.array([-0.08, -0.05, -0.03, -0.02, -0.012, -0.007, -0.004,
                             0.004, 0.007, 0.012, 0.02, 0.03, 0.05, 0.08])
-DEFAULT_RATES = np.logspace(-6, -1, 11)
+DEFAULT_RATES = np.logspace(-6, 0, 13)
 
 
 def synthetic_table(params: ModelParams | None = None, *, mu: float = 0.5, contact: model.Contact = "hooke",
