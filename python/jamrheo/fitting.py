@@ -249,7 +249,7 @@ def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend:
         raise FitError(free[0] if free else "p", f"{n} state points cannot determine {len(free)} parameters")
     if np.unique(np.round(table.phi, 10)).size < 2 and "phi_c" in free:
         raise FitError("phi_c", "all rows share one volume fraction")
-    m_star = (held["a"] / held["b"]) if m_star_tied else P0.m_star
+    m_star = (held.get("a", P0.a) / held.get("b", P0.b)) if m_star_tied else P0.m_star
 
     phis = np.unique(table.phi)
     lo_pc, hi_pc = phis[0] - margin, phis[-1] + margin

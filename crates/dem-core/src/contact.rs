@@ -191,13 +191,16 @@ pub fn pair_force<S: Shape, const FRICTION: bool>(
     rsq: Real,
     hist: &mut Vector,
 ) -> (PairForce, PairExtra) {
-    let r = rsq.sqrt();
-    let rinv = 1.0 / r;
+    let rinv = 1.0 / rsq.sqrt();
+    let r = rsq * rinv;
     let n = d * rinv;
     let radsum = bi.r + bj.r;
     let delta = radsum - r;
-    let meff = bi.m * bj.m / (bi.m + bj.m);
-    let reff = bi.r * bj.r / radsum;
+    // One division for both reduced quantities (reff is dead code for Hooke).
+    let msum = bi.m + bj.m;
+    let inv = 1.0 / (msum * radsum);
+    let meff = bi.m * bj.m * radsum * inv;
+    let reff = bi.r * bj.r * msum * inv;
     let f = S::f(delta, 4.0 * reff);
 
     let mut vrel = bi.v - bj.v;
@@ -219,9 +222,19 @@ pub fn pair_force<S: Shape, const FRICTION: bool>(
         let mut u = *hist;
         let umag2 = u.length_squared();
         if umag2 > 0.0 {
-            let un = u - n * u.dot(n);
-            let unmag2 = un.length_squared();
-            u = if unmag2 > 0.0 { un * (umag2 / unmag2).sqrt() } else { Vector::ZERO };
+            let un_ = u.dot(n);
+            let un = u - n * un_;
+            // Rescale by sqrt(|u|^2 / |u_t|^2) = (1 - eps)^(-1/2), eps = (u.n)^2/|u|^2,
+            // which is O((rotation per step)^2): the series to eps^2 is exact to
+            // round-off there and saves a sqrt on every contact.
+            let eps = un_ * un_ / umag2;
+            u = if eps < 1e-4 {
+                un * (1.0 + eps * (0.5 + 0.375 * eps))
+            } else if eps < 1.0 {
+                un * (1.0 / (1.0 - eps)).sqrt()
+            } else {
+                Vector::ZERO
+            };
         }
         u += vt * mat.dt;
         let ft = -(u * mat.kt + vt * (mat.gamma_t * meff)) * f;

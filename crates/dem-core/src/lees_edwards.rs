@@ -74,17 +74,10 @@ impl ShearBox {
             x.x += self.offset;
             v.x += self.jump();
         }
-        // rem_euclid can return L itself for tiny negative inputs; fold that to 0.
-        x.x = x.x.rem_euclid(self.l.x);
-        if x.x >= self.l.x {
-            x.x = 0.0;
-        }
-        x.y = x.y.rem_euclid(self.l.y);
-        if x.y >= self.l.y {
-            x.y = 0.0;
-        }
-        if x.z >= self.l.z {
-            x.z = 0.0;
+        x.x = into_box(x.x, self.l.x);
+        x.y = into_box(x.y, self.l.y);
+        if x.z >= self.l.z || x.z < 0.0 {
+            x.z = into_box(x.z, self.l.z);
         }
     }
 }
@@ -102,6 +95,26 @@ fn fold(mut a: Real, l: Real) -> Real {
         a += l;
         if a < -h {
             a += l;
+        }
+    }
+    a
+}
+
+/// Map a coordinate into [0, L). One step almost always suffices (a particle
+/// moves far less than L per step; the offset is below L), so branch first and
+/// fall back to rem_euclid (a slow libm fmod) only for far-out values.
+#[inline(always)]
+fn into_box(mut a: Real, l: Real) -> Real {
+    if a >= l {
+        a -= l;
+    } else if a < 0.0 {
+        a += l;
+    }
+    if !(0.0..l).contains(&a) {
+        a = a.rem_euclid(l);
+        // rem_euclid can return L itself for tiny negative inputs.
+        if a >= l {
+            a = 0.0;
         }
     }
     a

@@ -64,6 +64,7 @@ pub struct Simulation {
     timers: StageTimes,
     pool: Option<rayon::ThreadPool>,
     pair_buf: Vec<PairForce>,
+    touch_buf: Vec<Touch>,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -177,6 +178,7 @@ impl Simulation {
             timers: StageTimes::default(),
             pool,
             pair_buf: Vec::new(),
+            touch_buf: Vec::new(),
         };
         let friction = sim.config.frictional();
         match saved {
@@ -364,12 +366,12 @@ impl Simulation {
     // ----- forces ----------------------------------------------------------
 
     fn dispatch_serial<const OBS: bool>(&mut self, sums: &mut PairSums) -> Real {
-        let (m, p, b, nl) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist);
+        let (m, p, b, nl, tb) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.touch_buf);
         match (m.model, self.config.frictional()) {
-            (ContactModel::Hooke, true) => forces_serial::<HookeShape, true, OBS>(m, p, b, nl, sums),
-            (ContactModel::Hooke, false) => forces_serial::<HookeShape, false, OBS>(m, p, b, nl, sums),
-            (ContactModel::Hertz, true) => forces_serial::<HertzShape, true, OBS>(m, p, b, nl, sums),
-            (ContactModel::Hertz, false) => forces_serial::<HertzShape, false, OBS>(m, p, b, nl, sums),
+            (ContactModel::Hooke, true) => forces_serial::<HookeShape, true, OBS>(m, p, b, nl, sums, tb),
+            (ContactModel::Hooke, false) => forces_serial::<HookeShape, false, OBS>(m, p, b, nl, sums, tb),
+            (ContactModel::Hertz, true) => forces_serial::<HertzShape, true, OBS>(m, p, b, nl, sums, tb),
+            (ContactModel::Hertz, false) => forces_serial::<HertzShape, false, OBS>(m, p, b, nl, sums, tb),
         }
     }
 
@@ -523,6 +525,51 @@ fn body(p: &Particles, i: usize) -> Body {
     Body { x: p.x[i], v: p.v[i], w: p.w[i], r: p.radius[i], m: p.mass[i] }
 }
 
+/// A touching pair found by the first sweep: pair index and separation.
+#[derive(Clone, Copy, Default)]
+struct Touch {
+    k: u32,
+    dvx: Real,
+    d: Vector,
+}
+
+/// First sweep over pairs `k0..k0 + hist.len()` (or `count` pairs when
+/// frictionless): distances only, touching pairs compacted into `out`
+/// without a data-dependent branch, histories of open pairs cleared.
+/// Returns the spring energy lost by contacts that opened (Hooke only).
+#[inline(always)]
+fn sweep<const FR: bool, const OBS: bool>(
+    p: &Particles,
+    bx: &ShearBox,
+    pi: &[u32],
+    pj: &[u32],
+    hist: &mut [Vector],
+    kt_lost: Real,
+    out: &mut Vec<Touch>,
+) -> Real {
+    out.clear();
+    out.resize(pi.len(), Touch::default());
+    let mut m = 0usize;
+    let mut lost = 0.0;
+    for o in 0..pi.len() {
+        let (i, j) = (pi[o] as usize, pj[o] as usize);
+        let (d, dvx) = bx.separation(p.x[i], p.x[j]);
+        let rs = p.radius[i] + p.radius[j];
+        let touching = d.length_squared() < rs * rs;
+        out[m] = Touch { k: o as u32, dvx, d };
+        m += touching as usize;
+        if FR && !touching {
+            let u = &mut hist[o];
+            if OBS {
+                lost += 0.5 * kt_lost * u.length_squared();
+            }
+            *u = Vector::ZERO;
+        }
+    }
+    out.truncate(m);
+    lost
+}
+
 /// Serial pass: scatter each pair's force to both particles in ascending pair
 /// order; on observation steps also gather the virial and dissipation.
 fn forces_serial<S: Shape, const FR: bool, const OBS: bool>(
@@ -531,31 +578,25 @@ fn forces_serial<S: Shape, const FR: bool, const OBS: bool>(
     bx: &ShearBox,
     nl: &mut NeighborList,
     sums: &mut PairSums,
+    scratch: &mut Vec<Touch>,
 ) -> Real {
     p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
     if FR {
         p.torque.iter_mut().for_each(|t| *t = Vector::ZERO);
     }
+    let kt_lost = if mat.model == ContactModel::Hooke { mat.kt } else { 0.0 };
+    let lost = sweep::<FR, OBS>(p, bx, &nl.pi, &nl.pj, &mut nl.history, kt_lost, scratch);
+    if OBS {
+        sums.lost_energy += lost;
+    }
     let mut max_ov: Real = 0.0;
-    for k in 0..nl.pj.len() {
+    let mut dummy = Vector::ZERO;
+    for t in scratch.iter() {
+        let k = t.k as usize;
         let (i, j) = (nl.pi[k] as usize, nl.pj[k] as usize);
-        let (d, dvx) = bx.separation(p.x[i], p.x[j]);
-        let rsq = d.length_squared();
         let radsum = p.radius[i] + p.radius[j];
-        if rsq >= radsum * radsum {
-            if FR {
-                let u = &mut nl.history[k];
-                if OBS && *u != Vector::ZERO && mat.model == ContactModel::Hooke {
-                    // The spring's energy is lost when the contact opens.
-                    sums.lost_energy += 0.5 * mat.kt * u.length_squared();
-                }
-                *u = Vector::ZERO;
-            }
-            continue;
-        }
-        let mut dummy = Vector::ZERO;
         let hist = if FR { &mut nl.history[k] } else { &mut dummy };
-        let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), d, dvx, rsq, hist);
+        let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), t.d, t.dvx, t.d.length_squared(), hist);
         p.f[i] += pf.f;
         p.f[j] -= pf.f;
         if FR {
@@ -565,7 +606,7 @@ fn forces_serial<S: Shape, const FR: bool, const OBS: bool>(
         let ov = extra.delta / radsum;
         max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
         if OBS {
-            sums.add_virial(d, pf.f);
+            sums.add_virial(t.d, pf.f);
             sums.n_contacts += 1;
             sums.sum_overlap += ov;
             sums.max_overlap = sums.max_overlap.max(ov);
@@ -591,24 +632,19 @@ fn forces_parallel<S: Shape, const FR: bool>(
         let p: &Particles = p;
         let (pi, pj) = (&nl.pi, &nl.pj);
         let work = |k0: usize, out: &mut [PairForce], hist: &mut [Vector]| -> Real {
+            let k1 = k0 + out.len();
+            let mut scratch = Vec::new();
+            sweep::<FR, false>(p, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, &mut scratch);
+            out.iter_mut().for_each(|o| *o = PairForce::default());
             let mut max_ov: Real = 0.0;
-            for (o, pf_out) in out.iter_mut().enumerate() {
-                let k = k0 + o;
-                let (i, j) = (pi[k] as usize, pj[k] as usize);
-                let (d, dvx) = bx.separation(p.x[i], p.x[j]);
-                let rsq = d.length_squared();
+            let mut dummy = Vector::ZERO;
+            for t in &scratch {
+                let o = t.k as usize;
+                let (i, j) = (pi[k0 + o] as usize, pj[k0 + o] as usize);
                 let radsum = p.radius[i] + p.radius[j];
-                if rsq >= radsum * radsum {
-                    if FR {
-                        hist[o] = Vector::ZERO;
-                    }
-                    *pf_out = PairForce::default();
-                    continue;
-                }
-                let mut dummy = Vector::ZERO;
                 let h = if FR { &mut hist[o] } else { &mut dummy };
-                let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), d, dvx, rsq, h);
-                *pf_out = pf;
+                let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), t.d, t.dvx, t.d.length_squared(), h);
+                out[o] = pf;
                 let ov = extra.delta / radsum;
                 max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
             }
