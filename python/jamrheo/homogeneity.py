@@ -121,6 +121,8 @@ def velocity_profile(z, vx, Lz: float, nbins: int = _DEFAULT_NBINS) -> Profile:
     vx = np.asarray(vx, dtype=float).ravel()
     if z.shape != vx.shape:
         raise ValueError("z and vx must have the same length")
+    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(vx))):
+        raise ValueError("velocity_profile: z and vx must be finite")
     k = _bin_index(z, Lz, nbins)
     count = np.bincount(k, minlength=nbins)
     s1 = np.bincount(k, vx, minlength=nbins)
@@ -204,6 +206,8 @@ def _random_slab_variance(radius: np.ndarray, Lz: float, nbins: int) -> float:
 
 
 def _radii(z: np.ndarray, diameters, Lz: float) -> np.ndarray:
+    if not np.all(np.isfinite(z)):
+        raise ValueError("z must be finite")
     d = np.broadcast_to(np.asarray(diameters, dtype=float), z.shape)
     if np.any(~np.isfinite(d)) or np.any(d <= 0):
         raise ValueError("diameters must be positive and finite")

@@ -474,8 +474,9 @@ def assess(series: Mapping[str, np.ndarray], rel_err_target: float = 0.02,
         Minimum number of effective independent samples ``n / (2 tau_int)``
         for an error bar to be trusted.
 
-    Procedure: MSER-5 transient per requested key, common cut = the largest
-    of these (so all observables and the ratio use the same window), then
+    Procedure: MSER-5 transient per requested key (and per ratio series),
+    common cut = the largest of these (so all observables and the ratio use
+    the same window; other series' own cuts are reported only), then
     blocking error (primary, reported as ``se``), Sokal ``tau_int`` and its
     error (cross-check).  An observable converges if ``n >= min_samples``,
     ``n_eff >= min_eff``, blocking is reliable, the Sokal window was found,
