@@ -1,0 +1,152 @@
+"""Fits recover known constants within their reported errors, and refuse what data cannot determine."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jamrheo.fitting import FitError, fit, fit_pressure, fit_stress_ratio
+from jamrheo.model import ModelParams
+from jamrheo.testing import DEFAULT_OFFSETS, synthetic_table
+
+KEYS = ("phi_c", "alpha_qs", "alpha_int", "alpha_inert", "eta_s", "I0", "alpha_1", "beta_1",
+        "gamma_0", "alpha_2", "beta_2")
+PAPER = ModelParams.paper(0.5)
+OTHER = ModelParams(phi_c=0.62, alpha_qs=0.35, alpha_int=0.07, alpha_inert=0.04, eta_s=0.3, I0=0.2,
+                    alpha_1=0.5, beta_1=1.2, gamma_0=0.05, alpha_2=0.1, beta_2=1.3)
+
+
+def _pulls(d: dict[str, float], truth: ModelParams, keys: tuple[str, ...] = KEYS) -> dict[str, float]:
+    return {k: (d[k] - getattr(truth, k)) / d[k + "_err"] for k in keys}
+
+
+@pytest.mark.parametrize(("truth", "seed"), [(PAPER, 11), (OTHER, 12)])
+def test_full_fit_recovers_constants_within_3_sigma(truth: ModelParams, seed: int) -> None:
+    res = fit(synthetic_table(truth, mu=0.5, seed=seed))
+    d = res.to_dict()
+    assert set(KEYS) <= set(d) and all(k + "_err" in d for k in KEYS) and "chi2_red" in d
+    pulls = _pulls(d, truth)
+    assert all(abs(v) < 3 for v in pulls.values()), pulls
+    assert all(d[k + "_err"] > 0 for k in KEYS)
+    # Errors are given and correct: the reduced chi2 is near one.
+    assert 0.7 < d["chi2_red"] < 1.4
+    # The fitted constants make a model that reproduces the truth.
+    assert res.model_params().phi_c == d["phi_c"]
+
+
+def test_pressure_errors_cover_the_truth_over_seeds() -> None:
+    """Over independent noise draws the pulls look standard-normal (not over- or under-confident)."""
+    pulls = []
+    for seed in range(6):
+        r = fit_pressure(synthetic_table(OTHER, seed=100 + seed, rates=np.logspace(-6, 0, 7)))
+        pulls.append([(r.values[k] - getattr(OTHER, k)) / r.errors[k]
+                      for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert")])
+    z = np.array(pulls)
+    assert np.all(np.abs(z) < 3.5)
+    assert 0.4 < np.sqrt(np.mean(z ** 2)) < 1.6
+
+
+def test_without_errors_uncertainties_come_from_the_scatter() -> None:
+    noise = 0.05
+    r = fit_pressure(synthetic_table(PAPER, seed=5, noise=noise, with_errors=False))
+    assert not r.errors_given
+    # chi2_red is then the residual variance of ln p.
+    assert r.chi2_red == pytest.approx(noise ** 2, rel=0.3)
+    for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert"):
+        assert abs(r.values[k] - getattr(PAPER, k)) < 3 * r.errors[k]
+
+
+@pytest.mark.parametrize("contact", ["hooke", "hertz"])
+def test_free_exponents_recover_a_and_b(contact: str) -> None:
+    truth = ModelParams.paper(0.5, contact)  # type: ignore[arg-type]
+    r = fit_pressure(synthetic_table(truth, seed=21), free_exponents=True)
+    assert {"a", "b"} <= set(r.free)
+    for k in ("phi_c", "a", "b", "alpha_qs", "alpha_int", "alpha_inert"):
+        assert abs(r.values[k] - getattr(truth, k)) < 3 * r.errors[k], k
+    assert r.m_star == pytest.approx(truth.m_star, abs=0.03)
+
+
+def test_free_blend_exponents() -> None:
+    r = fit_pressure(synthetic_table(PAPER.replace(w_qs=2.0, w_inert=-0.7), seed=4), free_blend=True)
+    assert abs(r.values["w_qs"] - 2.0) < 3 * r.errors["w_qs"]
+    assert abs(r.values["w_inert"] + 0.7) < 3 * r.errors["w_inert"]
+
+
+def test_data_straddling_phic_closely() -> None:
+    """Isochores 5e-4 from phi_c, where |phi - phi_c|^-2 is huge, are fitted soundly."""
+    phis = PAPER.phi_c + np.array([-0.03, -0.01, -0.003, -5e-4, 5e-4, 0.003, 0.01, 0.03])
+    r = fit_pressure(synthetic_table(PAPER, phis=phis, seed=8))
+    for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert"):
+        assert abs(r.values[k] - getattr(PAPER, k)) < 3 * r.errors[k], k
+    assert r.chi2_red < 1.5
+
+
+def test_heavy_noise_near_phic_gives_larger_but_honest_errors() -> None:
+    phis = PAPER.phi_c + np.array([-0.03, -0.006, -0.003, 0.003, 0.006, 0.03])
+    rates = np.logspace(-6, -1, 6)
+    for seed in (0, 1, 2):
+        clean = fit_pressure(synthetic_table(PAPER, phis=phis, rates=rates, seed=seed))
+        try:
+            noisy = fit_pressure(synthetic_table(PAPER, phis=phis, rates=rates, seed=seed, near_phic=10))
+        except FitError:
+            continue  # refusing is acceptable
+        assert noisy.errors["phi_c"] > 2 * clean.errors["phi_c"]
+        assert abs(noisy.values["phi_c"] - PAPER.phi_c) < 3 * noisy.errors["phi_c"]
+
+
+def test_profile_finds_phic_from_a_poor_start() -> None:
+    """phi_c far from the paper's value (the fit's internal start) is still found."""
+    truth = PAPER.replace(phi_c=0.64, alpha_qs=0.12)
+    r = fit_pressure(synthetic_table(truth, seed=2))
+    assert abs(r.values["phi_c"] - 0.64) < 3 * r.errors["phi_c"]
+    # The chi2 profile has its minimum next to the truth.
+    best = r.profile_phi_c[np.argmin(r.profile_chi2)]
+    assert abs(best - 0.64) < 0.005
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "parameter"),
+    [
+        ({"phis": PAPER.phi_c + DEFAULT_OFFSETS[DEFAULT_OFFSETS < 0]}, "alpha_qs"),
+        ({"phis": PAPER.phi_c + DEFAULT_OFFSETS[DEFAULT_OFFSETS > 0]}, "alpha_inert"),
+        ({"rates": np.logspace(-7, -6, 3)}, "alpha_int"),
+        ({"phis": [0.58, 0.6], "rates": [1e-4, 1e-3]}, "phi_c"),
+    ],
+)
+def test_undeterminable_pressure_parameters_are_refused(kwargs: dict, parameter: str) -> None:  # type: ignore[type-arg]
+    with pytest.raises(FitError) as info:
+        fit_pressure(synthetic_table(PAPER, seed=0, **kwargs))
+    assert info.value.parameter == parameter
+    assert isinstance(info.value, ValueError)
+
+
+def test_refusal_can_be_lifted_by_holding_the_parameter() -> None:
+    t = synthetic_table(PAPER, seed=3, phis=PAPER.phi_c + DEFAULT_OFFSETS[DEFAULT_OFFSETS < 0])
+    r = fit_pressure(t, fixed={"alpha_qs": 0.2})
+    assert r.errors["alpha_qs"] == 0.0
+    # phi_c then comes from the divergence of p_Inert alone (extrapolation), still within errors.
+    assert abs(r.values["phi_c"] - PAPER.phi_c) < 3 * r.errors["phi_c"]
+
+
+def test_stress_ratio_refusals() -> None:
+    low = synthetic_table(PAPER, seed=1, rates=np.logspace(-6, -3, 7))
+    with pytest.raises(FitError) as info:
+        fit_stress_ratio(low)
+    assert info.value.parameter in {"gamma_0", "alpha_2", "beta_2"}
+    qs_only = synthetic_table(PAPER, seed=1, phis=PAPER.phi_c + np.array([0.03, 0.05, 0.08]),
+                              rates=np.logspace(-7, -5, 4))
+    with pytest.raises(FitError):
+        fit_stress_ratio(qs_only)
+    neg = synthetic_table(PAPER, seed=1)
+    with pytest.raises(FitError) as info:
+        fit_stress_ratio(neg.replace(tau=-neg.tau))
+    assert info.value.parameter == "tau"
+
+
+def test_unknown_fixed_parameter_and_multiple_mu() -> None:
+    t = synthetic_table(PAPER, seed=0, phis=[0.58, 0.6], rates=[1e-4, 1e-3, 1e-2])
+    with pytest.raises(FitError) as info:
+        fit_pressure(t, fixed={"alpha_foo": 1.0})
+    assert info.value.parameter == "alpha_foo"
+    both = t.replace(mu=np.where(np.arange(len(t)) % 2 == 0, 0.5, 0.1))
+    with pytest.raises(ValueError, match="mu"):
+        fit(both)
