@@ -154,7 +154,8 @@ def speed(a):
             print("# LAMMPS command (cwd " + r["cwd"] + "):", " ".join(r["cmd"]))
         lam.append(r["particle_steps_per_s"])
         line = (f"repeat {i}: LAMMPS {r['particle_steps_per_s']:.4g} particle-steps/s "
-                f"(loop {r['loop_time']:.3f} s, {r['steps']} steps, {r['natoms']} atoms)")
+                f"(loop {r['loop_time']:.3f} s, {r['steps']} steps, {r['natoms']} atoms, "
+                f"{r['cpu_use_percent']}% CPU)")
         if why is None:
             try:
                 j = run_jamrheo(a)

@@ -272,7 +272,9 @@ def run_lammps(s: Scene, workdir: str, lmp: str | None = None, nprocs: int = 1,
         raise RuntimeError(f"LAMMPS failed (rc={r.returncode}): {' '.join(cmd)}\n{tail}")
     loops = parse_loop_times(text)
     t, procs, steps, natoms = loops[-1]
+    cpu = re.findall(r"([0-9.]+)% CPU use", text)
     return dict(cmd=cmd, cwd=workdir, env_ld=env["LD_LIBRARY_PATH"], loop_time=t, procs=procs,
+                cpu_use_percent=float(cpu[-1]) if cpu else None,
                 steps=steps, natoms=natoms, particle_steps_per_s=natoms * steps / t, log=log, deck=deck)
 
 
