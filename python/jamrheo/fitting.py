@@ -257,8 +257,7 @@ def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend:
         grid = np.unique(np.concatenate([np.linspace(lo_pc, hi_pc, n_grid), 0.5 * (phis[1:] + phis[:-1])]))
         Pp = P0.replace(a=held.get("a", P0.a), b=held.get("b", P0.b), m_star=m_star,
                         w_qs=float(np.exp(held.get("ln_w_qs", 0.0))), w_inert=-float(np.exp(held.get("ln_w_inert", 0.0))))
-        prof_tab = table
-        prof = _profile_with_fixed(prof_tab, grid, Pp, held)
+        prof = _profile_with_fixed(table, grid, Pp, held)
         starts_pc = [float(grid[i]) for i in _local_minima(prof, 3)]
     else:
         grid, prof = np.array([fixed["phi_c"]]), np.array([np.nan])
