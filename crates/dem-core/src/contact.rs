@@ -151,6 +151,14 @@ impl Shape for HertzShape {
     }
 }
 
+/// Reduced mass and radius shared by every pair of a monodisperse packing:
+/// such a run skips their per-contact division.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Mono {
+    pub meff: Real,
+    pub reff: Real,
+}
+
 /// Everything the kernel needs to know about one particle.
 #[derive(Clone, Copy)]
 pub struct Body {
@@ -182,8 +190,9 @@ pub struct PairExtra {
 /// Force of a touching pair. `d` is `r_i - r_j` (minimum image), `dvx` the
 /// Lees-Edwards velocity correction, `rsq = |d|^2 < (r_i + r_j)^2`.
 #[inline(always)]
-pub fn pair_force<S: Shape, const FRICTION: bool>(
+pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
     mat: &Material,
+    mono: &Mono,
     bi: &Body,
     bj: &Body,
     d: Vector,
@@ -196,11 +205,14 @@ pub fn pair_force<S: Shape, const FRICTION: bool>(
     let n = d * rinv;
     let radsum = bi.r + bj.r;
     let delta = radsum - r;
-    // One division for both reduced quantities (reff is dead code for Hooke).
-    let msum = bi.m + bj.m;
-    let inv = 1.0 / (msum * radsum);
-    let meff = bi.m * bj.m * radsum * inv;
-    let reff = bi.r * bj.r * msum * inv;
+    let (meff, reff) = if MONO {
+        (mono.meff, mono.reff)
+    } else {
+        // One division for both reduced quantities (reff is dead code for Hooke).
+        let msum = bi.m + bj.m;
+        let inv = 1.0 / (msum * radsum);
+        (bi.m * bj.m * radsum * inv, bi.r * bj.r * msum * inv)
+    };
     let f = S::f(delta, 4.0 * reff);
 
     let mut vrel = bi.v - bj.v;
@@ -218,26 +230,14 @@ pub fn pair_force<S: Shape, const FRICTION: bool>(
         // -(r_i w_i + r_j w_j) x n.
         let vt = vrel - n * vn_mag - (bi.w * bi.r + bj.w * bj.r).cross(n);
         // Keep the stored displacement in the current tangent plane as the
-        // contact turns: a rigid rotation, so its magnitude is preserved.
-        let mut u = *hist;
-        let umag2 = u.length_squared();
-        if umag2 > 0.0 {
-            let un_ = u.dot(n);
-            let un = u - n * un_;
-            // Rescale by sqrt(|u|^2 / |u_t|^2) = (1 - eps)^(-1/2), eps = (u.n)^2/|u|^2,
-            // which is O((rotation per step)^2): the series to eps^2 is exact to
-            // round-off there and saves a sqrt on every contact.
-            let eps = un_ * un_ / umag2;
-            u = if eps < 1e-4 {
-                un * (1.0 + eps * (0.5 + 0.375 * eps))
-            } else if eps < 1.0 {
-                un * (1.0 / (1.0 - eps)).sqrt()
-            } else {
-                Vector::ZERO
-            };
-        }
+        // contact turns, by projection (as LAMMPS gran/*/history does). The
+        // magnitude lost is O((rotation per step)^2) relative, below 1e-8 per
+        // step at dt = t_c/50 here, and saves a division and a sqrt per contact.
+        let u = *hist;
+        let mut u = u - n * u.dot(n);
         u += vt * mat.dt;
-        let ft = -(u * mat.kt + vt * (mat.gamma_t * meff)) * f;
+        // gamma_t = 0 (the paper's choice) is a predictable branch, not 6 flops.
+        let ft = if mat.gamma_t == 0.0 { -(u * (mat.kt * f)) } else { -(u * mat.kt + vt * (mat.gamma_t * meff)) * f };
         let ft2 = ft.length_squared();
         let cap = mat.mu * fn_mag.abs();
         let ft = if ft2 > cap * cap {
@@ -245,7 +245,14 @@ pub fn pair_force<S: Shape, const FRICTION: bool>(
             // carries exactly the capped force.
             let scale = cap / ft2.sqrt();
             let ftc = ft * scale;
-            let unew = if mat.kt > 0.0 && f > 0.0 { -(ftc / f + vt * (mat.gamma_t * meff)) / mat.kt } else { Vector::ZERO };
+            let unew = if mat.gamma_t == 0.0 {
+                // F_t = -k_t f u exactly, so the spring shrinks by the same factor.
+                u * scale
+            } else if mat.kt > 0.0 && f > 0.0 {
+                (ftc + vt * (mat.gamma_t * meff * f)) * (-1.0 / (mat.kt * f))
+            } else {
+                Vector::ZERO
+            };
             extra.slip_loss = 0.5 * mat.kt * f * (u.length_squared() - unew.length_squared()).max(0.0);
             u = unew;
             ftc

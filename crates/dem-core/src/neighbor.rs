@@ -37,6 +37,7 @@ pub struct NeighborList {
     /// Time of the last rebuild.
     pub built_at: Real,
     pub rebuilds: u64,
+    max_j: u32,
 }
 
 /// Uniform cells of at least the cutoff in each direction.
@@ -207,6 +208,7 @@ impl NeighborList {
             fill[j as usize] += 1;
         }
 
+        self.max_j = pj.iter().copied().max().unwrap_or(0);
         self.pi = pi;
         self.pj = pj;
         self.row_start = row_start;
@@ -240,6 +242,11 @@ impl NeighborList {
 
     pub fn len(&self) -> usize {
         self.pj.len()
+    }
+
+    /// Largest particle index in the list (pj > pi, so the largest pj).
+    pub fn max_index(&self) -> usize {
+        self.max_j as usize
     }
 
     pub fn is_empty(&self) -> bool {

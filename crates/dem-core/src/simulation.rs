@@ -8,8 +8,11 @@
 //! same trajectory. Observation steps always take the serial pass, so their
 //! sums are in one fixed order too.
 
+// Bounds-check-free pair loops; see `assert_indexable`.
+#![allow(unsafe_code)]
+
 use crate::config::{ContactModel, SimConfig};
-use crate::contact::{pair_force, Body, HertzShape, HookeShape, Material, PairForce, Shape};
+use crate::contact::{pair_force, Body, HertzShape, HookeShape, Material, Mono, PairForce, Shape};
 use crate::error::{DemError, Result};
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
@@ -65,6 +68,8 @@ pub struct Simulation {
     pool: Option<rayon::ThreadPool>,
     pair_buf: Vec<PairForce>,
     touch_buf: Vec<Touch>,
+    /// Set when all spheres are equal (the kernel then uses constants).
+    mono: Option<Mono>,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -179,7 +184,9 @@ impl Simulation {
             pool,
             pair_buf: Vec::new(),
             touch_buf: Vec::new(),
+            mono: None,
         };
+        sim.mono = mono_of(&sim.particles);
         let friction = sim.config.frictional();
         match saved {
             Some((f, torque, hist, offset, samples)) => {
@@ -367,21 +374,41 @@ impl Simulation {
 
     fn dispatch_serial<const OBS: bool>(&mut self, sums: &mut PairSums) -> Real {
         let (m, p, b, nl, tb) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.touch_buf);
-        match (m.model, self.config.frictional()) {
-            (ContactModel::Hooke, true) => forces_serial::<HookeShape, true, OBS>(m, p, b, nl, sums, tb),
-            (ContactModel::Hooke, false) => forces_serial::<HookeShape, false, OBS>(m, p, b, nl, sums, tb),
-            (ContactModel::Hertz, true) => forces_serial::<HertzShape, true, OBS>(m, p, b, nl, sums, tb),
-            (ContactModel::Hertz, false) => forces_serial::<HertzShape, false, OBS>(m, p, b, nl, sums, tb),
+        let mono = self.mono.unwrap_or_default();
+        macro_rules! go {
+            ($s:ty, $fr:literal, $mo:literal) => {
+                forces_serial::<$s, $fr, $mo, OBS>(m, &mono, p, b, nl, sums, tb)
+            };
+        }
+        match (m.model, self.config.frictional(), self.mono.is_some()) {
+            (ContactModel::Hooke, true, true) => go!(HookeShape, true, true),
+            (ContactModel::Hooke, true, false) => go!(HookeShape, true, false),
+            (ContactModel::Hooke, false, true) => go!(HookeShape, false, true),
+            (ContactModel::Hooke, false, false) => go!(HookeShape, false, false),
+            (ContactModel::Hertz, true, true) => go!(HertzShape, true, true),
+            (ContactModel::Hertz, true, false) => go!(HertzShape, true, false),
+            (ContactModel::Hertz, false, true) => go!(HertzShape, false, true),
+            (ContactModel::Hertz, false, false) => go!(HertzShape, false, false),
         }
     }
 
     fn dispatch_parallel(&mut self) -> Real {
         let (m, p, b, nl, buf) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.pair_buf);
-        match (m.model, self.config.frictional()) {
-            (ContactModel::Hooke, true) => forces_parallel::<HookeShape, true>(m, p, b, nl, buf),
-            (ContactModel::Hooke, false) => forces_parallel::<HookeShape, false>(m, p, b, nl, buf),
-            (ContactModel::Hertz, true) => forces_parallel::<HertzShape, true>(m, p, b, nl, buf),
-            (ContactModel::Hertz, false) => forces_parallel::<HertzShape, false>(m, p, b, nl, buf),
+        let mono = self.mono.unwrap_or_default();
+        macro_rules! go {
+            ($s:ty, $fr:literal, $mo:literal) => {
+                forces_parallel::<$s, $fr, $mo>(m, &mono, p, b, nl, buf)
+            };
+        }
+        match (m.model, self.config.frictional(), self.mono.is_some()) {
+            (ContactModel::Hooke, true, true) => go!(HookeShape, true, true),
+            (ContactModel::Hooke, true, false) => go!(HookeShape, true, false),
+            (ContactModel::Hooke, false, true) => go!(HookeShape, false, true),
+            (ContactModel::Hooke, false, false) => go!(HookeShape, false, false),
+            (ContactModel::Hertz, true, true) => go!(HertzShape, true, true),
+            (ContactModel::Hertz, true, false) => go!(HertzShape, true, false),
+            (ContactModel::Hertz, false, true) => go!(HertzShape, false, true),
+            (ContactModel::Hertz, false, false) => go!(HertzShape, false, false),
         }
     }
 
@@ -520,9 +547,48 @@ impl Simulation {
 
 // ----- kernels ------------------------------------------------------------
 
+/// Reduced mass and radius when every sphere is the same.
+fn mono_of(p: &Particles) -> Option<Mono> {
+    let (r0, m0) = (*p.radius.first()?, *p.mass.first()?);
+    let same = p.radius.iter().all(|&r| r == r0) && p.mass.iter().all(|&m| m == m0);
+    // Same expressions as the general path, so the two agree to the last bit.
+    let (msum, radsum) = (m0 + m0, r0 + r0);
+    let inv = 1.0 / (msum * radsum);
+    same.then(|| Mono { meff: m0 * m0 * radsum * inv, reff: r0 * r0 * msum * inv })
+}
+
+/// Checks once per pass what the unchecked reads below rely on: every
+/// per-particle array has length n and every pair index is below n.
+fn assert_indexable(p: &Particles, nl: &NeighborList) {
+    let n = p.len();
+    assert!(
+        p.v.len() == n && p.w.len() == n && p.radius.len() == n && p.mass.len() == n && p.f.len() == n && p.torque.len() == n,
+        "particle arrays out of step"
+    );
+    assert!(nl.pi.len() == nl.pj.len() && (nl.history.is_empty() || nl.history.len() == nl.pj.len()));
+    assert!(nl.max_index() < n || nl.pj.is_empty(), "neighbour list refers to a particle that does not exist");
+}
+
+/// Unchecked element read.
+/// SAFETY: callers pass indices that `assert_indexable` has bounded.
 #[inline(always)]
-fn body(p: &Particles, i: usize) -> Body {
-    Body { x: p.x[i], v: p.v[i], w: p.w[i], r: p.radius[i], m: p.mass[i] }
+unsafe fn at<T: Copy>(a: &[T], i: usize) -> T {
+    debug_assert!(i < a.len());
+    unsafe { *a.get_unchecked(i) }
+}
+
+/// Unchecked element access for the scatter.
+/// SAFETY: as for `at`.
+#[inline(always)]
+unsafe fn at_mut<T>(a: &mut [T], i: usize) -> &mut T {
+    debug_assert!(i < a.len());
+    unsafe { a.get_unchecked_mut(i) }
+}
+
+/// SAFETY: `i < p.len()`, checked by `assert_indexable`.
+#[inline(always)]
+unsafe fn body(p: &Particles, i: usize) -> Body {
+    unsafe { Body { x: at(&p.x, i), v: at(&p.v, i), w: at(&p.w, i), r: at(&p.radius, i), m: at(&p.mass, i) } }
 }
 
 /// A touching pair found by the first sweep: pair index and separation.
@@ -546,34 +612,41 @@ fn sweep<const FR: bool, const OBS: bool>(
     hist: &mut [Vector],
     kt_lost: Real,
     out: &mut Vec<Touch>,
-) -> Real {
-    out.clear();
-    out.resize(pi.len(), Touch::default());
+) -> (usize, Real) {
+    // Grow only: re-zeroing 40 bytes a pair every step costs more than it saves.
+    if out.len() < pi.len() {
+        out.resize(pi.len(), Touch::default());
+    }
     let mut m = 0usize;
     let mut lost = 0.0;
+    let out = &mut out[..pi.len()];
     for o in 0..pi.len() {
-        let (i, j) = (pi[o] as usize, pj[o] as usize);
-        let (d, dvx) = bx.separation(p.x[i], p.x[j]);
-        let rs = p.radius[i] + p.radius[j];
-        let touching = d.length_squared() < rs * rs;
-        out[m] = Touch { k: o as u32, dvx, d };
-        m += touching as usize;
-        if FR && !touching {
-            let u = &mut hist[o];
-            if OBS {
-                lost += 0.5 * kt_lost * u.length_squared();
+        // SAFETY: o < pi.len() == pj.len() (== hist.len() with friction) and
+        // m <= o; particle indices bounded by `assert_indexable`.
+        unsafe {
+            let (i, j) = (at(pi, o) as usize, at(pj, o) as usize);
+            let (d, dvx) = bx.separation(at(&p.x, i), at(&p.x, j));
+            let rs = at(&p.radius, i) + at(&p.radius, j);
+            let touching = d.length_squared() < rs * rs;
+            *at_mut(out, m) = Touch { k: o as u32, dvx, d };
+            m += touching as usize;
+            if FR && !touching {
+                let u = at_mut(hist, o);
+                if OBS {
+                    lost += 0.5 * kt_lost * u.length_squared();
+                }
+                *u = Vector::ZERO;
             }
-            *u = Vector::ZERO;
         }
     }
-    out.truncate(m);
-    lost
+    (m, lost)
 }
 
 /// Serial pass: scatter each pair's force to both particles in ascending pair
 /// order; on observation steps also gather the virial and dissipation.
-fn forces_serial<S: Shape, const FR: bool, const OBS: bool>(
+fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     mat: &Material,
+    mono: &Mono,
     p: &mut Particles,
     bx: &ShearBox,
     nl: &mut NeighborList,
@@ -584,25 +657,31 @@ fn forces_serial<S: Shape, const FR: bool, const OBS: bool>(
     if FR {
         p.torque.iter_mut().for_each(|t| *t = Vector::ZERO);
     }
+    assert_indexable(p, nl);
     let kt_lost = if mat.model == ContactModel::Hooke { mat.kt } else { 0.0 };
-    let lost = sweep::<FR, OBS>(p, bx, &nl.pi, &nl.pj, &mut nl.history, kt_lost, scratch);
+    let (m, lost) = sweep::<FR, OBS>(p, bx, &nl.pi, &nl.pj, &mut nl.history, kt_lost, scratch);
     if OBS {
         sums.lost_energy += lost;
     }
     let mut max_ov: Real = 0.0;
     let mut dummy = Vector::ZERO;
-    for t in scratch.iter() {
+    for t in &scratch[..m] {
         let k = t.k as usize;
-        let (i, j) = (nl.pi[k] as usize, nl.pj[k] as usize);
-        let radsum = p.radius[i] + p.radius[j];
-        let hist = if FR { &mut nl.history[k] } else { &mut dummy };
-        let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), t.d, t.dvx, t.d.length_squared(), hist);
-        p.f[i] += pf.f;
-        p.f[j] -= pf.f;
-        if FR {
-            p.torque[i] -= pf.c * p.radius[i];
-            p.torque[j] -= pf.c * p.radius[j];
-        }
+        // SAFETY: k < pair count (it came from the sweep); i, j bounded by
+        // `assert_indexable`.
+        let (pf, extra, radsum) = unsafe {
+            let (i, j) = (at(&nl.pi, k) as usize, at(&nl.pj, k) as usize);
+            let (bi, bj) = (body(p, i), body(p, j));
+            let hist = if FR { at_mut(&mut nl.history, k) } else { &mut dummy };
+            let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, t.d, t.dvx, t.d.length_squared(), hist);
+            *at_mut(&mut p.f, i) += pf.f;
+            *at_mut(&mut p.f, j) -= pf.f;
+            if FR {
+                *at_mut(&mut p.torque, i) -= pf.c * bi.r;
+                *at_mut(&mut p.torque, j) -= pf.c * bj.r;
+            }
+            (pf, extra, bi.r + bj.r)
+        };
         let ov = extra.delta / radsum;
         max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
         if OBS {
@@ -619,13 +698,15 @@ fn forces_serial<S: Shape, const FR: bool, const OBS: bool>(
 
 /// Parallel pass: pair forces into `buf` in fixed-size chunks, then each
 /// particle gathers its pairs in ascending pair order (the scatter order).
-fn forces_parallel<S: Shape, const FR: bool>(
+fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     mat: &Material,
+    mono: &Mono,
     p: &mut Particles,
     bx: &ShearBox,
     nl: &mut NeighborList,
     buf: &mut Vec<PairForce>,
 ) -> Real {
+    assert_indexable(p, nl);
     let npairs = nl.pj.len();
     buf.resize(npairs, PairForce::default());
     let max_ov = {
@@ -634,16 +715,18 @@ fn forces_parallel<S: Shape, const FR: bool>(
         let work = |k0: usize, out: &mut [PairForce], hist: &mut [Vector]| -> Real {
             let k1 = k0 + out.len();
             let mut scratch = Vec::new();
-            sweep::<FR, false>(p, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, &mut scratch);
+            let (m, _) = sweep::<FR, false>(p, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, &mut scratch);
             out.iter_mut().for_each(|o| *o = PairForce::default());
             let mut max_ov: Real = 0.0;
             let mut dummy = Vector::ZERO;
-            for t in &scratch {
+            for t in &scratch[..m] {
                 let o = t.k as usize;
                 let (i, j) = (pi[k0 + o] as usize, pj[k0 + o] as usize);
                 let radsum = p.radius[i] + p.radius[j];
                 let h = if FR { &mut hist[o] } else { &mut dummy };
-                let (pf, extra) = pair_force::<S, FR>(mat, &body(p, i), &body(p, j), t.d, t.dvx, t.d.length_squared(), h);
+                // SAFETY: i, j bounded by `assert_indexable`.
+                let (bi, bj) = unsafe { (body(p, i), body(p, j)) };
+                let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, t.d, t.dvx, t.d.length_squared(), h);
                 out[o] = pf;
                 let ov = extra.delta / radsum;
                 max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
