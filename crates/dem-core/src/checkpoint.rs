@@ -129,6 +129,7 @@ fn write_config(w: &mut Writer, c: &SimConfig) {
     w.f64(c.max_overlap);
     w.u64(c.seed);
     w.u64(c.threads as u64);
+    w.u64(c.clamp_normal_force as u64);
 }
 
 fn read_config(r: &mut Reader) -> Result<SimConfig> {
@@ -169,6 +170,7 @@ fn read_config(r: &mut Reader) -> Result<SimConfig> {
         max_overlap: r.f64()?,
         seed: r.u64()?,
         threads: r.u64()? as usize,
+        clamp_normal_force: r.u64()? != 0,
     };
     c.validate().map_err(|e| DemError::Checkpoint(format!("stored configuration is invalid: {e}")))?;
     Ok(c)

@@ -76,6 +76,10 @@ pub struct SimConfig {
     pub seed: u64,
     /// Worker threads (0 = all cores). Never changes the answer.
     pub threads: usize,
+    /// Clamp the normal force at zero so the dashpot never pulls. Off by default
+    /// (Eq. 1 and LAMMPS do not clamp, and the paper's e(gamma_n) assumes no
+    /// clamp); on, Coulomb's law holds for impulses exactly (see the tests).
+    pub clamp_normal_force: bool,
 }
 
 impl Default for SimConfig {
@@ -100,6 +104,7 @@ impl Default for SimConfig {
             max_overlap: 0.3,
             seed: 1,
             threads: 1,
+            clamp_normal_force: false,
         }
     }
 }

@@ -23,6 +23,8 @@ pub struct Material {
     pub dt: Real,
     /// Restitution of the mean pair's (reference) collision.
     pub restitution: Real,
+    /// Clamp the normal force at zero (no dashpot pull while unloading).
+    pub clamp_normal: bool,
 }
 
 /// Integral 2 * int_0^1 dx / sqrt(1 - x^(5/2)) = 2 sqrt(pi) Gamma(7/5) / Gamma(9/10):
@@ -68,7 +70,7 @@ impl Material {
                 (gamma_n, t_c, e)
             }
         };
-        Ok(Material { model: c.contact, kn, kt, gamma_n, gamma_t: c.gamma_t, mu: c.mu, t_c, dt: c.dt_over_tc * t_c, restitution: e })
+        Ok(Material { model: c.contact, kn, kt, gamma_n, gamma_t: c.gamma_t, mu: c.mu, t_c, dt: c.dt_over_tc * t_c, restitution: e, clamp_normal: c.clamp_normal_force })
     }
 }
 
@@ -169,12 +171,19 @@ pub struct Body {
     pub m: Real,
 }
 
-/// Result of one touching pair: force on i (j gets minus it), and `c = n x F_t`
-/// so that torque_i = -r_i c and torque_j = -r_j c.
+/// Result of one touching pair: force on i (j gets minus it), `c = n x F_t`
+/// and half the overlap, so that torque_k = -(r_k - delta/2) c.
+///
+/// The lever arm r_k - delta/2 puts the contact point in the middle of the
+/// overlap (as LAMMPS's newer `granular` pair style does; `gran/*/history` uses
+/// r_k): the two lever arms then add up to the centre distance, the contact
+/// torques cancel the moment of the pair force, and angular momentum is
+/// conserved exactly.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PairForce {
     pub f: Vector,
     pub c: Vector,
+    pub half_delta: Real,
 }
 
 /// What an observation step wants from a pair besides the force.
@@ -218,9 +227,13 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
     let mut vrel = bi.v - bj.v;
     vrel.x += dvx;
     let vn_mag = vrel.dot(n);
-    // Normal force on i (Eq. 1): spring along n, dashpot against v_n. Not clamped:
-    // like Eq. 1 and LAMMPS, the dashpot may pull during unloading.
-    let fn_mag = f * (mat.kn * delta - mat.gamma_n * meff * vn_mag);
+    // Normal force on i (Eq. 1): spring along n, dashpot against v_n. By default
+    // not clamped: like Eq. 1 and LAMMPS, the dashpot may pull during unloading
+    // (that is what makes e = exp(-gamma pi / sqrt(4k/m - gamma^2)) exact).
+    let mut fn_mag = f * (mat.kn * delta - mat.gamma_n * meff * vn_mag);
+    if mat.clamp_normal && fn_mag < 0.0 {
+        fn_mag = 0.0;
+    }
     let mut force = n * fn_mag;
     let mut extra = PairExtra { delta, dashpot_power: f * mat.gamma_n * meff * vn_mag * vn_mag, slip_loss: 0.0 };
     let mut c = Vector::ZERO;
@@ -228,7 +241,8 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
     if FRICTION {
         // Velocity of i's contact point relative to j's: spins enter through
         // -(r_i w_i + r_j w_j) x n.
-        let vt = vrel - n * vn_mag - (bi.w * bi.r + bj.w * bj.r).cross(n);
+        let hd = 0.5 * delta;
+        let vt = vrel - n * vn_mag - (bi.w * (bi.r - hd) + bj.w * (bj.r - hd)).cross(n);
         // Keep the stored displacement in the current tangent plane as the
         // contact turns, by projection (as LAMMPS gran/*/history does). The
         // magnitude lost is O((rotation per step)^2) relative, below 1e-8 per
@@ -264,5 +278,5 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
         force += ft;
         c = n.cross(ft);
     }
-    (PairForce { f: force, c }, extra)
+    (PairForce { f: force, c, half_delta: 0.5 * delta }, extra)
 }

@@ -677,8 +677,8 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             *at_mut(&mut p.f, i) += pf.f;
             *at_mut(&mut p.f, j) -= pf.f;
             if FR {
-                *at_mut(&mut p.torque, i) -= pf.c * bi.r;
-                *at_mut(&mut p.torque, j) -= pf.c * bj.r;
+                *at_mut(&mut p.torque, i) -= pf.c * (bi.r - pf.half_delta);
+                *at_mut(&mut p.torque, j) -= pf.c * (bj.r - pf.half_delta);
             }
             (pf, extra, bi.r + bj.r)
         };
@@ -756,13 +756,13 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                 let pf = &buf[k as usize];
                 fi -= pf.f;
                 if FR {
-                    ti -= pf.c * radius[i];
+                    ti -= pf.c * (radius[i] - pf.half_delta);
                 }
             }
             for pf in &buf[rs[i] as usize..rs[i + 1] as usize] {
                 fi += pf.f;
                 if FR {
-                    ti -= pf.c * radius[i];
+                    ti -= pf.c * (radius[i] - pf.half_delta);
                 }
             }
             f[o] = fi;
