@@ -1,2 +1,71 @@
-"""jamrheo: DEM rheology of dense granular matter under homogeneous simple shear."""
+"""jamrheo: DEM rheology of dense granular matter under homogeneous simple shear.
+
+The engine (``dem-core``, Rust) runs soft frictional spheres in a Lees-Edwards
+box as in Chialvo, Sun & Sundaresan, PRE 85, 021305 (2012); this package wraps
+it (:class:`Simulation`), drives one state point to a measured steady state
+(:func:`shear`) and analyses the results (``stats``, ``homogeneity``, ``model``,
+``fitting``, ...).
+
+Exceptions (all raised by the engine are a :class:`JamrheoError`)::
+
+    Exception
+    └── JamrheoError
+        ├── InvalidParameterError (also ValueError)  .parameter .value .reason
+        ├── InvalidStateError     (also ValueError)  .parameter .reason
+        ├── SimulationError                          .step .cause
+        ├── CheckpointError
+        ├── JamrheoIOError        (also OSError)
+        └── EnginePanicError      (a bug in the engine; the Simulation is unusable)
+
+Warnings emitted by :func:`shear` derive from :class:`JamrheoWarning` (a
+``UserWarning``): :class:`OverlapWarning`, :class:`NotSteadyWarning`,
+:class:`InhomogeneousWarning`.
+"""
 from __future__ import annotations
+
+from ._core import (
+    CheckpointError,
+    EnginePanicError,
+    InvalidParameterError,
+    InvalidStateError,
+    JamrheoError,
+    JamrheoIOError,
+    Simulation,
+    SimulationError,
+    engine_version,
+)
+from ._core import __version__ as _core_version
+from .config import ShearConfig
+from .run import (
+    InhomogeneousWarning,
+    JamrheoWarning,
+    NotSteadyWarning,
+    OverlapWarning,
+    Progress,
+    ShearResult,
+    shear,
+)
+
+#: Version of the package (the wheel's version, compiled into the extension).
+__version__: str = _core_version
+
+__all__ = [
+    "__version__",
+    "engine_version",
+    "Simulation",
+    "ShearConfig",
+    "ShearResult",
+    "Progress",
+    "shear",
+    "JamrheoError",
+    "InvalidParameterError",
+    "InvalidStateError",
+    "SimulationError",
+    "CheckpointError",
+    "JamrheoIOError",
+    "EnginePanicError",
+    "JamrheoWarning",
+    "OverlapWarning",
+    "NotSteadyWarning",
+    "InhomogeneousWarning",
+]

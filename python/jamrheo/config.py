@@ -1,0 +1,177 @@
+"""One state point of a shear run: every engine parameter with the paper's defaults.
+
+:class:`ShearConfig` is a frozen dataclass validated on construction.  The
+domain checks are the engine's own (``_core.validate_config`` runs dem-core's
+``SimConfig::validate`` and derives the contact constants), so Python and Rust
+cannot disagree about what is valid; a bad value raises
+:class:`~jamrheo.InvalidParameterError` whose ``.parameter`` is the field name
+used here.  Two fields are named after the paper rather than the engine:
+
+==============  ===================  =========================================
+ShearConfig     engine (SimConfig)   meaning
+==============  ===================  =========================================
+``rate``        ``shear_rate``       imposed shear rate d v_x / d z
+``e``           ``restitution``      normal coefficient of restitution
+==============  ===================  =========================================
+
+Units: with the defaults d = rho_s = k_n = 1, so the dimensionless shear rate
+``gamma_hat = rate d / sqrt(k_n / (rho_s d))`` equals ``rate``.
+
+The box-size check (the box must be at least 3 cutoffs wide, i.e. roughly
+``n >= 60`` at phi = 0.6) needs the particles and happens when the
+:class:`~jamrheo.Simulation` is built; it raises the same error class with
+``parameter == "n"``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal, Mapping
+
+from . import _core
+from ._core import InvalidParameterError
+
+__all__ = ["ShearConfig", "ENGINE_NAMES", "invalid_parameter"]
+
+#: ShearConfig field -> engine keyword, where they differ.
+ENGINE_NAMES: dict[str, str] = {"rate": "shear_rate", "e": "restitution"}
+_FIELD_NAMES: dict[str, str] = {v: k for k, v in ENGINE_NAMES.items()}
+
+#: The paper's restitution coefficient, used when neither e nor gamma_n is given.
+DEFAULT_RESTITUTION = 0.7
+
+
+def invalid_parameter(parameter: str, value: Any, reason: str) -> InvalidParameterError:
+    """An :class:`InvalidParameterError` worded like the engine's own."""
+    err = InvalidParameterError(f"invalid parameter `{parameter}` = {value}: {reason}")
+    err.parameter = parameter
+    err.value = str(value)
+    err.reason = reason
+    return err
+
+
+def _renamed(err: InvalidParameterError) -> InvalidParameterError:
+    """The engine's error with the parameter spelled as a ShearConfig field."""
+    name = _FIELD_NAMES.get(err.parameter, err.parameter)
+    if name == err.parameter:
+        return err
+    return invalid_parameter(name, err.value, err.reason)
+
+
+@dataclass(frozen=True)
+class ShearConfig:
+    """Parameters of one sheared state point (defaults: the paper's scene, Sec. II).
+
+    ``e`` and ``gamma_n`` are two ways to set the normal damping; give at most
+    one.  With neither, ``e = 0.7``.  ``sample_interval = None`` lets
+    :func:`jamrheo.shear` choose about 200 samples per unit strain.
+    """
+
+    #: Number of spheres (paper: about 2000).
+    n: int = 2000
+    #: Solid volume fraction.
+    phi: float = 0.60
+    #: Interparticle friction coefficient.
+    mu: float = 0.5
+    #: Imposed shear rate (= gamma_hat with d = rho_s = k_n = 1).
+    rate: float = 1e-3
+    #: Normal force law: "hooke" (linear) or "hertz".
+    contact: Literal["hooke", "hertz"] = "hooke"
+    #: Normal restitution coefficient in (0, 1]; None when gamma_n is given.
+    e: float | None = None
+    #: Normal damping per unit effective mass, instead of e.
+    gamma_n: float | None = None
+    #: Tangential to normal stiffness (paper: 2/7).
+    kt_over_kn: float = 2.0 / 7.0
+    #: Tangential damping (paper: 0).
+    gamma_t: float = 0.0
+    #: Normal stiffness k_n.
+    kn: float = 1.0
+    #: Mean diameter d.
+    diameter: float = 1.0
+    #: Solid density rho_s.
+    density: float = 1.0
+    #: Relative half-width of the uniform diameter distribution (0 = monodisperse).
+    polydispersity: float = 0.0
+    #: Time step as a fraction of the binary collision time (paper: 1/50).
+    dt_over_tc: float = 1.0 / 50.0
+    #: Verlet skin, fraction of d.
+    skin: float = 0.1
+    #: Hertz only: overlap delta/d of the reference collision defining t_c and e.
+    hertz_ref_overlap: float = 0.01
+    #: Steps between samples; None = about 200 samples per unit strain.
+    sample_interval: int | None = None
+    #: A run stops with SimulationError when an overlap exceeds this fraction of d.
+    max_overlap: float = 0.3
+    #: Seed of the random initial packing.
+    seed: int = 1
+    #: Worker threads (0 = all cores); never changes the answer.
+    threads: int = 1
+    #: Derived contact constants (t_c, dt, gamma_n, ...), filled in by validation.
+    material: Mapping[str, Any] = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.e is None and self.gamma_n is None:
+            object.__setattr__(self, "e", DEFAULT_RESTITUTION)
+        elif self.e is not None and self.gamma_n is not None:
+            raise invalid_parameter("gamma_n", self.gamma_n, f"give either e (here {self.e}) or gamma_n, not both")
+        if isinstance(self.contact, str):
+            object.__setattr__(self, "contact", self.contact.lower())
+        try:
+            material = _core.validate_config(**self.engine_kwargs())
+        except InvalidParameterError as err:
+            raise _renamed(err) from None
+        object.__setattr__(self, "material", material)
+
+    # ----- conversions -----------------------------------------------------
+
+    def engine_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for :class:`jamrheo.Simulation`."""
+        out = {}
+        for f in dataclasses.fields(self):
+            if f.init:
+                out[ENGINE_NAMES.get(f.name, f.name)] = getattr(self, f.name)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field (JSON-ready)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ShearConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise TypeError."""
+        return cls(**d)
+
+    def replace(self, **changes: Any) -> ShearConfig:
+        """A copy with some fields changed.  Setting ``gamma_n`` alone clears ``e``
+        (and vice versa), so switching the damping form needs one keyword."""
+        if "gamma_n" in changes and changes["gamma_n"] is not None and "e" not in changes:
+            changes["e"] = None
+        if "e" in changes and changes["e"] is not None and "gamma_n" not in changes:
+            changes["gamma_n"] = None
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self) if f.init}
+        if unknown:
+            raise TypeError(f"ShearConfig has no parameter(s) {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    # ----- derived quantities ---------------------------------------------
+
+    @property
+    def dt(self) -> float:
+        """Time step."""
+        return float(self.material["dt"])
+
+    @property
+    def t_c(self) -> float:
+        """Binary collision time."""
+        return float(self.material["t_c"])
+
+    @property
+    def gamma_hat(self) -> float:
+        """Dimensionless shear rate ``rate d / sqrt(k_n / (rho_s d))`` (paper Sec. III)."""
+        return abs(self.rate) * self.diameter / math.sqrt(self.kn / (self.density * self.diameter))
+
+    def steps_per_strain(self) -> float:
+        """Time steps per unit shear strain at this rate (inf at rate 0)."""
+        return math.inf if self.rate == 0 else 1.0 / (abs(self.rate) * self.dt)

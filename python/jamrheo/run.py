@@ -1,0 +1,435 @@
+"""Run one state point to steady state and measure it: :func:`shear`.
+
+Procedure
+---------
+1. Build a :class:`~jamrheo.Simulation` from a :class:`~jamrheo.ShearConfig`
+   (random packing at phi, linear streaming profile).  Unless the config fixes
+   ``sample_interval``, sample about :data:`SAMPLES_PER_STRAIN` times per unit
+   strain (every 154 steps at rate 1e-3, every 15 at 1e-2).
+2. Shear in chunks of ``chunk_strain`` (default 0.5).  After each chunk,
+   :func:`jamrheo.stats.assess` looks at the whole p(t) and tau(t) series:
+   MSER-5 finds the end of the start-up transient from the data, blocking
+   gives the standard errors of the steady part, and the verdict requires
+   enough effective samples for those errors to be trusted.
+3. Stop as soon as ``strain >= min_strain`` and the relative standard errors
+   of p and tau are both <= ``rel_err`` (default 2 %), or at ``max_strain``
+   (then :class:`NotSteadyWarning`).  So no run does more work than its
+   answer needs.
+4. Measure the steady part (everything after the common transient cut) and
+   check the final snapshot for shear banding, density clustering and
+   crystallisation (:func:`jamrheo.homogeneity.check_homogeneity`).
+
+Cost and default caps
+---------------------
+At rate 1e-3 one unit of strain is ~31 000 steps; N = 2000 at phi = 0.6 runs
+~4 000 steps/s on one thread, i.e. ~8 s per unit strain.  The paper's default
+point (phi = 0.60, mu = 0.5, rate = 1e-3) meets 2 % after a strain of about 8
+(~75 s).  The default cap :data:`DEFAULT_MAX_STRAIN` = 20 bounds a default run
+at ~3 minutes; lower rates cost proportionally more per unit strain, so pass a
+smaller ``max_strain`` (or ``max_wall_s``) there.  :data:`DEFAULT_MIN_STRAIN`
+= 2 keeps the sequential stopping rule from accepting an early lucky stretch.
+
+Warnings
+--------
+All derive from :class:`JamrheoWarning` (a ``UserWarning``) and are also listed
+in :attr:`ShearResult.warnings`:
+
+* :class:`OverlapWarning` -- mean overlap delta/d above 0.07, outside the
+  range where the paper trusts the soft-sphere model (Sec. II).
+* :class:`NotSteadyWarning` -- the error target was not met within the cap.
+* :class:`InhomogeneousWarning` -- banding, clustering or Q6 above its
+  threshold in the final snapshot (see :mod:`jamrheo.homogeneity`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from . import _core, homogeneity, stats
+from .config import ShearConfig, invalid_parameter
+
+__all__ = [
+    "JamrheoWarning",
+    "OverlapWarning",
+    "NotSteadyWarning",
+    "InhomogeneousWarning",
+    "Progress",
+    "ShearResult",
+    "shear",
+    "SAMPLES_PER_STRAIN",
+    "DEFAULT_MAX_STRAIN",
+    "DEFAULT_MIN_STRAIN",
+    "DEFAULT_CHUNK_STRAIN",
+    "MAX_MEAN_OVERLAP",
+]
+
+#: Target number of samples per unit strain when the config does not fix it.
+SAMPLES_PER_STRAIN = 200
+DEFAULT_MAX_STRAIN = 20.0
+DEFAULT_MIN_STRAIN = 2.0
+DEFAULT_CHUNK_STRAIN = 0.5
+#: Largest mean overlap delta/d the paper considers valid (Sec. II).
+MAX_MEAN_OVERLAP = 0.07
+
+
+class JamrheoWarning(UserWarning):
+    """Base class of the warnings of a shear run."""
+
+
+class OverlapWarning(JamrheoWarning):
+    """Mean overlap delta/d above MAX_MEAN_OVERLAP: particles too soft for the model."""
+
+
+class NotSteadyWarning(JamrheoWarning):
+    """No converged steady state within the strain cap."""
+
+
+class InhomogeneousWarning(JamrheoWarning):
+    """Shear banding, density clustering or crystallisation in the final state."""
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Passed to the ``progress`` callback after each chunk."""
+
+    strain: float
+    max_strain: float
+    steps: int
+    wall_s: float
+    #: Current steady-state estimates (NaN before the first assessment).
+    p: float
+    p_rel_err: float
+    tau: float
+    tau_rel_err: float
+    transient_strain: float
+    converged: bool
+
+    @property
+    def fraction(self) -> float:
+        """Fraction of the strain cap done."""
+        return min(1.0, self.strain / self.max_strain) if self.max_strain > 0 else 1.0
+
+
+#: Series kept in the result (Fig. 3 of the paper: p(t) and Z(t)).
+SERIES_KEYS = ("strain", "p", "tau", "z")
+
+
+@dataclass(frozen=True, eq=False)
+class ShearResult:
+    """Steady-state measurement of one state point.
+
+    Means are over the steady part (samples after the transient cut); each
+    ``*_err`` is the blocking standard error of that mean (``eta_err`` by the
+    delta method including the tau-p correlation).
+    """
+
+    config: ShearConfig
+    #: Mean stress tensor (3x3, Eq. 3, compression positive) and its errors.
+    stress: np.ndarray
+    stress_err: np.ndarray
+    p: float
+    p_err: float
+    tau: float
+    tau_err: float
+    eta: float
+    eta_err: float
+    #: Coordination number 2 N_c / N.
+    z: float
+    z_err: float
+    #: I = rate d / sqrt(p / rho_s).
+    inertial_number: float
+    inertial_number_err: float
+    #: rate d / sqrt(k_n / (rho_s d)).
+    gamma_hat: float
+    #: Temporal std of p over the steady part, over its mean (Fig. 3b).
+    sigma_p_over_p: float
+    mean_overlap: float
+    mean_overlap_err: float
+    #: Largest overlap seen in the steady part.
+    max_overlap: float
+    #: Fluctuation kinetic energy per particle.
+    ke_fluct: float
+    ke_fluct_err: float
+    #: Integrated autocorrelation times of p and tau, in units of strain.
+    p_tau_int_strain: float
+    tau_tau_int_strain: float
+    #: Time series (strain, p, tau, z) of the whole run, transient included.
+    series: Mapping[str, np.ndarray] = field(repr=False)
+    #: Strain at which the steady part starts (transient cut, from the data).
+    transient_strain: float
+    #: Samples in the steady part.
+    n_steady: int
+    converged: bool
+    #: Why the error target was not met (empty when converged).
+    reasons: tuple[str, ...]
+    #: Total strain, steps and wall time of the run.
+    strain: float
+    steps: int
+    wall_s: float
+    particle_steps_per_s: float
+    sample_interval: int
+    stage_times: Mapping[str, float]
+    neighbor_rebuilds: int
+    #: Homogeneity of the final snapshot.
+    banding_index: float
+    clustering_index: float
+    q6: float
+    q6_local: float
+    homogeneous: bool
+    #: Messages of every warning emitted.
+    warnings: tuple[str, ...]
+    engine_version: str
+
+    # ----- serialisation ---------------------------------------------------
+
+    def summary(self) -> dict[str, Any]:
+        """Flat dict of the configuration and every scalar result (no series)."""
+        out: dict[str, Any] = dict(self.config.to_dict())
+        for f in dataclasses.fields(self):
+            if f.name in ("config", "series", "stress", "stress_err", "stage_times"):
+                continue
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        out["stress"] = np.asarray(self.stress).tolist()
+        out["stress_err"] = np.asarray(self.stress_err).tolist()
+        out["stage_times"] = dict(self.stage_times)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """Everything, JSON-ready (arrays as lists, config as a dict)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name == "config":
+                v = self.config.to_dict()
+            elif f.name == "series":
+                v = {k: np.asarray(a).tolist() for k, a in self.series.items()}
+            elif isinstance(v, np.ndarray):
+                v = v.tolist()
+            elif isinstance(v, tuple):
+                v = list(v)
+            elif isinstance(v, Mapping):
+                v = dict(v)
+            out[f.name] = v
+        return out
+
+    def to_json(self, **kwargs: Any) -> str:
+        """JSON text of :meth:`to_dict` (non-finite numbers as NaN/Infinity)."""
+        return json.dumps(self.to_dict(), **kwargs)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ShearResult:
+        kw = dict(d)
+        kw["config"] = ShearConfig.from_dict(kw["config"])
+        kw["stress"] = np.asarray(kw["stress"], dtype=float)
+        kw["stress_err"] = np.asarray(kw["stress_err"], dtype=float)
+        kw["series"] = {k: np.asarray(v, dtype=float) for k, v in kw["series"].items()}
+        kw["reasons"] = tuple(kw["reasons"])
+        kw["warnings"] = tuple(kw["warnings"])
+        return cls(**kw)
+
+    @classmethod
+    def from_json(cls, text: str) -> ShearResult:
+        return cls.from_dict(json.loads(text))
+
+
+# --------------------------------------------------------------------------
+# the driver
+
+
+def _auto_interval(cfg: ShearConfig) -> int:
+    return max(1, int(cfg.steps_per_strain() // SAMPLES_PER_STRAIN))
+
+
+def _positive(name: str, v: float | None, default: float) -> float:
+    x = default if v is None else v
+    if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
+        raise invalid_parameter(name, x, "must be a positive finite number")
+    return float(x)
+
+
+def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> stats.SteadyState:
+    series = {"p": samples["p"], "tau": samples["tau"]}
+    if extra:
+        series.update(z=samples["z"], mean_overlap=samples["mean_overlap"], ke_fluct=samples["ke_fluct"])
+        s = samples["stress"]
+        for a in range(3):
+            for b in range(3):
+                series[f"s{a}{b}"] = s[:, a, b]
+    return stats.assess(series, rel_err_target=rel_err)
+
+
+def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strain: float | None = None,
+          min_strain: float | None = None, chunk_strain: float | None = None,
+          max_wall_s: float | None = None, progress: Callable[[Progress], None] | None = None,
+          checkpoint: str | Path | None = None, **overrides: Any) -> ShearResult:
+    """Shear one state point until p and tau are known to ``rel_err`` and measure it.
+
+    Parameters
+    ----------
+    config
+        The state point; ``None`` means the paper's default scene.  Keyword
+        ``overrides`` (any :class:`ShearConfig` field, e.g. ``phi=0.58``)
+        are applied on top.
+    rel_err
+        Target relative standard error of p and tau (default 2 %).
+    max_strain, min_strain, chunk_strain
+        Strain cap (default 20), minimum strain before stopping (default 2,
+        at most the cap) and strain between two convergence checks (0.5).
+    max_wall_s
+        Optional wall-time cap (seconds), checked between chunks.
+    progress
+        Called with a :class:`Progress` after every chunk.
+    checkpoint
+        If given, the final state is saved there (also when interrupted).
+
+    Raises :class:`~jamrheo.InvalidParameterError` for a bad parameter,
+    :class:`~jamrheo.SimulationError` if the run blows up, and lets
+    ``KeyboardInterrupt`` through (the checkpoint, if any, saved first).
+    """
+    cfg = config if config is not None else ShearConfig()
+    if overrides:
+        cfg = cfg.replace(**overrides)
+    if cfg.rate == 0:
+        raise invalid_parameter("rate", cfg.rate, "shear() needs a non-zero shear rate")
+    if not (isinstance(rel_err, (int, float)) and 0 < rel_err < 1):
+        raise invalid_parameter("rel_err", rel_err, "must lie in (0, 1)")
+    cap = _positive("max_strain", max_strain, DEFAULT_MAX_STRAIN)
+    least = min(_positive("min_strain", min_strain, DEFAULT_MIN_STRAIN), cap)
+    chunk = _positive("chunk_strain", chunk_strain, DEFAULT_CHUNK_STRAIN)
+    wall_cap = math.inf if max_wall_s is None else _positive("max_wall_s", max_wall_s, 1.0)
+
+    kwargs = cfg.engine_kwargs()
+    interval = cfg.sample_interval if cfg.sample_interval is not None else _auto_interval(cfg)
+    kwargs["sample_interval"] = interval
+
+    t0 = time.perf_counter()
+    sim = _core.Simulation(**kwargs)
+    steps = 0
+    verdict: stats.SteadyState | None = None
+    try:
+        while True:
+            todo = min(chunk, cap - sim.strain)
+            steps += sim.run_strain(todo) if todo > 0 else 0
+            done = sim.strain >= cap * (1 - 1e-9) or todo <= 0
+            samples = sim.samples
+            if samples["p"].size >= 2:
+                verdict = _assess(samples, rel_err, extra=False)
+            wall = time.perf_counter() - t0
+            if progress is not None:
+                progress(_progress(sim.strain, cap, steps, wall, verdict, samples))
+            if verdict is not None and verdict.converged and sim.strain >= least * (1 - 1e-9):
+                break
+            if done or wall >= wall_cap:
+                break
+    except KeyboardInterrupt:
+        if checkpoint is not None:
+            sim.save_checkpoint(checkpoint)
+        raise
+    wall = time.perf_counter() - t0
+    if checkpoint is not None:
+        sim.save_checkpoint(checkpoint)
+    return _measure(cfg, sim, rel_err, steps, wall, interval)
+
+
+def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.SteadyState | None,
+              samples: Mapping[str, np.ndarray]) -> Progress:
+    nan = math.nan
+    if v is None:
+        return Progress(strain, cap, steps, wall, nan, nan, nan, nan, nan, False)
+    return Progress(strain, cap, steps, wall, v["p"].mean, v["p"].rel_err, v["tau"].mean, v["tau"].rel_err,
+                    float(samples["strain"][v.start]), v.converged)
+
+
+def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int, wall: float,
+             interval: int) -> ShearResult:
+    samples = sim.samples
+    if samples["p"].size < 2:
+        raise invalid_parameter("max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval")
+    v = _assess(samples, rel_err, extra=True)
+    start = v.start
+    o = v.observables
+    p, p_err = o["p"].mean, o["p"].se
+    tau, tau_err = o["tau"].mean, o["tau"].se
+    eta = v.eta.mean if v.eta is not None else math.nan
+    eta_err = v.eta.se if v.eta is not None else math.nan
+    stress = np.array([[o[f"s{a}{b}"].mean for b in range(3)] for a in range(3)])
+    stress_err = np.array([[o[f"s{a}{b}"].se for b in range(3)] for a in range(3)])
+    rate = abs(cfg.rate)
+    if p > 0:
+        inertial = rate * cfg.diameter / math.sqrt(p / cfg.density)
+        inertial_err = 0.5 * inertial * p_err / p
+    else:
+        inertial, inertial_err = math.inf, math.nan
+    p_steady = samples["p"][start:]
+    sigma_p = float(np.std(p_steady) / p) if p != 0 else math.nan
+    dstrain = rate * sim.dt * interval
+
+    msgs: list[str] = []
+    pending: list[tuple[str, type[JamrheoWarning]]] = []
+    if o["mean_overlap"].mean > MAX_MEAN_OVERLAP:
+        pending.append((f"mean overlap delta/d = {o['mean_overlap'].mean:.3g} exceeds {MAX_MEAN_OVERLAP}: "
+                        "outside the soft-sphere model's validity (paper Sec. II)", OverlapWarning))
+    if not v.converged:
+        pending.append((f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: "
+                        + "; ".join(v.reasons), NotSteadyWarning))
+    h = homogeneity.check_homogeneity(sim.positions, sim.velocities, sim.diameters, sim.box, sim.offset,
+                                      sim.shear_rate)
+    if not h.ok:
+        pending.append(("flow not homogeneous: " + "; ".join(h.warnings), InhomogeneousWarning))
+    for msg, cls in pending:
+        msgs.append(msg)
+        warnings.warn(msg, cls, stacklevel=3)
+
+    series = {"strain": samples["strain"], "p": samples["p"], "tau": samples["tau"], "z": samples["z"]}
+    return ShearResult(
+        config=cfg,
+        stress=stress,
+        stress_err=stress_err,
+        p=p,
+        p_err=p_err,
+        tau=tau,
+        tau_err=tau_err,
+        eta=eta,
+        eta_err=eta_err,
+        z=o["z"].mean,
+        z_err=o["z"].se,
+        inertial_number=inertial,
+        inertial_number_err=inertial_err,
+        gamma_hat=cfg.gamma_hat,
+        sigma_p_over_p=sigma_p,
+        mean_overlap=o["mean_overlap"].mean,
+        mean_overlap_err=o["mean_overlap"].se,
+        max_overlap=float(samples["max_overlap"][start:].max()),
+        ke_fluct=o["ke_fluct"].mean,
+        ke_fluct_err=o["ke_fluct"].se,
+        p_tau_int_strain=o["p"].tau_int * dstrain,
+        tau_tau_int_strain=o["tau"].tau_int * dstrain,
+        series=series,
+        transient_strain=float(samples["strain"][start]),
+        n_steady=int(o["p"].n),
+        converged=v.converged,
+        reasons=v.reasons,
+        strain=sim.strain,
+        steps=steps,
+        wall_s=wall,
+        particle_steps_per_s=cfg.n * steps / wall if wall > 0 else math.nan,
+        sample_interval=interval,
+        stage_times=sim.stage_times,
+        neighbor_rebuilds=sim.neighbor_rebuilds,
+        banding_index=h.banding_index,
+        clustering_index=h.clustering_index,
+        q6=h.q6,
+        q6_local=h.q6_local,
+        homogeneous=h.ok,
+        warnings=tuple(msgs),
+        engine_version=_core.engine_version(),
+    )
