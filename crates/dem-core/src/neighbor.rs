@@ -50,10 +50,15 @@ struct CellGrid {
 
 impl CellGrid {
     fn build(p: &Particles, bx: &ShearBox, cutoff: Real) -> Self {
+        // Cells at least the cutoff wide, but no more cells than particles: in a
+        // dilute gas, cutoff-sized cells would make the grid itself the cost.
+        let ncap = p.len().max(27) as Real;
+        let dense = bx.l.x * bx.l.y * bx.l.z / (cutoff * cutoff * cutoff);
+        let cell = if dense > ncap { cutoff * (dense / ncap).cbrt() } else { cutoff };
         let n = [
-            ((bx.l.x / cutoff).floor() as usize).max(1),
-            ((bx.l.y / cutoff).floor() as usize).max(1),
-            ((bx.l.z / cutoff).floor() as usize).max(1),
+            ((bx.l.x / cell).floor() as usize).max(1),
+            ((bx.l.y / cell).floor() as usize).max(1),
+            ((bx.l.z / cell).floor() as usize).max(1),
         ];
         let size = Vector::new(bx.l.x / n[0] as Real, bx.l.y / n[1] as Real, bx.l.z / n[2] as Real);
         let ncell = n[0] * n[1] * n[2];
