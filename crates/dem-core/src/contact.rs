@@ -267,7 +267,11 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
             } else {
                 Vector::ZERO
             };
-            extra.slip_loss = 0.5 * mat.kt * f * (u.length_squared() - unew.length_squared()).max(0.0);
+            // Energy the cap removes from the spring, less the 1/2 k_t |v_t dt|^2
+            // that the trial increment adds and the force never delivered: in
+            // steady sliding this leaves exactly |F_t| |v_t| dt.
+            let inc = vt * mat.dt;
+            extra.slip_loss = 0.5 * mat.kt * f * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(0.0);
             u = unew;
             ftc
         } else {
