@@ -313,22 +313,29 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
 
     t0 = time.perf_counter()
     sim = _core.Simulation(**kwargs)
+    # Work in whole steps: a strain cap that is not a multiple of the chunk
+    # must still end, and end exactly at the cap.
+    cap_steps = max(1, sim.steps_for_strain(cap))
+    least_steps = sim.steps_for_strain(least)
+    chunk_steps = max(1, sim.steps_for_strain(chunk))
     steps = 0
     verdict: stats.SteadyState | None = None
     try:
-        while True:
-            todo = min(chunk, cap - sim.strain)
-            steps += sim.run_strain(todo) if todo > 0 else 0
-            done = sim.strain >= cap * (1 - 1e-9) or todo <= 0
+        while steps < cap_steps:
+            k = min(chunk_steps, cap_steps - steps)
+            if cap_steps - steps - k < chunk_steps // 4:  # no sliver of a last chunk
+                k = cap_steps - steps
+            sim.run(k)
+            steps += k
             samples = sim.samples
             if samples["p"].size >= 2:
                 verdict = _assess(samples, rel_err, extra=False)
             wall = time.perf_counter() - t0
             if progress is not None:
                 progress(_progress(sim.strain, cap, steps, wall, verdict, samples))
-            if verdict is not None and verdict.converged and sim.strain >= least * (1 - 1e-9):
+            if verdict is not None and verdict.converged and steps >= least_steps:
                 break
-            if done or wall >= wall_cap:
+            if wall >= wall_cap:
                 break
     except KeyboardInterrupt:
         if checkpoint is not None:
