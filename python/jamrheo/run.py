@@ -222,16 +222,18 @@ class ShearResult:
         return out
 
     def to_json(self, **kwargs: Any) -> str:
-        """JSON text of :meth:`to_dict` (non-finite numbers as NaN/Infinity)."""
-        return json.dumps(self.to_dict(), **kwargs)
+        """Strict JSON text of :meth:`to_dict` (non-finite numbers as null)."""
+        return json.dumps(_json_safe(self.to_dict()), allow_nan=False, **kwargs)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ShearResult:
-        kw = dict(d)
+        # null stands for a non-finite number (see to_json)
+        kw = {k: (math.nan if v is None else v) for k, v in d.items()}
         kw["config"] = ShearConfig.from_dict(kw["config"])
         kw["stress"] = np.asarray(kw["stress"], dtype=float)
         kw["stress_err"] = np.asarray(kw["stress_err"], dtype=float)
-        kw["series"] = {k: np.asarray(v, dtype=float) for k, v in kw["series"].items()}
+        kw["series"] = {k: np.asarray([math.nan if x is None else x for x in v], dtype=float)
+                        for k, v in kw["series"].items()}
         kw["reasons"] = tuple(kw["reasons"])
         kw["warnings"] = tuple(kw["warnings"])
         return cls(**kw)
@@ -239,6 +241,17 @@ class ShearResult:
     @classmethod
     def from_json(cls, text: str) -> ShearResult:
         return cls.from_dict(json.loads(text))
+
+
+def _json_safe(x: Any) -> Any:
+    """NaN/inf -> None, recursively (strict JSON)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
 
 
 # --------------------------------------------------------------------------
