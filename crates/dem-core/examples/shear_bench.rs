@@ -59,9 +59,25 @@ fn main() {
     let st = sim.stage_times();
     let s = sim.samples();
     let tail = &s[s.len() / 2..];
-    let mean = |f: &dyn Fn(&dem_core::Sample) -> f64| tail.iter().map(f).sum::<f64>() / tail.len().max(1) as f64;
-    println!("n={} phi={} mu={} rate={} contact={} threads={} dt={:.5} t_c={:.5}", c.n, c.phi, c.mu, c.shear_rate, c.contact.name(), c.threads, sim.dt(), sim.collision_time());
-    println!("prep_s={prep:.2} shear_s={wall:.3} steps={steps} rebuilds={} pairs={}", sim.neighbor_list().rebuilds, sim.neighbor_list().len());
+    let mean = |f: &dyn Fn(&dem_core::Sample) -> f64| {
+        tail.iter().map(f).sum::<f64>() / tail.len().max(1) as f64
+    };
+    println!(
+        "n={} phi={} mu={} rate={} contact={} threads={} dt={:.5} t_c={:.5}",
+        c.n,
+        c.phi,
+        c.mu,
+        c.shear_rate,
+        c.contact.name(),
+        c.threads,
+        sim.dt(),
+        sim.collision_time()
+    );
+    println!(
+        "prep_s={prep:.2} shear_s={wall:.3} steps={steps} rebuilds={} pairs={}",
+        sim.neighbor_list().rebuilds,
+        sim.neighbor_list().len()
+    );
     println!(
         "stage_s: forces={:.3} neighbors={:.3} integrate={:.3} observe={:.3}",
         st.forces.as_secs_f64(),
@@ -69,15 +85,33 @@ fn main() {
         st.integrate.as_secs_f64(),
         st.observe.as_secs_f64()
     );
-    println!("second-half means: p={:.4e} tau={:.4e} Z={:.3} overlap={:.4e}", mean(&|x| x.p), mean(&|x| x.tau), mean(&|x| x.z), mean(&|x| x.mean_overlap));
+    println!(
+        "second-half means: p={:.4e} tau={:.4e} Z={:.3} overlap={:.4e}",
+        mean(&|x| x.p),
+        mean(&|x| x.tau),
+        mean(&|x| x.z),
+        mean(&|x| x.mean_overlap)
+    );
     if let (Some(a), Some(b)) = (rss0, rss_kib()) {
-        println!("rss_kib={} bytes_per_particle={:.0}", b.max(a), b.max(a) as f64 * 1024.0 / c.n as f64);
+        println!(
+            "rss_kib={} bytes_per_particle={:.0}",
+            b.max(a),
+            b.max(a) as f64 * 1024.0 / c.n as f64
+        );
     }
-    println!("particle_steps_per_s={:.0}", c.n as f64 * steps as f64 / wall);
+    println!(
+        "particle_steps_per_s={:.0}",
+        c.n as f64 * steps as f64 / wall
+    );
 }
 
 /// Resident set size from /proc (Linux); None elsewhere.
 fn rss_kib() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
 }

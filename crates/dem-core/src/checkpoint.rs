@@ -72,24 +72,34 @@ impl Reader<'_> {
         Ok(s)
     }
     fn u64(&mut self) -> Result<u64> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap_or([0; 8])))
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().unwrap_or([0; 8]),
+        ))
     }
     fn f64(&mut self) -> Result<Real> {
-        Ok(f64::from_le_bytes(self.take(8)?.try_into().unwrap_or([0; 8])))
+        Ok(f64::from_le_bytes(
+            self.take(8)?.try_into().unwrap_or([0; 8]),
+        ))
     }
     fn len(&mut self, max: usize) -> Result<usize> {
         let n = self.u64()? as usize;
         if n > max {
-            return Err(DemError::Checkpoint(format!("array length {n} exceeds the {max} the file can hold")));
+            return Err(DemError::Checkpoint(format!(
+                "array length {n} exceeds the {max} the file can hold"
+            )));
         }
         Ok(n)
     }
     fn vecs(&mut self, expect: usize) -> Result<Vec<Vector>> {
         let n = self.len(self.b.len() / 24)?;
         if n != expect {
-            return Err(DemError::Checkpoint(format!("array of {n} vectors, expected {expect}")));
+            return Err(DemError::Checkpoint(format!(
+                "array of {n} vectors, expected {expect}"
+            )));
         }
-        (0..n).map(|_| Ok(Vector::new(self.f64()?, self.f64()?, self.f64()?))).collect()
+        (0..n)
+            .map(|_| Ok(Vector::new(self.f64()?, self.f64()?, self.f64()?)))
+            .collect()
     }
     fn reals(&mut self) -> Result<Vec<Real>> {
         let n = self.len(self.b.len() / 8)?;
@@ -141,7 +151,11 @@ fn read_config(r: &mut Reader) -> Result<SimConfig> {
     let contact = match r.u64()? {
         0 => ContactModel::Hooke,
         1 => ContactModel::Hertz,
-        k => return Err(DemError::Checkpoint(format!("unknown contact model tag {k}"))),
+        k => {
+            return Err(DemError::Checkpoint(format!(
+                "unknown contact model tag {k}"
+            )))
+        }
     };
     let kn = r.f64()?;
     let kt_over_kn = r.f64()?;
@@ -172,7 +186,8 @@ fn read_config(r: &mut Reader) -> Result<SimConfig> {
         threads: r.u64()? as usize,
         clamp_normal_force: r.u64()? != 0,
     };
-    c.validate().map_err(|e| DemError::Checkpoint(format!("stored configuration is invalid: {e}")))?;
+    c.validate()
+        .map_err(|e| DemError::Checkpoint(format!("stored configuration is invalid: {e}")))?;
     Ok(c)
 }
 
@@ -220,23 +235,33 @@ impl Simulation {
 
     pub fn from_checkpoint_bytes(bytes: &[u8]) -> Result<Self> {
         if bytes.len() < 8 || &bytes[..8] != MAGIC {
-            return Err(DemError::Checkpoint("not a jamrheo checkpoint (bad magic)".into()));
+            return Err(DemError::Checkpoint(
+                "not a jamrheo checkpoint (bad magic)".into(),
+            ));
         }
         if bytes.len() < 20 {
             return Err(DemError::Checkpoint("truncated header".into()));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or([0; 4]));
         if version != VERSION {
-            return Err(DemError::Checkpoint(format!("format version {version}, this build reads {VERSION}")));
+            return Err(DemError::Checkpoint(format!(
+                "format version {version}, this build reads {VERSION}"
+            )));
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap_or([0; 8])) as usize;
         if bytes.len() != 20usize.saturating_add(len).saturating_add(8) {
-            return Err(DemError::Checkpoint(format!("truncated or padded: {} bytes, header says {}", bytes.len(), len + 28)));
+            return Err(DemError::Checkpoint(format!(
+                "truncated or padded: {} bytes, header says {}",
+                bytes.len(),
+                len + 28
+            )));
         }
         let payload = &bytes[20..20 + len];
         let stored = u64::from_le_bytes(bytes[20 + len..].try_into().unwrap_or([0; 8]));
         if stored != fnv1a(payload) {
-            return Err(DemError::Checkpoint("checksum mismatch: the file is corrupted".into()));
+            return Err(DemError::Checkpoint(
+                "checksum mismatch: the file is corrupted".into(),
+            ));
         }
         let mut r = Reader { b: payload, pos: 0 };
         let config = read_config(&mut r)?;
@@ -248,7 +273,9 @@ impl Simulation {
         let offset = r.f64()?;
         let diameters = r.reals()?;
         if diameters.len() != config.n || diameters.iter().any(|d| !(*d > 0.0 && d.is_finite())) {
-            return Err(DemError::Checkpoint("particle diameters do not match the configuration".into()));
+            return Err(DemError::Checkpoint(
+                "particle diameters do not match the configuration".into(),
+            ));
         }
         let mut p = Particles::new(&diameters, config.density);
         let n = config.n;
@@ -263,21 +290,41 @@ impl Simulation {
             let ij = r.u64()?;
             let (i, j) = ((ij >> 32) as u32, ij as u32);
             if i as usize >= n || j as usize >= n || i >= j {
-                return Err(DemError::Checkpoint(format!("history for an impossible pair ({i}, {j})")));
+                return Err(DemError::Checkpoint(format!(
+                    "history for an impossible pair ({i}, {j})"
+                )));
             }
             hist.push((i, j, Vector::new(r.f64()?, r.f64()?, r.f64()?)));
         }
         let ns = r.len(payload.len() / (8 * Sample::ROW_LEN))?;
         let mut samples = Vec::with_capacity(ns);
         for _ in 0..ns {
-            let row: Vec<Real> = (0..Sample::ROW_LEN).map(|_| r.f64()).collect::<Result<_>>()?;
-            samples.push(Sample::from_row(&row).ok_or_else(|| DemError::Checkpoint("bad sample row".into()))?);
+            let row: Vec<Real> = (0..Sample::ROW_LEN)
+                .map(|_| r.f64())
+                .collect::<Result<_>>()?;
+            samples.push(
+                Sample::from_row(&row)
+                    .ok_or_else(|| DemError::Checkpoint("bad sample row".into()))?,
+            );
         }
         if r.pos != payload.len() {
             return Err(DemError::Checkpoint("trailing bytes in payload".into()));
         }
-        let bx = ShearBox { l, rate: config.shear_rate, offset };
-        Simulation::assemble(config, material, p, bx, step, time, strain, Some((f, torque, hist, offset, samples)))
+        let bx = ShearBox {
+            l,
+            rate: config.shear_rate,
+            offset,
+        };
+        Simulation::assemble(
+            config,
+            material,
+            p,
+            bx,
+            step,
+            time,
+            strain,
+            Some((f, torque, hist, offset, samples)),
+        )
     }
 
     pub fn save_checkpoint(&self, path: impl AsRef<Path>) -> Result<()> {

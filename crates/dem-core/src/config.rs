@@ -131,7 +131,11 @@ impl SimConfig {
             return Err(DemError::param("n", self.n, "need at least 2 particles"));
         }
         if self.n > u32::MAX as usize / 2 {
-            return Err(DemError::param("n", self.n, "too many particles for 32-bit indices"));
+            return Err(DemError::param(
+                "n",
+                self.n,
+                "too many particles for 32-bit indices",
+            ));
         }
         let phi = finite("phi", self.phi)?;
         if !(phi > 0.0 && phi < 0.74) {
@@ -139,20 +143,36 @@ impl SimConfig {
         }
         let w = finite("polydispersity", self.polydispersity)?;
         if !(0.0..=0.5).contains(&w) {
-            return Err(DemError::param("polydispersity", w, "relative half-width must lie in [0, 0.5]"));
+            return Err(DemError::param(
+                "polydispersity",
+                w,
+                "relative half-width must lie in [0, 0.5]",
+            ));
         }
-        for (name, v) in [("diameter", self.diameter), ("density", self.density), ("kn", self.kn)] {
+        for (name, v) in [
+            ("diameter", self.diameter),
+            ("density", self.density),
+            ("kn", self.kn),
+        ] {
             if !(finite(name, v)? > 0.0) {
                 return Err(DemError::param(name, v, "must be positive"));
             }
         }
         if !(finite("kt_over_kn", self.kt_over_kn)? >= 0.0) {
-            return Err(DemError::param("kt_over_kn", self.kt_over_kn, "must be >= 0"));
+            return Err(DemError::param(
+                "kt_over_kn",
+                self.kt_over_kn,
+                "must be >= 0",
+            ));
         }
         if self.kt_over_kn > 1.0 {
             // Above k_n the tangential-rotational mode outruns the normal one and
             // dt = t_c/50 no longer means what it says.
-            return Err(DemError::param("kt_over_kn", self.kt_over_kn, "must be <= 1 (stability of the tangential mode)"));
+            return Err(DemError::param(
+                "kt_over_kn",
+                self.kt_over_kn,
+                "must be <= 1 (stability of the tangential mode)",
+            ));
         }
         match self.damping {
             Damping::Restitution(e) => {
@@ -182,16 +202,26 @@ impl SimConfig {
             return Err(DemError::param(
                 "dt_over_tc",
                 f,
-                format!("time step beyond the stability limit (dt/t_c must be <= {MAX_DT_OVER_TC})"),
+                format!(
+                    "time step beyond the stability limit (dt/t_c must be <= {MAX_DT_OVER_TC})"
+                ),
             ));
         }
         let s = finite("skin", self.skin)?;
         if !(s > 0.0 && s <= 1.0) {
-            return Err(DemError::param("skin", s, "must lie in (0, 1] (fraction of the diameter)"));
+            return Err(DemError::param(
+                "skin",
+                s,
+                "must lie in (0, 1] (fraction of the diameter)",
+            ));
         }
         let h = finite("hertz_ref_overlap", self.hertz_ref_overlap)?;
         if !(h > 0.0 && h < 0.5) {
-            return Err(DemError::param("hertz_ref_overlap", h, "must lie in (0, 0.5)"));
+            return Err(DemError::param(
+                "hertz_ref_overlap",
+                h,
+                "must lie in (0, 0.5)",
+            ));
         }
         if self.sample_interval == 0 {
             return Err(DemError::param("sample_interval", 0, "must be at least 1"));
@@ -201,7 +231,11 @@ impl SimConfig {
             return Err(DemError::param("max_overlap", m, "must lie in (0, 1)"));
         }
         if self.threads > 1024 {
-            return Err(DemError::param("threads", self.threads, "must be <= 1024 (0 = all cores)"));
+            return Err(DemError::param(
+                "threads",
+                self.threads,
+                "must be <= 1024 (0 = all cores)",
+            ));
         }
         Ok(())
     }

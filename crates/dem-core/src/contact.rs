@@ -25,6 +25,8 @@ pub struct Material {
     pub restitution: Real,
     /// Clamp the normal force at zero (no dashpot pull while unloading).
     pub clamp_normal: bool,
+    /// Overlap delta / (r_i + r_j) beyond which a run stops.
+    pub max_overlap: Real,
 }
 
 /// Integral 2 * int_0^1 dx / sqrt(1 - x^(5/2)) = 2 sqrt(pi) Gamma(7/5) / Gamma(9/10):
@@ -44,13 +46,18 @@ impl Material {
                     // Invert e = exp(-g pi / sqrt(4 k/m - g^2)).
                     Damping::Restitution(e) => {
                         let le = e.ln();
-                        (4.0 * kn / meff * le * le / (std::f64::consts::PI.powi(2) + le * le)).sqrt()
+                        (4.0 * kn / meff * le * le / (std::f64::consts::PI.powi(2) + le * le))
+                            .sqrt()
                     }
                     Damping::GammaN(g) => g,
                 };
                 let w2 = kn / meff - 0.25 * gamma_n * gamma_n;
                 if w2 <= 0.0 {
-                    return Err(DemError::param("gamma_n", gamma_n, "overdamped: no collision time (gamma_n >= 2 sqrt(k_n/m_eff))"));
+                    return Err(DemError::param(
+                        "gamma_n",
+                        gamma_n,
+                        "overdamped: no collision time (gamma_n >= 2 sqrt(k_n/m_eff))",
+                    ));
                 }
                 let t_c = std::f64::consts::PI / w2.sqrt();
                 (gamma_n, t_c, (-0.5 * gamma_n * t_c).exp())
@@ -70,7 +77,19 @@ impl Material {
                 (gamma_n, t_c, e)
             }
         };
-        Ok(Material { model: c.contact, kn, kt, gamma_n, gamma_t: c.gamma_t, mu: c.mu, t_c, dt: c.dt_over_tc * t_c, restitution: e, clamp_normal: c.clamp_normal_force })
+        Ok(Material {
+            model: c.contact,
+            kn,
+            kt,
+            gamma_n,
+            gamma_t: c.gamma_t,
+            mu: c.mu,
+            t_c,
+            dt: c.dt_over_tc * t_c,
+            restitution: e,
+            clamp_normal: c.clamp_normal_force,
+            max_overlap: c.max_overlap,
+        })
     }
 }
 
@@ -115,7 +134,11 @@ fn hertz_gamma_for_restitution(e: Real, kh: Real, meff: Real, v0: Real, t_c: Rea
     while hertz_collision(hi, kh, meff, v0, t_c).0 > e {
         hi *= 2.0;
         if hi > 1e6 / t_c {
-            return Err(DemError::param("restitution", e, "no Hertz damping reaches this restitution"));
+            return Err(DemError::param(
+                "restitution",
+                e,
+                "no Hertz damping reaches this restitution",
+            ));
         }
     }
     let mut lo = 0.0;
@@ -159,6 +182,9 @@ impl Shape for HertzShape {
 pub struct Mono {
     pub meff: Real,
     pub reff: Real,
+    /// The common radius and mass.
+    pub r: Real,
+    pub m: Real,
 }
 
 /// Everything the kernel needs to know about one particle.
@@ -235,7 +261,11 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
         fn_mag = 0.0;
     }
     let mut force = n * fn_mag;
-    let mut extra = PairExtra { delta, dashpot_power: f * mat.gamma_n * meff * vn_mag * vn_mag, slip_loss: 0.0 };
+    let mut extra = PairExtra {
+        delta,
+        dashpot_power: f * mat.gamma_n * meff * vn_mag * vn_mag,
+        slip_loss: 0.0,
+    };
     let mut c = Vector::ZERO;
 
     if FRICTION {
@@ -251,7 +281,11 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
         let mut u = u - n * u.dot(n);
         u += vt * mat.dt;
         // gamma_t = 0 (the paper's choice) is a predictable branch, not 6 flops.
-        let ft = if mat.gamma_t == 0.0 { -(u * (mat.kt * f)) } else { -(u * mat.kt + vt * (mat.gamma_t * meff)) * f };
+        let ft = if mat.gamma_t == 0.0 {
+            -(u * (mat.kt * f))
+        } else {
+            -(u * mat.kt + vt * (mat.gamma_t * meff)) * f
+        };
         let ft2 = ft.length_squared();
         let cap = mat.mu * fn_mag.abs();
         let ft = if ft2 > cap * cap {
@@ -271,7 +305,10 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
             // that the trial increment adds and the force never delivered: in
             // steady sliding this leaves exactly |F_t| |v_t| dt.
             let inc = vt * mat.dt;
-            extra.slip_loss = 0.5 * mat.kt * f * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(0.0);
+            extra.slip_loss = 0.5
+                * mat.kt
+                * f
+                * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(0.0);
             u = unew;
             ftc
         } else {
@@ -282,5 +319,12 @@ pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
         force += ft;
         c = n.cross(ft);
     }
-    (PairForce { f: force, c, half_delta: 0.5 * delta }, extra)
+    (
+        PairForce {
+            f: force,
+            c,
+            half_delta: 0.5 * delta,
+        },
+        extra,
+    )
 }

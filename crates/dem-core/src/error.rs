@@ -8,7 +8,11 @@ pub enum DemError {
     /// A configuration value outside its domain. `name` is the parameter's name
     /// exactly as it appears in [`crate::SimConfig`].
     #[error("invalid parameter `{name}` = {value}: {reason}")]
-    InvalidParameter { name: &'static str, value: String, reason: String },
+    InvalidParameter {
+        name: &'static str,
+        value: String,
+        reason: String,
+    },
 
     /// The run blew up: a non-finite number, or an overlap beyond the threshold.
     #[error("simulation unstable at step {step}: {cause}")]
@@ -28,8 +32,16 @@ pub enum DemError {
 }
 
 impl DemError {
-    pub(crate) fn param(name: &'static str, value: impl std::fmt::Display, reason: impl Into<String>) -> Self {
-        DemError::InvalidParameter { name, value: value.to_string(), reason: reason.into() }
+    pub(crate) fn param(
+        name: &'static str,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> Self {
+        DemError::InvalidParameter {
+            name,
+            value: value.to_string(),
+            reason: reason.into(),
+        }
     }
 }
 

@@ -15,7 +15,11 @@ pub struct ShearBox {
 
 impl ShearBox {
     pub fn new(l: Vector, rate: Real) -> Self {
-        ShearBox { l, rate, offset: 0.0 }
+        ShearBox {
+            l,
+            rate,
+            offset: 0.0,
+        }
     }
 
     pub fn volume(&self) -> Real {

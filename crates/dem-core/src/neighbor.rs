@@ -17,7 +17,7 @@ use rayon::prelude::*;
 
 /// Particles per parallel task: fixed, so the split never depends on the
 /// thread count.
-pub const PARTICLE_CHUNK: usize = 512;
+pub const PARTICLE_CHUNK: usize = 256;
 
 #[derive(Clone, Debug, Default)]
 pub struct NeighborList {
@@ -54,15 +54,26 @@ impl CellGrid {
         // dilute gas, cutoff-sized cells would make the grid itself the cost.
         let ncap = p.len().max(27) as Real;
         let dense = bx.l.x * bx.l.y * bx.l.z / (cutoff * cutoff * cutoff);
-        let cell = if dense > ncap { cutoff * (dense / ncap).cbrt() } else { cutoff };
+        let cell = if dense > ncap {
+            cutoff * (dense / ncap).cbrt()
+        } else {
+            cutoff
+        };
         let n = [
             ((bx.l.x / cell).floor() as usize).max(1),
             ((bx.l.y / cell).floor() as usize).max(1),
             ((bx.l.z / cell).floor() as usize).max(1),
         ];
-        let size = Vector::new(bx.l.x / n[0] as Real, bx.l.y / n[1] as Real, bx.l.z / n[2] as Real);
+        let size = Vector::new(
+            bx.l.x / n[0] as Real,
+            bx.l.y / n[1] as Real,
+            bx.l.z / n[2] as Real,
+        );
         let ncell = n[0] * n[1] * n[2];
-        let cell_of: Vec<u32> = p.x.iter().map(|x| Self::index(n, size, *x) as u32).collect();
+        let cell_of: Vec<u32> =
+            p.x.iter()
+                .map(|x| Self::index(n, size, *x) as u32)
+                .collect();
         // Counting sort: members of a cell in ascending particle order.
         let mut start = vec![0u32; ncell + 1];
         for &c in &cell_of {
@@ -77,7 +88,12 @@ impl CellGrid {
             members[fill[c as usize] as usize] = i as u32;
             fill[c as usize] += 1;
         }
-        CellGrid { n, size, start, members }
+        CellGrid {
+            n,
+            size,
+            start,
+            members,
+        }
     }
 
     #[inline]
@@ -100,7 +116,15 @@ impl CellGrid {
 }
 
 /// Partners j > i of particle i within r_i + r_j + skin, ascending.
-fn row_of(i: usize, p: &Particles, bx: &ShearBox, grid: &CellGrid, skin: Real, reach: Real, out: &mut Vec<u32>) {
+fn row_of(
+    i: usize,
+    p: &Particles,
+    bx: &ShearBox,
+    grid: &CellGrid,
+    skin: Real,
+    reach: Real,
+    out: &mut Vec<u32>,
+) {
     out.clear();
     let xi = p.x[i];
     let ri = p.radius[i];
@@ -144,7 +168,10 @@ fn row_of(i: usize, p: &Particles, bx: &ShearBox, grid: &CellGrid, skin: Real, r
 
 impl NeighborList {
     pub fn new(skin: Real) -> Self {
-        NeighborList { skin, ..Default::default() }
+        NeighborList {
+            skin,
+            ..Default::default()
+        }
     }
 
     /// Largest pair cutoff: a cell edge must be at least this.
@@ -196,7 +223,11 @@ impl NeighborList {
                 i += 1;
             }
         }
-        let history = if friction { self.transfer_history(&row_start, &pj) } else { Vec::new() };
+        let history = if friction {
+            self.transfer_history(&row_start, &pj)
+        } else {
+            Vec::new()
+        };
 
         // Transpose: for each particle, the pairs where it is second, ascending.
         let mut incoming_start = vec![0u32; n + 1];
@@ -271,10 +302,17 @@ impl NeighborList {
     /// Put back histories from a checkpoint; pairs must exist in the list.
     pub fn restore_histories(&mut self, entries: &[(u32, u32, Vector)]) -> Result<(), String> {
         for &(i, j, u) in entries {
-            let (s, e) = (self.row_start[i as usize] as usize, self.row_start[i as usize + 1] as usize);
+            let (s, e) = (
+                self.row_start[i as usize] as usize,
+                self.row_start[i as usize + 1] as usize,
+            );
             match self.pj[s..e].binary_search(&j) {
                 Ok(k) => self.history[s + k] = u,
-                Err(_) => return Err(format!("history for pair ({i}, {j}) but the pair is not within the cutoff")),
+                Err(_) => {
+                    return Err(format!(
+                        "history for pair ({i}, {j}) but the pair is not within the cutoff"
+                    ))
+                }
             }
         }
         Ok(())

@@ -90,7 +90,12 @@ impl Sample {
 
     /// Flat row of every field (for checkpoints and array exports).
     pub fn to_row(&self) -> Vec<Real> {
-        let mut r = vec![self.step as Real, self.time, self.strain, self.n_contacts as Real];
+        let mut r = vec![
+            self.step as Real,
+            self.time,
+            self.strain,
+            self.n_contacts as Real,
+        ];
         r.extend(self.stress.iter().flatten());
         r.extend(self.kinetic_stress.iter().flatten());
         r.extend([

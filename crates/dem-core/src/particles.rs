@@ -22,10 +22,17 @@ impl Particles {
     pub fn new(diameters: &[Real], density: Real) -> Self {
         let n = diameters.len();
         let radius: Vec<Real> = diameters.iter().map(|d| 0.5 * d).collect();
-        let mass: Vec<Real> = diameters.iter().map(|d| density * std::f64::consts::PI / 6.0 * d * d * d).collect();
+        let mass: Vec<Real> = diameters
+            .iter()
+            .map(|d| density * std::f64::consts::PI / 6.0 * d * d * d)
+            .collect();
         let inv_mass = mass.iter().map(|m| 1.0 / m).collect();
         // Solid sphere: I = (2/5) m r^2.
-        let inv_inertia = mass.iter().zip(&radius).map(|(m, r)| 1.0 / (0.4 * m * r * r)).collect();
+        let inv_inertia = mass
+            .iter()
+            .zip(&radius)
+            .map(|(m, r)| 1.0 / (0.4 * m * r * r))
+            .collect();
         Particles {
             x: vec![Vector::ZERO; n],
             v: vec![Vector::ZERO; n],

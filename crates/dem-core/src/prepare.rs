@@ -18,17 +18,26 @@ use crate::rng::Rng;
 
 pub fn diameters(config: &SimConfig, rng: &mut Rng) -> Vec<Real> {
     let w = config.polydispersity;
-    (0..config.n).map(|_| config.diameter * (1.0 + w * (2.0 * rng.uniform() - 1.0))).collect()
+    (0..config.n)
+        .map(|_| config.diameter * (1.0 + w * (2.0 * rng.uniform() - 1.0)))
+        .collect()
 }
 
 pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
     config.validate()?;
     if config.phi > 0.70 {
-        return Err(DemError::param("phi", config.phi, "random preparation is supported up to 0.70"));
+        return Err(DemError::param(
+            "phi",
+            config.phi,
+            "random preparation is supported up to 0.70",
+        ));
     }
     let mut rng = Rng::new(config.seed);
     let d = diameters(config, &mut rng);
-    let solid: Real = d.iter().map(|d| std::f64::consts::PI / 6.0 * d * d * d).sum();
+    let solid: Real = d
+        .iter()
+        .map(|d| std::f64::consts::PI / 6.0 * d * d * d)
+        .sum();
     let l = (solid / config.phi).cbrt();
     let mut bx = ShearBox::new(Vector::splat(l), 0.0);
     let mut p = Particles::new(&d, config.density);
@@ -45,15 +54,26 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
     }
     let full_radius = p.radius.clone();
     let phi0 = config.phi.min(0.30);
-    let stages = if config.phi > phi0 { (((config.phi - phi0) / 0.01).ceil() as usize).max(1) } else { 0 };
+    let stages = if config.phi > phi0 {
+        (((config.phi - phi0) / 0.01).ceil() as usize).max(1)
+    } else {
+        0
+    };
     for s in 0..=stages {
-        let phi_s = if stages == 0 { config.phi } else { phi0 + (config.phi - phi0) * s as Real / stages as Real };
+        let phi_s = if stages == 0 {
+            config.phi
+        } else {
+            phi0 + (config.phi - phi0) * s as Real / stages as Real
+        };
         let scale = (phi_s / config.phi).cbrt();
         for (r, r0) in p.radius.iter_mut().zip(&full_radius) {
             *r = r0 * scale;
         }
         let last = s == stages;
-        relax(&mut p, &bx, if last { 4000 } else { 200 }, if last { 1e-3 } else { 0.02 });
+        let it = relax(&mut p, &bx, if last { 1000 } else { 200 }, if last { 0.01 } else { 0.02 });
+        if std::env::var_os("JAMRHEO_DEBUG_PREP").is_some() {
+            eprintln!("prep stage {s}/{stages} phi={phi_s:.3} iterations={it}");
+        }
     }
     p.radius = full_radius;
     sort_by_cell(&mut p, &bx);
@@ -68,13 +88,14 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
 
 /// Capped steepest descent on E = sum (k/2) delta^2 until the largest overlap
 /// is below `tol` (fraction of r_i + r_j), progress stalls, or `max_iter`.
-fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) {
+fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) -> usize {
     let skin = 0.3;
     let mut nl = NeighborList::new(skin);
     nl.rebuild(p, bx, 0.0, false);
     let cap = 0.05 * 2.0 * p.radius.iter().cloned().fold(Real::INFINITY, Real::min);
     let mut prev_energy = Real::INFINITY;
     let mut dummy_v = Vector::ZERO;
+    let mut iters = max_iter;
     for it in 0..max_iter {
         p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
         let mut max_ov: Real = 0.0;
@@ -95,11 +116,13 @@ fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) {
             }
         }
         if max_ov < tol {
+            iters = it;
             break;
         }
         // Stalled above jamming: the packing cannot lose its overlaps.
         if it % 50 == 49 {
             if energy > 0.999 * prev_energy {
+                iters = it;
                 break;
             }
             prev_energy = energy;
@@ -123,15 +146,21 @@ fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) {
     }
     p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
     p.drift.iter_mut().for_each(|u| *u = Vector::ZERO);
+    iters
 }
 
 /// Order particles by cell (z, then y, then x), cells about one diameter wide.
 fn sort_by_cell(p: &mut Particles, bx: &ShearBox) {
     let cell = 2.0 * p.max_radius();
-    let n = [(bx.l.x / cell).floor().max(1.0), (bx.l.y / cell).floor().max(1.0), (bx.l.z / cell).floor().max(1.0)];
+    let n = [
+        (bx.l.x / cell).floor().max(1.0),
+        (bx.l.y / cell).floor().max(1.0),
+        (bx.l.z / cell).floor().max(1.0),
+    ];
     let key = |x: Vector| {
         let c = |a: Real, l: Real, n: Real| ((a / l * n).floor()).clamp(0.0, n - 1.0) as u64;
-        (c(x.z, bx.l.z, n[2]) * n[1] as u64 + c(x.y, bx.l.y, n[1])) * n[0] as u64 + c(x.x, bx.l.x, n[0])
+        (c(x.z, bx.l.z, n[2]) * n[1] as u64 + c(x.y, bx.l.y, n[1])) * n[0] as u64
+            + c(x.x, bx.l.x, n[0])
     };
     let mut order: Vec<usize> = (0..p.len()).collect();
     order.sort_by_key(|&i| (key(p.x[i]), i));

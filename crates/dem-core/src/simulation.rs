@@ -24,7 +24,7 @@ use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
 /// Pairs per parallel task in the force pass.
-const PAIR_CHUNK: usize = 4096;
+const PAIR_CHUNK: usize = 1024;
 
 /// The stages of one step, for timing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -66,6 +66,7 @@ pub struct Simulation {
     pub(crate) samples: Vec<Sample>,
     timers: StageTimes,
     pool: Option<rayon::ThreadPool>,
+    threads: usize,
     pair_buf: Vec<PairForce>,
     touch_buf: Vec<Touch>,
     /// Set when all spheres are equal (the kernel then uses constants).
@@ -74,7 +75,10 @@ pub struct Simulation {
 
 impl std::fmt::Debug for Simulation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Simulation").field("n", &self.particles.len()).field("step", &self.step).finish()
+        f.debug_struct("Simulation")
+            .field("n", &self.particles.len())
+            .field("step", &self.step)
+            .finish()
     }
 }
 
@@ -104,22 +108,45 @@ impl Simulation {
         let material = Material::from_config(&config)?;
         let n = positions.len();
         if n != config.n {
-            return Err(DemError::InvalidState { name: "positions", reason: format!("{n} rows but config.n = {}", config.n) });
+            return Err(DemError::InvalidState {
+                name: "positions",
+                reason: format!("{n} rows but config.n = {}", config.n),
+            });
         }
-        for (name, len) in [("velocities", velocities.len()), ("spins", spins.len()), ("diameters", diameters.len())] {
+        for (name, len) in [
+            ("velocities", velocities.len()),
+            ("spins", spins.len()),
+            ("diameters", diameters.len()),
+        ] {
             if len != n {
-                return Err(DemError::InvalidState { name, reason: format!("{len} rows, expected {n}") });
+                return Err(DemError::InvalidState {
+                    name,
+                    reason: format!("{len} rows, expected {n}"),
+                });
             }
         }
         if !(box_lengths.is_finite() && box_lengths.min_element() > 0.0) {
-            return Err(DemError::InvalidState { name: "box", reason: "lengths must be positive and finite".into() });
+            return Err(DemError::InvalidState {
+                name: "box",
+                reason: "lengths must be positive and finite".into(),
+            });
         }
         if diameters.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
-            return Err(DemError::InvalidState { name: "diameters", reason: "must be positive and finite".into() });
+            return Err(DemError::InvalidState {
+                name: "diameters",
+                reason: "must be positive and finite".into(),
+            });
         }
-        for (name, a) in [("positions", positions), ("velocities", velocities), ("spins", spins)] {
+        for (name, a) in [
+            ("positions", positions),
+            ("velocities", velocities),
+            ("spins", spins),
+        ] {
             if a.iter().any(|v| !v.is_finite()) {
-                return Err(DemError::InvalidState { name, reason: "contains a non-finite value".into() });
+                return Err(DemError::InvalidState {
+                    name,
+                    reason: "contains a non-finite value".into(),
+                });
             }
         }
         let mut p = Particles::new(diameters, config.density);
@@ -146,7 +173,13 @@ impl Simulation {
         step: u64,
         time: Real,
         strain: Real,
-        saved: Option<(Vec<Vector>, Vec<Vector>, Vec<(u32, u32, Vector)>, Real, Vec<Sample>)>,
+        saved: Option<(
+            Vec<Vector>,
+            Vec<Vector>,
+            Vec<(u32, u32, Vector)>,
+            Real,
+            Vec<Sample>,
+        )>,
     ) -> Result<Self> {
         bx.rate = config.shear_rate;
         let reach = NeighborList::reach(&particles, config.skin * config.diameter);
@@ -159,13 +192,25 @@ impl Simulation {
                 ));
             }
         }
-        let threads = if config.threads == 0 { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) } else { config.threads };
+        let threads = if config.threads == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            config.threads
+        };
         let pool = if threads > 1 {
             Some(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
-                    .map_err(|e| DemError::param("threads", threads, format!("cannot start thread pool: {e}")))?,
+                    .map_err(|e| {
+                        DemError::param(
+                            "threads",
+                            threads,
+                            format!("cannot start thread pool: {e}"),
+                        )
+                    })?,
             )
         } else {
             None
@@ -182,6 +227,7 @@ impl Simulation {
             samples: Vec::new(),
             timers: StageTimes::default(),
             pool,
+            threads,
             pair_buf: Vec::new(),
             touch_buf: Vec::new(),
             mono: None,
@@ -195,7 +241,9 @@ impl Simulation {
                 sim.particles.f = f;
                 sim.particles.torque = torque;
                 if friction {
-                    sim.nlist.restore_histories(&hist).map_err(DemError::Checkpoint)?;
+                    sim.nlist
+                        .restore_histories(&hist)
+                        .map_err(DemError::Checkpoint)?;
                 }
                 sim.samples = samples;
             }
@@ -264,7 +312,12 @@ impl Simulation {
         &self.timers
     }
     pub fn volume_fraction(&self) -> Real {
-        let v: Real = self.particles.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r).sum();
+        let v: Real = self
+            .particles
+            .radius
+            .iter()
+            .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+            .sum();
         v / self.bx.volume()
     }
 
@@ -287,7 +340,11 @@ impl Simulation {
             return Err(DemError::param("strain", strain, "must be finite and >= 0"));
         }
         if self.config.shear_rate == 0.0 {
-            return Err(DemError::param("shear_rate", 0.0, "cannot advance by strain at zero shear rate"));
+            return Err(DemError::param(
+                "shear_rate",
+                0.0,
+                "cannot advance by strain at zero shear rate",
+            ));
         }
         Ok((strain / (self.config.shear_rate.abs() * self.material.dt)).round() as u64)
     }
@@ -315,26 +372,50 @@ impl Simulation {
     fn one_step(&mut self) -> Result<()> {
         let dt = self.material.dt;
         let observe = (self.step + 1) % self.config.sample_interval == 0;
-        let parallel = self.pool.is_some();
+        // Not `self.pool.is_some()`: the pool is taken out while it runs us.
+        let parallel = self.threads > 1;
 
         let t0 = Instant::now();
         self.bx.advance(dt);
-        let (max_drift2, bad) = initial_integrate(&mut self.particles, &self.bx, dt, self.config.frictional(), parallel);
+        let (max_drift2, bad) = initial_integrate(
+            &mut self.particles,
+            &self.bx,
+            dt,
+            self.config.frictional(),
+            parallel,
+        );
         if bad {
-            return Err(DemError::Unstable { step: self.step + 1, cause: "non-finite position or velocity".into() });
+            return Err(DemError::Unstable {
+                step: self.step + 1,
+                cause: "non-finite position or velocity".into(),
+            });
         }
         let t1 = Instant::now();
         self.timers.add(Stage::Integrate, t1 - t0);
 
         let reach = NeighborList::reach(&self.particles, self.nlist.skin);
-        if self.nlist.needs_rebuild(max_drift2.sqrt(), self.bx.rate, reach, self.time + dt) {
-            self.nlist.rebuild(&mut self.particles, &self.bx, self.time + dt, self.config.frictional());
+        if self
+            .nlist
+            .needs_rebuild(max_drift2.sqrt(), self.bx.rate, reach, self.time + dt)
+        {
+            self.nlist.rebuild(
+                &mut self.particles,
+                &self.bx,
+                self.time + dt,
+                self.config.frictional(),
+            );
         }
         let t2 = Instant::now();
         self.timers.add(Stage::Neighbors, t2 - t1);
 
         let mut sums = PairSums::default();
-        let max_ov = if observe || !parallel { self.dispatch_serial::<true>(&mut sums) } else { self.dispatch_parallel() };
+        let max_ov = if observe {
+            self.dispatch_serial::<true>(&mut sums)
+        } else if parallel {
+            self.dispatch_parallel()
+        } else {
+            self.dispatch_serial::<false>(&mut sums)
+        };
         let t3 = Instant::now();
         self.timers.add(Stage::Forces, t3 - t2);
         self.check_overlap(max_ov)?;
@@ -349,7 +430,10 @@ impl Simulation {
         if observe {
             let s = self.observe(&sums);
             if !(s.p.is_finite() && s.tau.is_finite()) {
-                return Err(DemError::Unstable { step: self.step, cause: "non-finite stress".into() });
+                return Err(DemError::Unstable {
+                    step: self.step,
+                    cause: "non-finite stress".into(),
+                });
             }
             self.samples.push(s);
             self.timers.add(Stage::Observe, t4.elapsed());
@@ -357,14 +441,28 @@ impl Simulation {
         Ok(())
     }
 
-    fn check_overlap(&self, max_ov: Real) -> Result<()> {
-        if max_ov.is_nan() {
-            return Err(DemError::Unstable { step: self.step, cause: "non-finite overlap".into() });
-        }
-        if max_ov > self.config.max_overlap {
+    /// `excess` is the largest delta - max_overlap (r_i + r_j) over touching
+    /// pairs (the kernels track it without a division per contact).
+    fn check_overlap(&self, excess: Real) -> Result<()> {
+        if excess.is_nan() {
             return Err(DemError::Unstable {
                 step: self.step,
-                cause: format!("overlap delta/d = {max_ov:.4} exceeds max_overlap = {}", self.config.max_overlap),
+                cause: "non-finite overlap".into(),
+            });
+        }
+        if excess > 0.0 {
+            let p = &self.particles;
+            let worst = self
+                .contacts()
+                .iter()
+                .map(|c| c.2 / (p.radius[c.0 as usize] + p.radius[c.1 as usize]))
+                .fold(0.0, Real::max);
+            return Err(DemError::Unstable {
+                step: self.step,
+                cause: format!(
+                    "overlap delta/d = {worst:.4} exceeds max_overlap = {}",
+                    self.config.max_overlap
+                ),
             });
         }
         Ok(())
@@ -373,7 +471,13 @@ impl Simulation {
     // ----- forces ----------------------------------------------------------
 
     fn dispatch_serial<const OBS: bool>(&mut self, sums: &mut PairSums) -> Real {
-        let (m, p, b, nl, tb) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.touch_buf);
+        let (m, p, b, nl, tb) = (
+            &self.material,
+            &mut self.particles,
+            &self.bx,
+            &mut self.nlist,
+            &mut self.touch_buf,
+        );
         let mono = self.mono.unwrap_or_default();
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
@@ -393,7 +497,13 @@ impl Simulation {
     }
 
     fn dispatch_parallel(&mut self) -> Real {
-        let (m, p, b, nl, buf) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.pair_buf);
+        let (m, p, b, nl, buf) = (
+            &self.material,
+            &mut self.particles,
+            &self.bx,
+            &mut self.nlist,
+            &mut self.pair_buf,
+        );
         let mono = self.mono.unwrap_or_default();
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
@@ -459,7 +569,11 @@ impl Simulation {
             tau,
             z: 2.0 * nc as Real / n,
             n_contacts: nc,
-            mean_overlap: if nc > 0 { sums.sum_overlap / nc as Real } else { 0.0 },
+            mean_overlap: if nc > 0 {
+                sums.sum_overlap / nc as Real
+            } else {
+                0.0
+            },
             max_overlap: sums.max_overlap,
             ke_fluct: ke / n,
             ke_rot: kr / n,
@@ -509,7 +623,11 @@ impl Simulation {
             let r2 = d.length_squared();
             if r2 < rs * rs {
                 let r = r2.sqrt();
-                let u = if self.nlist.history.is_empty() { Vector::ZERO } else { self.nlist.history[k] };
+                let u = if self.nlist.history.is_empty() {
+                    Vector::ZERO
+                } else {
+                    self.nlist.history[k]
+                };
                 out.push((i as u32, j as u32, rs - r, d / r, u));
             }
         }
@@ -529,15 +647,20 @@ impl Simulation {
         let p = &self.particles;
         let mut e = 0.0;
         for i in 0..p.len() {
-            e += 0.5 * p.mass[i] * p.v[i].length_squared() + 0.5 * p.w[i].length_squared() / p.inv_inertia[i];
+            e += 0.5 * p.mass[i] * p.v[i].length_squared()
+                + 0.5 * p.w[i].length_squared() / p.inv_inertia[i];
         }
         for (i, j, delta, _, u) in self.contacts() {
             let (ri, rj) = (p.radius[i as usize], p.radius[j as usize]);
             let dij = 4.0 * ri * rj / (ri + rj);
             e += match self.material.model {
-                ContactModel::Hooke => 0.5 * self.material.kn * delta * delta + 0.5 * self.material.kt * u.length_squared(),
+                ContactModel::Hooke => {
+                    0.5 * self.material.kn * delta * delta
+                        + 0.5 * self.material.kt * u.length_squared()
+                }
                 ContactModel::Hertz => {
-                    0.4 * self.material.kn * delta.powf(2.5) / dij.sqrt() + 0.5 * self.material.kt * (delta / dij).sqrt() * u.length_squared()
+                    0.4 * self.material.kn * delta.powf(2.5) / dij.sqrt()
+                        + 0.5 * self.material.kt * (delta / dij).sqrt() * u.length_squared()
                 }
             };
         }
@@ -554,7 +677,12 @@ fn mono_of(p: &Particles) -> Option<Mono> {
     // Same expressions as the general path, so the two agree to the last bit.
     let (msum, radsum) = (m0 + m0, r0 + r0);
     let inv = 1.0 / (msum * radsum);
-    same.then(|| Mono { meff: m0 * m0 * radsum * inv, reff: r0 * r0 * msum * inv })
+    same.then(|| Mono {
+        meff: m0 * m0 * radsum * inv,
+        reff: r0 * r0 * msum * inv,
+        r: r0,
+        m: m0,
+    })
 }
 
 /// Checks once per pass what the unchecked reads below rely on: every
@@ -562,11 +690,21 @@ fn mono_of(p: &Particles) -> Option<Mono> {
 fn assert_indexable(p: &Particles, nl: &NeighborList) {
     let n = p.len();
     assert!(
-        p.v.len() == n && p.w.len() == n && p.radius.len() == n && p.mass.len() == n && p.f.len() == n && p.torque.len() == n,
+        p.v.len() == n
+            && p.w.len() == n
+            && p.radius.len() == n
+            && p.mass.len() == n
+            && p.f.len() == n
+            && p.torque.len() == n,
         "particle arrays out of step"
     );
-    assert!(nl.pi.len() == nl.pj.len() && (nl.history.is_empty() || nl.history.len() == nl.pj.len()));
-    assert!(nl.max_index() < n || nl.pj.is_empty(), "neighbour list refers to a particle that does not exist");
+    assert!(
+        nl.pi.len() == nl.pj.len() && (nl.history.is_empty() || nl.history.len() == nl.pj.len())
+    );
+    assert!(
+        nl.max_index() < n || nl.pj.is_empty(),
+        "neighbour list refers to a particle that does not exist"
+    );
 }
 
 /// Unchecked element read.
@@ -587,8 +725,22 @@ unsafe fn at_mut<T>(a: &mut [T], i: usize) -> &mut T {
 
 /// SAFETY: `i < p.len()`, checked by `assert_indexable`.
 #[inline(always)]
-unsafe fn body(p: &Particles, i: usize) -> Body {
-    unsafe { Body { x: at(&p.x, i), v: at(&p.v, i), w: at(&p.w, i), r: at(&p.radius, i), m: at(&p.mass, i) } }
+unsafe fn body<const MO: bool, const FR: bool>(p: &Particles, mono: &Mono, i: usize) -> Body {
+    // A monodisperse run reads radius and mass from the constants, a
+    // frictionless one never reads the spin: fewer cache lines per pair.
+    unsafe {
+        Body {
+            x: at(&p.x, i),
+            v: at(&p.v, i),
+            w: if FR { at(&p.w, i) } else { Vector::ZERO },
+            r: if MO { mono.r } else { at(&p.radius, i) },
+            m: if MO { mono.m } else { at(&p.mass, i) },
+        }
+    }
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Vec<Touch>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// A touching pair found by the first sweep: pair index and separation.
@@ -628,7 +780,11 @@ fn sweep<const FR: bool, const OBS: bool>(
             let (d, dvx) = bx.separation(at(&p.x, i), at(&p.x, j));
             let rs = at(&p.radius, i) + at(&p.radius, j);
             let touching = d.length_squared() < rs * rs;
-            *at_mut(out, m) = Touch { k: o as u32, dvx, d };
+            *at_mut(out, m) = Touch {
+                k: o as u32,
+                dvx,
+                d,
+            };
             m += touching as usize;
             if FR && !touching {
                 let u = at_mut(hist, o);
@@ -658,39 +814,85 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
         p.torque.iter_mut().for_each(|t| *t = Vector::ZERO);
     }
     assert_indexable(p, nl);
-    let kt_lost = if mat.model == ContactModel::Hooke { mat.kt } else { 0.0 };
+    let kt_lost = if mat.model == ContactModel::Hooke {
+        mat.kt
+    } else {
+        0.0
+    };
     let (m, lost) = sweep::<FR, OBS>(p, bx, &nl.pi, &nl.pj, &mut nl.history, kt_lost, scratch);
     if OBS {
         sums.lost_energy += lost;
     }
-    let mut max_ov: Real = 0.0;
+    let thr = mat.max_overlap;
+    let mut max_ov = Real::NEG_INFINITY;
     let mut dummy = Vector::ZERO;
+    // Pairs come in row order (ascending i): particle i's own-row sum stays in
+    // registers and is added once at the end of its row. The parallel gather
+    // forms the same two partial sums (incoming, own row) and adds them the
+    // same way, so both passes round identically.
+    let mut row = usize::MAX;
+    let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
     for t in &scratch[..m] {
         let k = t.k as usize;
         // SAFETY: k < pair count (it came from the sweep); i, j bounded by
-        // `assert_indexable`.
+        // `assert_indexable`; `row` is only used once set from such an i.
         let (pf, extra, radsum) = unsafe {
             let (i, j) = (at(&nl.pi, k) as usize, at(&nl.pj, k) as usize);
-            let (bi, bj) = (body(p, i), body(p, j));
-            let hist = if FR { at_mut(&mut nl.history, k) } else { &mut dummy };
-            let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, t.d, t.dvx, t.d.length_squared(), hist);
-            *at_mut(&mut p.f, i) += pf.f;
+            if i != row {
+                if row != usize::MAX {
+                    *at_mut(&mut p.f, row) += fi;
+                    if FR {
+                        *at_mut(&mut p.torque, row) += ti;
+                    }
+                }
+                row = i;
+                fi = Vector::ZERO;
+                ti = Vector::ZERO;
+            }
+            let (bi, bj) = (body::<MO, FR>(p, mono, i), body::<MO, FR>(p, mono, j));
+            let hist = if FR {
+                at_mut(&mut nl.history, k)
+            } else {
+                &mut dummy
+            };
+            let (pf, extra) = pair_force::<S, FR, MO>(
+                mat,
+                mono,
+                &bi,
+                &bj,
+                t.d,
+                t.dvx,
+                t.d.length_squared(),
+                hist,
+            );
+            fi += pf.f;
             *at_mut(&mut p.f, j) -= pf.f;
             if FR {
-                *at_mut(&mut p.torque, i) -= pf.c * (bi.r - pf.half_delta);
+                ti -= pf.c * (bi.r - pf.half_delta);
                 *at_mut(&mut p.torque, j) -= pf.c * (bj.r - pf.half_delta);
             }
             (pf, extra, bi.r + bj.r)
         };
-        let ov = extra.delta / radsum;
-        max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
+        let excess = extra.delta - thr * radsum;
+        max_ov = if excess > max_ov || excess.is_nan() {
+            excess
+        } else {
+            max_ov
+        };
         if OBS {
+            let ov = extra.delta / radsum;
             sums.add_virial(t.d, pf.f);
             sums.n_contacts += 1;
             sums.sum_overlap += ov;
             sums.max_overlap = sums.max_overlap.max(ov);
             sums.dashpot_power += extra.dashpot_power;
             sums.lost_energy += extra.slip_loss;
+        }
+    }
+    if row != usize::MAX {
+        p.f[row] += fi;
+        if FR {
+            p.torque[row] += ti;
         }
     }
     max_ov
@@ -714,72 +916,114 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
         let (pi, pj) = (&nl.pi, &nl.pj);
         let work = |k0: usize, out: &mut [PairForce], hist: &mut [Vector]| -> Real {
             let k1 = k0 + out.len();
-            let mut scratch = Vec::new();
-            let (m, _) = sweep::<FR, false>(p, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, &mut scratch);
-            out.iter_mut().for_each(|o| *o = PairForce::default());
-            let mut max_ov: Real = 0.0;
-            let mut dummy = Vector::ZERO;
-            for t in &scratch[..m] {
-                let o = t.k as usize;
-                let (i, j) = (pi[k0 + o] as usize, pj[k0 + o] as usize);
-                let radsum = p.radius[i] + p.radius[j];
-                let h = if FR { &mut hist[o] } else { &mut dummy };
-                // SAFETY: i, j bounded by `assert_indexable`.
-                let (bi, bj) = unsafe { (body(p, i), body(p, j)) };
-                let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, t.d, t.dvx, t.d.length_squared(), h);
-                out[o] = pf;
-                let ov = extra.delta / radsum;
-                max_ov = if ov > max_ov || ov.is_nan() { ov } else { max_ov };
-            }
-            max_ov
+            // A scratch buffer per worker thread, kept between steps.
+            SCRATCH.with_borrow_mut(|scratch| {
+                let (m, _) =
+                    sweep::<FR, false>(p, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, scratch);
+                out.iter_mut().for_each(|o| *o = PairForce::default());
+                let thr = mat.max_overlap;
+                let mut max_ov = Real::NEG_INFINITY;
+                let mut dummy = Vector::ZERO;
+                for t in &scratch[..m] {
+                    let o = t.k as usize;
+                    let (i, j) = (pi[k0 + o] as usize, pj[k0 + o] as usize);
+                    let radsum = p.radius[i] + p.radius[j];
+                    let h = if FR { &mut hist[o] } else { &mut dummy };
+                    // SAFETY: i, j bounded by `assert_indexable`.
+                    let (bi, bj) = unsafe { (body::<MO, FR>(p, mono, i), body::<MO, FR>(p, mono, j)) };
+                    let (pf, extra) = pair_force::<S, FR, MO>(
+                        mat,
+                        mono,
+                        &bi,
+                        &bj,
+                        t.d,
+                        t.dvx,
+                        t.d.length_squared(),
+                        h,
+                    );
+                    out[o] = pf;
+                    let excess = extra.delta - thr * radsum;
+                    max_ov = if excess > max_ov || excess.is_nan() {
+                        excess
+                    } else {
+                        max_ov
+                    };
+                }
+                max_ov
+            })
         };
-        let nan_max = |a: Real, b: Real| if a.is_nan() || b.is_nan() { Real::NAN } else { a.max(b) };
+        let nan_max = |a: Real, b: Real| {
+            if a.is_nan() || b.is_nan() {
+                Real::NAN
+            } else {
+                a.max(b)
+            }
+        };
         if FR {
             buf.par_chunks_mut(PAIR_CHUNK)
                 .zip(nl.history.par_chunks_mut(PAIR_CHUNK))
                 .enumerate()
                 .map(|(c, (out, hist))| work(c * PAIR_CHUNK, out, hist))
-                .reduce(|| 0.0, nan_max)
+                .reduce(|| Real::NEG_INFINITY, nan_max)
         } else {
-            buf.par_chunks_mut(PAIR_CHUNK).enumerate().map(|(c, out)| work(c * PAIR_CHUNK, out, &mut [])).reduce(|| 0.0, nan_max)
+            buf.par_chunks_mut(PAIR_CHUNK)
+                .enumerate()
+                .map(|(c, out)| work(c * PAIR_CHUNK, out, &mut []))
+                .reduce(|| Real::NEG_INFINITY, nan_max)
         }
     };
     let buf: &[PairForce] = buf;
     let radius = &p.radius;
     let (rs, inc, incs) = (&nl.row_start, &nl.incoming, &nl.incoming_start);
-    p.f.par_chunks_mut(PARTICLE_CHUNK).zip(p.torque.par_chunks_mut(PARTICLE_CHUNK)).enumerate().for_each(|(c, (f, t))| {
-        for o in 0..f.len() {
-            let i = c * PARTICLE_CHUNK + o;
-            let mut fi = Vector::ZERO;
-            let mut ti = Vector::ZERO;
-            for &k in &inc[incs[i] as usize..incs[i + 1] as usize] {
-                let pf = &buf[k as usize];
-                fi -= pf.f;
+    p.f.par_chunks_mut(PARTICLE_CHUNK)
+        .zip(p.torque.par_chunks_mut(PARTICLE_CHUNK))
+        .enumerate()
+        .for_each(|(c, (f, t))| {
+            for o in 0..f.len() {
+                let i = c * PARTICLE_CHUNK + o;
+                let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
+                for &k in &inc[incs[i] as usize..incs[i + 1] as usize] {
+                    let pf = &buf[k as usize];
+                    fi -= pf.f;
+                    if FR {
+                        ti -= pf.c * (radius[i] - pf.half_delta);
+                    }
+                }
+                let (mut fr, mut tr) = (Vector::ZERO, Vector::ZERO);
+                for pf in &buf[rs[i] as usize..rs[i + 1] as usize] {
+                    fr += pf.f;
+                    if FR {
+                        tr -= pf.c * (radius[i] - pf.half_delta);
+                    }
+                }
+                // Same two partial sums as the serial pass (which only adds the row
+                // sum when the row has a contact; adding +0.0 changes nothing).
+                f[o] = if rs[i + 1] > rs[i] { fi + fr } else { fi };
                 if FR {
-                    ti -= pf.c * (radius[i] - pf.half_delta);
+                    t[o] = if rs[i + 1] > rs[i] { ti + tr } else { ti };
                 }
             }
-            for pf in &buf[rs[i] as usize..rs[i + 1] as usize] {
-                fi += pf.f;
-                if FR {
-                    ti -= pf.c * (radius[i] - pf.half_delta);
-                }
-            }
-            f[o] = fi;
-            if FR {
-                t[o] = ti;
-            }
-        }
-    });
+        });
     max_ov
 }
 
 /// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
 /// drift since the last rebuild, any non-finite value seen).
-fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, parallel: bool) -> (Real, bool) {
+fn initial_integrate(
+    p: &mut Particles,
+    bx: &ShearBox,
+    dt: Real,
+    friction: bool,
+    parallel: bool,
+) -> (Real, bool) {
     let half = 0.5 * dt;
     let (f, torque, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
-    let kernel = |s: usize, x: &mut [Vector], v: &mut [Vector], w: &mut [Vector], u: &mut [Vector]| -> (Real, bool) {
+    let kernel = |s: usize,
+                  x: &mut [Vector],
+                  v: &mut [Vector],
+                  w: &mut [Vector],
+                  u: &mut [Vector]|
+     -> (Real, bool) {
         let mut m2: Real = 0.0;
         let mut bad = false;
         for o in 0..x.len() {
@@ -832,7 +1076,10 @@ fn final_integrate(p: &mut Particles, dt: Real, friction: bool, parallel: bool) 
     };
     let c = PARTICLE_CHUNK;
     if parallel {
-        p.v.par_chunks_mut(c).zip(p.w.par_chunks_mut(c)).enumerate().for_each(|(k, (v, w))| kernel(k * c, v, w));
+        p.v.par_chunks_mut(c)
+            .zip(p.w.par_chunks_mut(c))
+            .enumerate()
+            .for_each(|(k, (v, w))| kernel(k * c, v, w));
     } else {
         kernel(0, &mut p.v, &mut p.w);
     }

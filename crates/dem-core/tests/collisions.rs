@@ -8,7 +8,10 @@ use dem_core::{ContactModel, Damping, SimConfig, Vector};
 fn head_on(cfg: SimConfig, v0: f64) -> (f64, f64, f64) {
     // Gap of 0.01 d, approaching along x at relative speed v0.
     let x = [Vector::new(4.0, 5.0, 5.0), Vector::new(5.01, 5.0, 5.0)];
-    let v = [Vector::new(0.5 * v0, 0.0, 0.0), Vector::new(-0.5 * v0, 0.0, 0.0)];
+    let v = [
+        Vector::new(0.5 * v0, 0.0, 0.0),
+        Vector::new(-0.5 * v0, 0.0, 0.0),
+    ];
     let mut sim = pair(cfg, x, v, [Vector::ZERO; 2]);
     let steps = collide(&mut sim);
     let p = sim.particles();
@@ -20,14 +23,26 @@ fn head_on(cfg: SimConfig, v0: f64) -> (f64, f64, f64) {
 fn hooke_restitution_and_duration_match_closed_form() {
     for e in [0.3, 0.5, 0.7, 0.9, 1.0] {
         for (frac, tol_e) in [(1.0 / 50.0, 0.015), (1.0 / 400.0, 0.002)] {
-            let (e_num, t_num, t_c) = head_on(SimConfig { dt_over_tc: frac, ..cfg(e, 0.0) }, 0.1);
+            let (e_num, t_num, t_c) = head_on(
+                SimConfig {
+                    dt_over_tc: frac,
+                    ..cfg(e, 0.0)
+                },
+                0.1,
+            );
             // t_c = pi / sqrt(k/m_eff - gamma^2/4); the measured duration is counted
             // in whole steps, so it can be off by one step.
             let dt = frac * t_c;
-            assert!((t_num - t_c).abs() <= 1.01 * dt, "e={e} dt=t_c*{frac}: duration {t_num} vs {t_c}");
+            assert!(
+                (t_num - t_c).abs() <= 1.01 * dt,
+                "e={e} dt=t_c*{frac}: duration {t_num} vs {t_c}"
+            );
             // The dashpot force jumps at first touch, so the restitution error is
             // first order in dt (see the next test); it vanishes as dt -> 0.
-            assert!((e_num - e).abs() < tol_e, "e={e} dt=t_c*{frac}: measured restitution {e_num}");
+            assert!(
+                (e_num - e).abs() < tol_e,
+                "e={e} dt=t_c*{frac}: measured restitution {e_num}"
+            );
         }
     }
 }
@@ -35,20 +50,35 @@ fn hooke_restitution_and_duration_match_closed_form() {
 #[test]
 fn hooke_restitution_error_shrinks_with_dt() {
     let err = |frac: f64| {
-        let (e_num, _, _) = head_on(SimConfig { dt_over_tc: frac, ..cfg(0.7, 0.0) }, 0.1);
+        let (e_num, _, _) = head_on(
+            SimConfig {
+                dt_over_tc: frac,
+                ..cfg(0.7, 0.0)
+            },
+            0.1,
+        );
         (e_num - 0.7).abs()
     };
     let (coarse, fine) = (err(1.0 / 25.0), err(1.0 / 200.0));
-    assert!(fine < coarse / 4.0, "restitution error {coarse} at t_c/25, {fine} at t_c/200");
+    assert!(
+        fine < coarse / 4.0,
+        "restitution error {coarse} at t_c/25, {fine} at t_c/200"
+    );
     assert!(fine < 2e-3);
 }
 
 #[test]
 fn hooke_restitution_independent_of_impact_speed() {
-    let c = SimConfig { dt_over_tc: 1.0 / 400.0, ..cfg(0.7, 0.0) };
+    let c = SimConfig {
+        dt_over_tc: 1.0 / 400.0,
+        ..cfg(0.7, 0.0)
+    };
     let (e1, t1, _) = head_on(c.clone(), 0.01);
     let (e2, t2, _) = head_on(c, 0.3);
-    assert!((e1 - e2).abs() < 0.003 && (t1 - t2).abs() < 0.01 * t1, "{e1} {e2} {t1} {t2}");
+    assert!(
+        (e1 - e2).abs() < 0.003 && (t1 - t2).abs() < 0.01 * t1,
+        "{e1} {e2} {t1} {t2}"
+    );
 }
 
 #[test]
@@ -57,14 +87,29 @@ fn hertz_duration_matches_closed_form() {
     // K = k_n / sqrt(d) for equal spheres (d_ij = 4 R_eff = d).
     let meff = std::f64::consts::PI / 12.0;
     for v0 in [0.01, 0.05, 0.2] {
-        let c = SimConfig { contact: ContactModel::Hertz, dt_over_tc: 1.0 / 200.0, ..cfg(1.0, 0.0) };
+        let c = SimConfig {
+            contact: ContactModel::Hertz,
+            dt_over_tc: 1.0 / 200.0,
+            ..cfg(1.0, 0.0)
+        };
         let (e_num, t_num, _) = head_on(c.clone(), v0);
         let dmax = (5.0 * meff * v0 * v0 / 4.0_f64).powf(0.4);
         let t_exact = HERTZ_TC_FACTOR * dmax / v0;
-        let sim = pair(c, [Vector::new(4.0, 5.0, 5.0), Vector::new(5.5, 5.0, 5.0)], [Vector::ZERO; 2], [Vector::ZERO; 2]);
+        let sim = pair(
+            c,
+            [Vector::new(4.0, 5.0, 5.0), Vector::new(5.5, 5.0, 5.0)],
+            [Vector::ZERO; 2],
+            [Vector::ZERO; 2],
+        );
         let dt = sim.dt();
-        assert!((t_num - t_exact).abs() <= dt + 0.005 * t_exact, "v0={v0}: {t_num} vs {t_exact} (dt {dt})");
-        assert!((e_num - 1.0).abs() < 2e-3, "elastic Hertz restitution {e_num}");
+        assert!(
+            (t_num - t_exact).abs() <= dt + 0.005 * t_exact,
+            "v0={v0}: {t_num} vs {t_exact} (dt {dt})"
+        );
+        assert!(
+            (e_num - 1.0).abs() < 2e-3,
+            "elastic Hertz restitution {e_num}"
+        );
     }
 }
 
@@ -74,9 +119,16 @@ fn hertz_damping_gives_requested_restitution_at_reference_speed() {
     // restitution e; the reference impact speed follows from energy.
     let meff = std::f64::consts::PI / 12.0;
     let v_ref = (0.8 * 0.01_f64.powf(2.5) / meff).sqrt();
-    let c = SimConfig { contact: ContactModel::Hertz, dt_over_tc: 1.0 / 200.0, ..cfg(0.7, 0.0) };
+    let c = SimConfig {
+        contact: ContactModel::Hertz,
+        dt_over_tc: 1.0 / 200.0,
+        ..cfg(0.7, 0.0)
+    };
     let (e_num, _, _) = head_on(c.clone(), v_ref);
-    assert!((e_num - 0.7).abs() < 0.01, "Hertz e at reference speed: {e_num}");
+    assert!(
+        (e_num - 0.7).abs() < 0.01,
+        "Hertz e at reference speed: {e_num}"
+    );
     // Hertz restitution falls with impact speed (Kuwabara-Kono-like trend).
     let (e_fast, _, _) = head_on(c, 5.0 * v_ref);
     assert!(e_fast < e_num, "{e_fast} should be below {e_num}");
@@ -84,7 +136,11 @@ fn hertz_damping_gives_requested_restitution_at_reference_speed() {
 
 #[test]
 fn gamma_n_given_directly_is_used() {
-    let c = SimConfig { damping: Damping::GammaN(0.2), mu: 0.0, ..SimConfig::default() };
+    let c = SimConfig {
+        damping: Damping::GammaN(0.2),
+        mu: 0.0,
+        ..SimConfig::default()
+    };
     let m = dem_core::Material::from_config(&c).unwrap();
     let meff = std::f64::consts::PI / 12.0;
     let w = (1.0 / meff - 0.01_f64).sqrt();
@@ -99,7 +155,10 @@ fn gamma_n_given_directly_is_used() {
 /// along y, measured e, change of the tangential contact-point velocity,
 /// angular momentum drift).
 fn oblique(cfg: SimConfig, vn: f64, vt: f64) -> (f64, f64, f64, f64, f64) {
-    let x = [Vector::new(4.0, 5.0, 5.0), Vector::new(5.0 + 2.0 * vn, 5.0, 5.0)];
+    let x = [
+        Vector::new(4.0, 5.0, 5.0),
+        Vector::new(5.0 + 2.0 * vn, 5.0, 5.0),
+    ];
     let v = [Vector::ZERO, Vector::new(-vn, vt, 0.0)];
     let mut sim = pair(cfg, x, v, [Vector::ZERO; 2]);
     let l0 = angular_momentum(&sim);
@@ -125,18 +184,28 @@ fn oblique_sticking_and_sliding_obey_coulomb_and_conserve_angular_momentum() {
     let mu = 0.5;
     for clamp in [false, true] {
         for vt_over_vn in [0.05, 0.3, 2.0, 10.0] {
-            let c = SimConfig { clamp_normal_force: clamp, ..cfg(0.7, mu) };
+            let c = SimConfig {
+                clamp_normal_force: clamp,
+                ..cfg(0.7, mu)
+            };
             let vn = 1e-6;
             let (jn, jt, _e, _, dl) = oblique(c, vn, vn * vt_over_vn);
             assert!(jn > 0.0);
             // Angular momentum about any fixed point: the contact torques use the
             // overlap midpoint, so this holds to round-off.
             let scale = jn * 10.0;
-            assert!(dl < 1e-10 * scale, "clamp={clamp} vt/vn={vt_over_vn}: |dL| = {dl}");
+            assert!(
+                dl < 1e-10 * scale,
+                "clamp={clamp} vt/vn={vt_over_vn}: |dL| = {dl}"
+            );
             if clamp {
                 // With a never-attractive normal force, |F_t| <= mu F_n at every
                 // step implies the impulse bound (the normal turns by < 1e-4 rad).
-                assert!(jt.abs() <= mu * jn * 1.003, "vt/vn={vt_over_vn}: J_t={jt} > mu J_n={}", mu * jn);
+                assert!(
+                    jt.abs() <= mu * jn * 1.003,
+                    "vt/vn={vt_over_vn}: J_t={jt} > mu J_n={}",
+                    mu * jn
+                );
             }
         }
     }
@@ -148,11 +217,22 @@ fn sticking_impact_stays_below_the_walton_sliding_value() {
     // contact velocity and the tangential impulse stays below mu J_n.
     let mu = 0.5;
     let vn = 1e-6;
-    let c = SimConfig { clamp_normal_force: true, dt_over_tc: 1.0 / 200.0, ..cfg(0.7, mu) };
+    let c = SimConfig {
+        clamp_normal_force: true,
+        dt_over_tc: 1.0 / 200.0,
+        ..cfg(0.7, mu)
+    };
     let (jn, jt, e, dvt, _) = oblique(c, vn, 0.1 * vn);
-    assert!(jt.abs() < 0.5 * mu * jn, "sticking impulse {jt} vs mu J_n {}", mu * jn);
+    assert!(
+        jt.abs() < 0.5 * mu * jn,
+        "sticking impulse {jt} vs mu J_n {}",
+        mu * jn
+    );
     assert!(dvt.abs() < 3.5 * mu * (1.0 + e) * vn);
-    assert!(dvt.abs() > 0.1 * vn, "tangential velocity should be reversed, changed by {dvt}");
+    assert!(
+        dvt.abs() > 0.1 * vn,
+        "tangential velocity should be reversed, changed by {dvt}"
+    );
 }
 
 #[test]
@@ -161,12 +241,22 @@ fn gross_sliding_follows_walton() {
     // (7/2) mu (1 + e) v_n for equal solid spheres, and e is unaffected by friction.
     let mu = 0.5;
     let vn = 1e-6;
-    let c = SimConfig { clamp_normal_force: true, dt_over_tc: 1.0 / 200.0, ..cfg(0.7, mu) };
+    let c = SimConfig {
+        clamp_normal_force: true,
+        dt_over_tc: 1.0 / 200.0,
+        ..cfg(0.7, mu)
+    };
     let (_, _, e_fric, dvt, _) = oblique(c.clone(), vn, 20.0 * vn);
     let (_, _, e_free, _, _) = oblique(SimConfig { mu: 0.0, ..c }, vn, 20.0 * vn);
     let walton = 3.5 * mu * (1.0 + e_fric) * vn;
-    assert!((dvt.abs() - walton).abs() < 0.01 * walton, "dv_t = {dvt}, Walton {walton}");
-    assert!((e_fric - e_free).abs() < 1e-3, "friction changed e: {e_fric} vs {e_free}");
+    assert!(
+        (dvt.abs() - walton).abs() < 0.01 * walton,
+        "dv_t = {dvt}, Walton {walton}"
+    );
+    assert!(
+        (e_fric - e_free).abs() < 1e-3,
+        "friction changed e: {e_fric} vs {e_free}"
+    );
 }
 
 #[test]
@@ -178,7 +268,10 @@ fn unclamped_dashpot_exceeds_coulomb_impulse_by_known_amount() {
     // This documents the difference between the two modes.
     let mu = 0.5;
     let vn = 1e-6;
-    let c = SimConfig { dt_over_tc: 1.0 / 400.0, ..cfg(0.7, mu) };
+    let c = SimConfig {
+        dt_over_tc: 1.0 / 400.0,
+        ..cfg(0.7, mu)
+    };
     let (jn, jt, _, _, _) = oblique(c, vn, 20.0 * vn);
     let ratio = jt.abs() / (mu * jn);
     assert!((ratio - 1.0214).abs() < 0.004, "J_t/(mu J_n) = {ratio}");
@@ -193,4 +286,3 @@ fn frictionless_pair_gets_no_spin_and_no_history() {
     assert!(sim.particles().w.iter().all(|w| *w == Vector::ZERO));
     assert!(sim.neighbor_list().history.is_empty());
 }
-

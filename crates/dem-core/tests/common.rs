@@ -5,12 +5,21 @@ use dem_core::{Damping, SimConfig, Simulation, Vector};
 
 /// Two spheres of diameter 1 in a 10^3 box without shear.
 pub fn pair(cfg: SimConfig, x: [Vector; 2], v: [Vector; 2], w: [Vector; 2]) -> Simulation {
-    let cfg = SimConfig { n: 2, shear_rate: 0.0, sample_interval: 1_000_000, ..cfg };
+    let cfg = SimConfig {
+        n: 2,
+        shear_rate: 0.0,
+        sample_interval: 1_000_000,
+        ..cfg
+    };
     Simulation::from_state(cfg, Vector::splat(10.0), &x, &v, &w, &[1.0, 1.0]).expect("pair state")
 }
 
 pub fn cfg(e: f64, mu: f64) -> SimConfig {
-    SimConfig { damping: Damping::Restitution(e), mu, ..SimConfig::default() }
+    SimConfig {
+        damping: Damping::Restitution(e),
+        mu,
+        ..SimConfig::default()
+    }
 }
 
 /// Step until the pair has touched and separated again; returns the number of
@@ -34,7 +43,9 @@ pub fn collide(sim: &mut Simulation) -> u64 {
 /// Total angular momentum about the origin (orbital + spin), unwrapped box.
 pub fn angular_momentum(sim: &Simulation) -> Vector {
     let p = sim.particles();
-    (0..p.len()).fold(Vector::ZERO, |acc, i| acc + p.x[i].cross(p.v[i]) * p.mass[i] + p.w[i] / p.inv_inertia[i])
+    (0..p.len()).fold(Vector::ZERO, |acc, i| {
+        acc + p.x[i].cross(p.v[i]) * p.mass[i] + p.w[i] / p.inv_inertia[i]
+    })
 }
 
 /// Bitwise fingerprint of the dynamic state.

@@ -6,7 +6,10 @@ use common::*;
 use dem_core::{ContactModel, Damping, SimConfig, Simulation, Vector};
 
 fn cfg_rate(rate: f64) -> SimConfig {
-    SimConfig { shear_rate: rate, ..SimConfig::default() }
+    SimConfig {
+        shear_rate: rate,
+        ..SimConfig::default()
+    }
 }
 
 #[test]
@@ -48,7 +51,13 @@ fn straddling_pair_sees_bulk_separation_and_relative_velocity() {
 fn collision_across_the_boundary_matches_bulk_collision() {
     let l = Vector::new(8.0, 8.0, 8.0);
     let rate = 0.05;
-    let cfg = SimConfig { n: 2, shear_rate: rate, mu: 0.5, sample_interval: 1_000_000, ..SimConfig::default() };
+    let cfg = SimConfig {
+        n: 2,
+        shear_rate: rate,
+        mu: 0.5,
+        sample_interval: 1_000_000,
+        ..SimConfig::default()
+    };
     let run = |z0: f64| {
         // Pair separated mainly along z, centred at height z0.
         let xa = Vector::new(4.0, 4.0, z0 + 0.52);
@@ -70,18 +79,39 @@ fn collision_across_the_boundary_matches_bulk_collision() {
             sim.run(1).unwrap();
             let p = sim.particles();
             let (d, dvx) = sim.shear_box().separation(p.x[0], p.x[1]);
-            out.push((d, p.v[0] - p.v[1] + Vector::new(dvx, 0.0, 0.0), p.w[0], p.w[1]));
+            out.push((
+                d,
+                p.v[0] - p.v[1] + Vector::new(dvx, 0.0, 0.0),
+                p.w[0],
+                p.w[1],
+            ));
         }
         out
     };
     let bulk = run(4.0);
     let edge = run(0.0); // b starts below z = 0 and is wrapped to the top
     for (k, (a, b)) in bulk.iter().zip(&edge).enumerate() {
-        assert!((a.0 - b.0).length() < 1e-9, "step {k}: separation {} vs {}", a.0, b.0);
-        assert!((a.1 - b.1).length() < 1e-9, "step {k}: relative velocity {} vs {}", a.1, b.1);
-        assert!((a.2 - b.2).length() < 1e-8 && (a.3 - b.3).length() < 1e-8, "step {k}: spins differ");
+        assert!(
+            (a.0 - b.0).length() < 1e-9,
+            "step {k}: separation {} vs {}",
+            a.0,
+            b.0
+        );
+        assert!(
+            (a.1 - b.1).length() < 1e-9,
+            "step {k}: relative velocity {} vs {}",
+            a.1,
+            b.1
+        );
+        assert!(
+            (a.2 - b.2).length() < 1e-8 && (a.3 - b.3).length() < 1e-8,
+            "step {k}: spins differ"
+        );
     }
-    assert!(bulk.iter().any(|s| s.0.length() < 1.0), "the pair never touched");
+    assert!(
+        bulk.iter().any(|s| s.0.length() < 1.0),
+        "the pair never touched"
+    );
 }
 
 fn assert_lists_exact(cfg: SimConfig, steps: usize) {
@@ -96,15 +126,31 @@ fn assert_lists_exact(cfg: SimConfig, steps: usize) {
         b.sort_unstable();
         assert_eq!(a, b, "contact sets differ at step {s}");
         let lz = sim.shear_box().l.z;
-        crossings_seen |= sim.particles().x.iter().any(|x| x.z < 0.05 || x.z > lz - 0.05);
+        crossings_seen |= sim
+            .particles()
+            .x
+            .iter()
+            .any(|x| x.z < 0.05 || x.z > lz - 0.05);
     }
-    assert!(sim.neighbor_list().rebuilds > rebuilds0 + 3, "test too short: the list was hardly rebuilt");
+    assert!(
+        sim.neighbor_list().rebuilds > rebuilds0 + 3,
+        "test too short: the list was hardly rebuilt"
+    );
     assert!(crossings_seen);
 }
 
 #[test]
 fn neighbour_list_finds_exactly_the_brute_force_contacts_hooke() {
-    assert_lists_exact(SimConfig { n: 400, phi: 0.62, shear_rate: 0.02, seed: 3, ..SimConfig::default() }, 3000);
+    assert_lists_exact(
+        SimConfig {
+            n: 400,
+            phi: 0.62,
+            shear_rate: 0.02,
+            seed: 3,
+            ..SimConfig::default()
+        },
+        3000,
+    );
 }
 
 #[test]
@@ -125,7 +171,14 @@ fn neighbour_list_finds_exactly_the_brute_force_contacts_polydisperse_hertz() {
 #[test]
 fn neighbour_list_exact_in_a_fast_dilute_gas() {
     // Large rate: the offset sweeps the box quickly and pairs meet across the faces.
-    let c = SimConfig { n: 300, phi: 0.2, shear_rate: 0.03, mu: 0.0, seed: 5, ..SimConfig::default() };
+    let c = SimConfig {
+        n: 300,
+        phi: 0.2,
+        shear_rate: 0.03,
+        mu: 0.0,
+        seed: 5,
+        ..SimConfig::default()
+    };
     assert_lists_exact(c, 2000);
 }
 
@@ -137,9 +190,34 @@ fn free_streaming_kinetic_stress_follows_exact_evolution() {
     let l = Vector::new(10.0, 10.0, 10.0);
     let rate = 0.5;
     let mut rng = dem_core::rng::Rng::new(9);
-    let x: Vec<Vector> = (0..n).map(|_| Vector::new(rng.uniform() * l.x, rng.uniform() * l.y, rng.uniform() * l.z)).collect();
-    let v: Vec<Vector> = x.iter().map(|x| Vector::new(rate * (x.z - 0.5 * l.z) + rng.normal(), rng.normal(), rng.normal())).collect();
-    let cfg = SimConfig { n, shear_rate: rate, mu: 0.0, sample_interval: 200, diameter: 0.05, dt_over_tc: 0.2, ..SimConfig::default() };
+    let x: Vec<Vector> = (0..n)
+        .map(|_| {
+            Vector::new(
+                rng.uniform() * l.x,
+                rng.uniform() * l.y,
+                rng.uniform() * l.z,
+            )
+        })
+        .collect();
+    let v: Vec<Vector> = x
+        .iter()
+        .map(|x| {
+            Vector::new(
+                rate * (x.z - 0.5 * l.z) + rng.normal(),
+                rng.normal(),
+                rng.normal(),
+            )
+        })
+        .collect();
+    let cfg = SimConfig {
+        n,
+        shear_rate: rate,
+        mu: 0.0,
+        sample_interval: 200,
+        diameter: 0.05,
+        dt_over_tc: 0.2,
+        ..SimConfig::default()
+    };
     let d = vec![0.05; n];
     let mut sim = Simulation::from_state(cfg, l, &x, &v, &vec![Vector::ZERO; n], &d).unwrap();
     let vol = l.x * l.y * l.z;
@@ -149,26 +227,49 @@ fn free_streaming_kinetic_stress_follows_exact_evolution() {
     sim.run(steps).unwrap();
     let mut crossings = 0;
     for s in sim.samples() {
-        assert_eq!(s.n_contacts, 0, "a collision spoils the free-streaming check");
+        assert_eq!(
+            s.n_contacts, 0,
+            "a collision spoils the free-streaming check"
+        );
         let gt = rate * s.time;
         let pxz = p0(0, 2) - gt * p0(2, 2);
         let pxx = p0(0, 0) - 2.0 * gt * p0(0, 2) + gt * gt * p0(2, 2);
         let k = &s.kinetic_stress;
         let scale = p0(2, 2);
-        assert!((k[0][2] - pxz).abs() < 1e-9 * scale * (1.0 + gt * gt), "t={}: P_xz {} vs {}", s.time, k[0][2], pxz);
-        assert!((k[0][0] - pxx).abs() < 1e-9 * scale * (1.0 + gt * gt), "t={}: P_xx {} vs {}", s.time, k[0][0], pxx);
+        assert!(
+            (k[0][2] - pxz).abs() < 1e-9 * scale * (1.0 + gt * gt),
+            "t={}: P_xz {} vs {}",
+            s.time,
+            k[0][2],
+            pxz
+        );
+        assert!(
+            (k[0][0] - pxx).abs() < 1e-9 * scale * (1.0 + gt * gt),
+            "t={}: P_xx {} vs {}",
+            s.time,
+            k[0][0],
+            pxx
+        );
         assert!((k[2][2] - p0(2, 2)).abs() < 1e-12 * scale);
         crossings += 1;
     }
     // Many boundary crossings happened: mean |v_z| t / L_z (mean |v_z| = sqrt(2/pi)).
     let t_end = sim.time();
-    assert!(t_end * 0.8 / l.z > 5.0, "too few boundary crossings to test anything (t = {t_end})");
+    assert!(
+        t_end * 0.8 / l.z > 5.0,
+        "too few boundary crossings to test anything (t = {t_end})"
+    );
     assert!(crossings > 100);
 }
 
 #[test]
 fn damping_given_as_gamma_n_shears_too() {
-    let c = SimConfig { n: 300, phi: 0.5, damping: Damping::GammaN(0.3), ..SimConfig::default() };
+    let c = SimConfig {
+        n: 300,
+        phi: 0.5,
+        damping: Damping::GammaN(0.3),
+        ..SimConfig::default()
+    };
     let mut sim = Simulation::new(c).unwrap();
     sim.run(1000).unwrap();
     assert!(sim.samples().iter().all(|s| s.p.is_finite() && s.p >= 0.0));

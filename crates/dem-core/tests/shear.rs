@@ -10,13 +10,31 @@ fn energy_is_conserved_at_e_1_and_the_error_scales_as_dt_squared() {
     // Frictionless elastic gas with random velocities: kinetic plus spring
     // energy is conserved up to the integrator's O(dt^2) error.
     let run = |frac: f64| {
-        let base = SimConfig { n: 300, phi: 0.35, mu: 0.0, shear_rate: 0.0, dt_over_tc: frac, seed: 11, ..cfg(1.0, 0.0) };
+        let base = SimConfig {
+            n: 300,
+            phi: 0.35,
+            mu: 0.0,
+            shear_rate: 0.0,
+            dt_over_tc: frac,
+            seed: 11,
+            ..cfg(1.0, 0.0)
+        };
         let prepared = Simulation::new(base.clone()).unwrap();
         let p = prepared.particles();
         let mut rng = dem_core::rng::Rng::new(2);
-        let v: Vec<Vector> = (0..p.len()).map(|_| Vector::new(rng.normal(), rng.normal(), rng.normal()) * 0.05).collect();
+        let v: Vec<Vector> = (0..p.len())
+            .map(|_| Vector::new(rng.normal(), rng.normal(), rng.normal()) * 0.05)
+            .collect();
         let d: Vec<f64> = p.radius.iter().map(|r| 2.0 * r).collect();
-        let mut sim = Simulation::from_state(base, prepared.shear_box().l, &p.x, &v, &vec![Vector::ZERO; p.len()], &d).unwrap();
+        let mut sim = Simulation::from_state(
+            base,
+            prepared.shear_box().l,
+            &p.x,
+            &v,
+            &vec![Vector::ZERO; p.len()],
+            &d,
+        )
+        .unwrap();
         let e0 = sim.total_energy();
         let t_end = 400.0 * sim.collision_time();
         let nsteps = (t_end / sim.dt()).round() as u64;
@@ -35,16 +53,30 @@ fn energy_is_conserved_at_e_1_and_the_error_scales_as_dt_squared() {
     // t_c/50 and t_c/200 (two halvings).
     let coarse = run(1.0 / 50.0);
     let fine = run(1.0 / 200.0);
-    assert!(coarse < 1e-3, "energy error {coarse} at t_c/50 over 400 collision times");
+    assert!(
+        coarse < 1e-3,
+        "energy error {coarse} at t_c/50 over 400 collision times"
+    );
     let order = (coarse / fine).log2() / 2.0;
-    assert!((1.6..2.6).contains(&order), "error ratio {coarse}/{fine} gives order {order}");
+    assert!(
+        (1.6..2.6).contains(&order),
+        "error ratio {coarse}/{fine} gives order {order}"
+    );
 }
 
 #[test]
 fn steady_shear_work_equals_dissipation() {
     // tau * rate * V (the work of the boundaries) against the dissipation the
     // engine tallies (dashpots, Coulomb sliding, springs lost when contacts open).
-    let c = SimConfig { n: 500, phi: 0.58, mu: 0.5, shear_rate: 1e-2, sample_interval: 10, seed: 21, ..SimConfig::default() };
+    let c = SimConfig {
+        n: 500,
+        phi: 0.58,
+        mu: 0.5,
+        shear_rate: 1e-2,
+        sample_interval: 10,
+        seed: 21,
+        ..SimConfig::default()
+    };
     let mut sim = Simulation::new(c).unwrap();
     let steps_per_strain = sim.steps_for_strain(1.0).unwrap();
     sim.run(3 * steps_per_strain).unwrap();
@@ -54,16 +86,28 @@ fn steady_shear_work_equals_dissipation() {
     let input: f64 = s.iter().map(|s| s.power_input).sum::<f64>() / s.len() as f64;
     let diss: f64 = s.iter().map(|s| s.dissipation).sum::<f64>() / s.len() as f64;
     assert!(input > 0.0);
-    assert!((input - diss).abs() < 0.02 * input, "work {input} vs dissipation {diss}");
+    assert!(
+        (input - diss).abs() < 0.02 * input,
+        "work {input} vs dissipation {diss}"
+    );
 }
 
 #[test]
 fn momentum_is_conserved_in_the_sheared_frame() {
-    let c = SimConfig { n: 500, phi: 0.6, mu: 0.5, shear_rate: 1e-2, seed: 5, ..SimConfig::default() };
+    let c = SimConfig {
+        n: 500,
+        phi: 0.6,
+        mu: 0.5,
+        shear_rate: 1e-2,
+        seed: 5,
+        ..SimConfig::default()
+    };
     let mut sim = Simulation::new(c).unwrap();
     let peculiar = |s: &Simulation| {
         let p = s.particles();
-        (0..p.len()).fold(Vector::ZERO, |a, i| a + (p.v[i] - Vector::new(s.shear_box().streaming_vx(p.x[i].z), 0.0, 0.0)) * p.mass[i])
+        (0..p.len()).fold(Vector::ZERO, |a, i| {
+            a + (p.v[i] - Vector::new(s.shear_box().streaming_vx(p.x[i].z), 0.0, 0.0)) * p.mass[i]
+        })
     };
     let scale: f64 = {
         let p = sim.particles();
@@ -74,38 +118,76 @@ fn momentum_is_conserved_in_the_sheared_frame() {
         sim.run(500).unwrap();
         let m = sim.momentum();
         // y and z: no boundary term at all.
-        assert!(m.y.abs() < 1e-12 * scale && m.z.abs() < 1e-12 * scale, "P = {m}");
+        assert!(
+            m.y.abs() < 1e-12 * scale && m.z.abs() < 1e-12 * scale,
+            "P = {m}"
+        );
         // x about the streaming profile: changes only by -rate P_z dt, which is 0.
-        assert!((peculiar(&sim) - m0).x.abs() < 1e-10 * scale, "peculiar P_x drifted");
+        assert!(
+            (peculiar(&sim) - m0).x.abs() < 1e-10 * scale,
+            "peculiar P_x drifted"
+        );
     }
 }
 
 #[test]
 fn stress_is_symmetric_without_friction_and_positive_in_compression() {
-    let c = SimConfig { n: 500, phi: 0.62, mu: 0.0, shear_rate: 1e-3, sample_interval: 50, seed: 8, ..SimConfig::default() };
+    let c = SimConfig {
+        n: 500,
+        phi: 0.62,
+        mu: 0.0,
+        shear_rate: 1e-3,
+        sample_interval: 50,
+        seed: 8,
+        ..SimConfig::default()
+    };
     let mut sim = Simulation::new(c).unwrap();
     sim.run(5000).unwrap();
     for s in sim.samples() {
         let t = &s.stress;
         let scale = s.p.abs().max(1e-300);
         for (a, b) in [(0, 1), (0, 2), (1, 2)] {
-            assert!((t[a][b] - t[b][a]).abs() < 1e-12 * scale, "sigma_{a}{b} != sigma_{b}{a}");
+            assert!(
+                (t[a][b] - t[b][a]).abs() < 1e-12 * scale,
+                "sigma_{a}{b} != sigma_{b}{a}"
+            );
         }
         assert!(s.p > 0.0);
     }
     let late = &sim.samples()[sim.samples().len() / 2..];
     let tau: f64 = late.iter().map(|s| s.tau).sum::<f64>() / late.len() as f64;
-    assert!(tau > 0.0, "tau must be positive for a positive shear rate, got {tau}");
+    assert!(
+        tau > 0.0,
+        "tau must be positive for a positive shear rate, got {tau}"
+    );
 }
 
 #[test]
 fn thread_count_does_not_change_the_trajectory() {
     // Large enough for several force and particle chunks.
-    let base = SimConfig { n: 3000, phi: 0.6, mu: 0.5, shear_rate: 5e-3, sample_interval: 37, seed: 13, ..SimConfig::default() };
+    let base = SimConfig {
+        n: 3000,
+        phi: 0.6,
+        mu: 0.5,
+        shear_rate: 5e-3,
+        sample_interval: 37,
+        seed: 13,
+        ..SimConfig::default()
+    };
     let run = |threads: usize| {
-        let mut sim = Simulation::new(SimConfig { threads, ..base.clone() }).unwrap();
+        let mut sim = Simulation::new(SimConfig {
+            threads,
+            ..base.clone()
+        })
+        .unwrap();
         sim.run(1500).unwrap();
-        (state_hash(&sim), sim.samples().iter().map(|s| s.p.to_bits()).collect::<Vec<_>>())
+        (
+            state_hash(&sim),
+            sim.samples()
+                .iter()
+                .map(|s| s.p.to_bits())
+                .collect::<Vec<_>>(),
+        )
     };
     let one = run(1);
     assert_eq!(one, run(2), "2 threads differ from 1");
@@ -114,7 +196,11 @@ fn thread_count_does_not_change_the_trajectory() {
 
 #[test]
 fn a_seed_fixes_the_run() {
-    let c = SimConfig { n: 400, seed: 99, ..SimConfig::default() };
+    let c = SimConfig {
+        n: 400,
+        seed: 99,
+        ..SimConfig::default()
+    };
     let mut a = Simulation::new(c.clone()).unwrap();
     let mut b = Simulation::new(c.clone()).unwrap();
     a.run(500).unwrap();
@@ -128,16 +214,32 @@ fn a_seed_fixes_the_run() {
 #[test]
 fn restart_continues_bitwise_identically() {
     for contact in [ContactModel::Hooke, ContactModel::Hertz] {
-        let c = SimConfig { n: 600, phi: 0.6, mu: 0.5, contact, shear_rate: 1e-2, sample_interval: 25, seed: 17, ..SimConfig::default() };
+        let c = SimConfig {
+            n: 600,
+            phi: 0.6,
+            mu: 0.5,
+            contact,
+            shear_rate: 1e-2,
+            sample_interval: 25,
+            seed: 17,
+            ..SimConfig::default()
+        };
         let mut a = Simulation::new(c).unwrap();
         a.run(1234).unwrap();
         let bytes = a.checkpoint_bytes();
         a.run(2000).unwrap();
         let mut b = Simulation::from_checkpoint_bytes(&bytes).unwrap();
         b.run(2000).unwrap();
-        assert_eq!(state_hash(&a), state_hash(&b), "{contact:?}: restarted run diverged");
+        assert_eq!(
+            state_hash(&a),
+            state_hash(&b),
+            "{contact:?}: restarted run diverged"
+        );
         assert_eq!(a.samples(), b.samples());
-        assert_eq!(a.shear_box().offset.to_bits(), b.shear_box().offset.to_bits());
+        assert_eq!(
+            a.shear_box().offset.to_bits(),
+            b.shear_box().offset.to_bits()
+        );
         // The histories were really there to be restored.
         assert!(a.contacts().iter().any(|c| c.4 != Vector::ZERO));
     }
@@ -145,7 +247,13 @@ fn restart_continues_bitwise_identically() {
 
 #[test]
 fn checkpoint_file_round_trip_and_refusals() {
-    let c = SimConfig { n: 300, phi: 0.55, shear_rate: 1e-2, seed: 2, ..SimConfig::default() };
+    let c = SimConfig {
+        n: 300,
+        phi: 0.55,
+        shear_rate: 1e-2,
+        seed: 2,
+        ..SimConfig::default()
+    };
     let mut a = Simulation::new(c).unwrap();
     a.run(300).unwrap();
     let dir = std::env::temp_dir().join(format!("jamrheo-ckpt-{}", std::process::id()));
@@ -156,7 +264,12 @@ fn checkpoint_file_round_trip_and_refusals() {
     assert_eq!(state_hash(&a), state_hash(&b));
 
     let good = std::fs::read(&path).unwrap();
-    let refused = |bytes: &[u8]| matches!(Simulation::from_checkpoint_bytes(bytes), Err(DemError::Checkpoint(_)));
+    let refused = |bytes: &[u8]| {
+        matches!(
+            Simulation::from_checkpoint_bytes(bytes),
+            Err(DemError::Checkpoint(_))
+        )
+    };
     assert!(refused(&good[..good.len() - 1]), "truncated file accepted");
     assert!(refused(&good[..good.len() / 2]), "half file accepted");
     assert!(refused(&good[..10]), "header-only file accepted");
@@ -164,11 +277,17 @@ fn checkpoint_file_round_trip_and_refusals() {
     let mut flipped = good.clone();
     flipped[good.len() / 2] ^= 0x10;
     assert!(refused(&flipped), "corrupted file accepted");
-    assert!(refused(b"\x89PNG\r\n\x1a\n not a checkpoint at all"), "foreign file accepted");
+    assert!(
+        refused(b"\x89PNG\r\n\x1a\n not a checkpoint at all"),
+        "foreign file accepted"
+    );
     let mut version = good.clone();
     version[8] = 99;
     assert!(refused(&version), "unknown version accepted");
-    assert!(matches!(Simulation::load_checkpoint(dir.join("missing")), Err(DemError::Io(_))));
+    assert!(matches!(
+        Simulation::load_checkpoint(dir.join("missing")),
+        Err(DemError::Io(_))
+    ));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -182,29 +301,146 @@ fn param_name(r: Result<Simulation, DemError>) -> &'static str {
 
 #[test]
 fn bad_parameters_are_refused_by_name() {
-    let d = SimConfig { n: 200, ..SimConfig::default() };
+    let d = SimConfig {
+        n: 200,
+        ..SimConfig::default()
+    };
     let cases: Vec<(&str, SimConfig)> = vec![
-        ("phi", SimConfig { phi: 0.0, ..d.clone() }),
-        ("phi", SimConfig { phi: 0.74, ..d.clone() }),
-        ("phi", SimConfig { phi: f64::NAN, ..d.clone() }),
-        ("mu", SimConfig { mu: -0.1, ..d.clone() }),
-        ("restitution", SimConfig { damping: dem_core::Damping::Restitution(0.0), ..d.clone() }),
-        ("restitution", SimConfig { damping: dem_core::Damping::Restitution(1.2), ..d.clone() }),
-        ("gamma_n", SimConfig { damping: dem_core::Damping::GammaN(-1.0), ..d.clone() }),
-        ("gamma_n", SimConfig { damping: dem_core::Damping::GammaN(10.0), ..d.clone() }),
-        ("kn", SimConfig { kn: 0.0, ..d.clone() }),
-        ("density", SimConfig { density: -1.0, ..d.clone() }),
-        ("diameter", SimConfig { diameter: 0.0, ..d.clone() }),
-        ("kt_over_kn", SimConfig { kt_over_kn: -0.5, ..d.clone() }),
-        ("dt_over_tc", SimConfig { dt_over_tc: 0.5, ..d.clone() }),
-        ("dt_over_tc", SimConfig { dt_over_tc: 0.0, ..d.clone() }),
-        ("shear_rate", SimConfig { shear_rate: f64::INFINITY, ..d.clone() }),
-        ("skin", SimConfig { skin: 0.0, ..d.clone() }),
-        ("polydispersity", SimConfig { polydispersity: 0.9, ..d.clone() }),
-        ("sample_interval", SimConfig { sample_interval: 0, ..d.clone() }),
+        (
+            "phi",
+            SimConfig {
+                phi: 0.0,
+                ..d.clone()
+            },
+        ),
+        (
+            "phi",
+            SimConfig {
+                phi: 0.74,
+                ..d.clone()
+            },
+        ),
+        (
+            "phi",
+            SimConfig {
+                phi: f64::NAN,
+                ..d.clone()
+            },
+        ),
+        (
+            "mu",
+            SimConfig {
+                mu: -0.1,
+                ..d.clone()
+            },
+        ),
+        (
+            "restitution",
+            SimConfig {
+                damping: dem_core::Damping::Restitution(0.0),
+                ..d.clone()
+            },
+        ),
+        (
+            "restitution",
+            SimConfig {
+                damping: dem_core::Damping::Restitution(1.2),
+                ..d.clone()
+            },
+        ),
+        (
+            "gamma_n",
+            SimConfig {
+                damping: dem_core::Damping::GammaN(-1.0),
+                ..d.clone()
+            },
+        ),
+        (
+            "gamma_n",
+            SimConfig {
+                damping: dem_core::Damping::GammaN(10.0),
+                ..d.clone()
+            },
+        ),
+        (
+            "kn",
+            SimConfig {
+                kn: 0.0,
+                ..d.clone()
+            },
+        ),
+        (
+            "density",
+            SimConfig {
+                density: -1.0,
+                ..d.clone()
+            },
+        ),
+        (
+            "diameter",
+            SimConfig {
+                diameter: 0.0,
+                ..d.clone()
+            },
+        ),
+        (
+            "kt_over_kn",
+            SimConfig {
+                kt_over_kn: -0.5,
+                ..d.clone()
+            },
+        ),
+        (
+            "dt_over_tc",
+            SimConfig {
+                dt_over_tc: 0.5,
+                ..d.clone()
+            },
+        ),
+        (
+            "dt_over_tc",
+            SimConfig {
+                dt_over_tc: 0.0,
+                ..d.clone()
+            },
+        ),
+        (
+            "shear_rate",
+            SimConfig {
+                shear_rate: f64::INFINITY,
+                ..d.clone()
+            },
+        ),
+        (
+            "skin",
+            SimConfig {
+                skin: 0.0,
+                ..d.clone()
+            },
+        ),
+        (
+            "polydispersity",
+            SimConfig {
+                polydispersity: 0.9,
+                ..d.clone()
+            },
+        ),
+        (
+            "sample_interval",
+            SimConfig {
+                sample_interval: 0,
+                ..d.clone()
+            },
+        ),
         ("n", SimConfig { n: 1, ..d.clone() }),
         ("n", SimConfig { n: 20, ..d.clone() }), // box too small for the cutoff
-        ("phi", SimConfig { phi: 0.72, ..d.clone() }), // beyond what preparation supports
+        (
+            "phi",
+            SimConfig {
+                phi: 0.72,
+                ..d.clone()
+            },
+        ), // beyond what preparation supports
     ];
     for (name, c) in cases {
         assert_eq!(param_name(Simulation::new(c.clone())), name, "for {c:?}");
@@ -216,8 +452,20 @@ fn blow_ups_stop_with_the_step_and_the_cause() {
     // Two spheres thrown at each other far too fast for the contact stiffness.
     let x = [Vector::new(4.0, 5.0, 5.0), Vector::new(5.05, 5.0, 5.0)];
     let v = [Vector::new(2.0, 0.0, 0.0), Vector::new(-2.0, 0.0, 0.0)];
-    let cfg = SimConfig { n: 2, shear_rate: 0.0, ..SimConfig::default() };
-    let mut sim = Simulation::from_state(cfg.clone(), Vector::splat(10.0), &x, &v, &[Vector::ZERO; 2], &[1.0, 1.0]).unwrap();
+    let cfg = SimConfig {
+        n: 2,
+        shear_rate: 0.0,
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::from_state(
+        cfg.clone(),
+        Vector::splat(10.0),
+        &x,
+        &v,
+        &[Vector::ZERO; 2],
+        &[1.0, 1.0],
+    )
+    .unwrap();
     match sim.run(1000) {
         Err(DemError::Unstable { step, cause }) => {
             assert!(step > 0 && step < 1000);
@@ -228,31 +476,82 @@ fn blow_ups_stop_with_the_step_and_the_cause() {
     }
     // A state that starts beyond the threshold is refused at once.
     let x = [Vector::new(4.0, 5.0, 5.0), Vector::new(4.4, 5.0, 5.0)];
-    let r = Simulation::from_state(cfg.clone(), Vector::splat(10.0), &x, &[Vector::ZERO; 2], &[Vector::ZERO; 2], &[1.0, 1.0]);
-    assert!(matches!(r, Err(DemError::Unstable { step: 0, .. })), "{r:?}");
+    let r = Simulation::from_state(
+        cfg.clone(),
+        Vector::splat(10.0),
+        &x,
+        &[Vector::ZERO; 2],
+        &[Vector::ZERO; 2],
+        &[1.0, 1.0],
+    );
+    assert!(
+        matches!(r, Err(DemError::Unstable { step: 0, .. })),
+        "{r:?}"
+    );
     // Non-finite input is refused by name.
-    let r = Simulation::from_state(cfg, Vector::splat(10.0), &[Vector::new(f64::NAN, 0.0, 0.0), x[1]], &[Vector::ZERO; 2], &[Vector::ZERO; 2], &[1.0, 1.0]);
-    assert!(matches!(r, Err(DemError::InvalidState { name: "positions", .. })), "{r:?}");
+    let r = Simulation::from_state(
+        cfg,
+        Vector::splat(10.0),
+        &[Vector::new(f64::NAN, 0.0, 0.0), x[1]],
+        &[Vector::ZERO; 2],
+        &[Vector::ZERO; 2],
+        &[1.0, 1.0],
+    );
+    assert!(
+        matches!(
+            r,
+            Err(DemError::InvalidState {
+                name: "positions",
+                ..
+            })
+        ),
+        "{r:?}"
+    );
 }
 
 #[test]
 fn preparation_reaches_0_70_and_shears_without_blowing_up() {
-    for (phi, contact) in [(0.05, ContactModel::Hooke), (0.64, ContactModel::Hooke), (0.70, ContactModel::Hooke), (0.70, ContactModel::Hertz)] {
-        let c = SimConfig { n: 500, phi, contact, mu: 0.5, sample_interval: 50, ..SimConfig::default() };
+    for (phi, contact) in [
+        (0.05, ContactModel::Hooke),
+        (0.64, ContactModel::Hooke),
+        (0.70, ContactModel::Hooke),
+        (0.70, ContactModel::Hertz),
+    ] {
+        let c = SimConfig {
+            n: 500,
+            phi,
+            contact,
+            mu: 0.5,
+            sample_interval: 50,
+            ..SimConfig::default()
+        };
         let mut sim = Simulation::new(c).unwrap();
         assert!((sim.volume_fraction() - phi).abs() < 1e-12);
         sim.run(2000).unwrap();
         let s = sim.samples().last().unwrap();
-        assert!(s.p.is_finite() && s.tau.is_finite() && s.max_overlap < 0.3, "phi={phi}: {s:?}");
+        assert!(
+            s.p.is_finite() && s.tau.is_finite() && s.max_overlap < 0.3,
+            "phi={phi}: {s:?}"
+        );
         if phi >= 0.64 {
-            assert!(s.z > 4.0, "phi={phi}: jammed packing should be well connected, Z = {}", s.z);
+            assert!(
+                s.z > 4.0,
+                "phi={phi}: jammed packing should be well connected, Z = {}",
+                s.z
+            );
         }
     }
 }
 
 #[test]
 fn mu_zero_carries_no_tangential_state() {
-    let c = SimConfig { n: 300, phi: 0.6, mu: 0.0, seed: 4, ..SimConfig::default() };
+    let c = SimConfig {
+        n: 300,
+        phi: 0.6,
+        mu: 0.0,
+        seed: 4,
+        ..SimConfig::default()
+    };
     let mut sim = Simulation::new(c).unwrap();
     sim.run(500).unwrap();
     assert!(sim.neighbor_list().history.is_empty());
