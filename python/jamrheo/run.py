@@ -16,8 +16,10 @@ Procedure
    (then :class:`NotSteadyWarning`).  So no run does more work than its
    answer needs.
 4. Measure the steady part (everything after the common transient cut) and
-   check the final snapshot for shear banding, density clustering and
-   crystallisation (:func:`jamrheo.homogeneity.check_homogeneity`).
+   check the flow for density clustering and crystallisation in the final
+   state (:func:`jamrheo.homogeneity.check_homogeneity`) and for shear banding
+   in the velocity profile pooled over the last few chunk ends of the steady
+   part (one snapshot's profile is too noisy near jamming).
 
 Cost and default caps
 ---------------------
@@ -42,6 +44,7 @@ in :attr:`ShearResult.warnings`:
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import math
@@ -78,6 +81,8 @@ DEFAULT_MIN_STRAIN = 2.0
 DEFAULT_CHUNK_STRAIN = 0.5
 #: Largest mean overlap delta/d the paper considers valid (Sec. II).
 MAX_MEAN_OVERLAP = 0.07
+#: Chunk-end snapshots pooled into the velocity profile of the banding check.
+HOMOGENEITY_SNAPSHOTS = 4
 
 
 class JamrheoWarning(UserWarning):
@@ -178,7 +183,8 @@ class ShearResult:
     sample_interval: int
     stage_times: Mapping[str, float]
     neighbor_rebuilds: int
-    #: Homogeneity of the final snapshot.
+    #: Homogeneity: banding from the velocity profile pooled over the last
+    #: HOMOGENEITY_SNAPSHOTS chunk ends of the steady part; the rest from the final state.
     banding_index: float
     clustering_index: float
     q6: float
@@ -333,6 +339,8 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
     chunk_steps = max(1, sim.steps_for_strain(chunk))
     steps = 0
     verdict: stats.SteadyState | None = None
+    snapshots: collections.deque[tuple[float, np.ndarray, np.ndarray]] = collections.deque(
+        maxlen=HOMOGENEITY_SNAPSHOTS)
     try:
         while steps < cap_steps:
             k = min(chunk_steps, cap_steps - steps)
@@ -340,6 +348,7 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
                 k = cap_steps - steps
             sim.run(k)
             steps += k
+            snapshots.append((sim.strain, sim.positions[:, 2], sim.velocities[:, 0]))
             samples = sim.samples
             if samples["p"].size >= 2:
                 verdict = _assess(samples, rel_err, extra=False)
@@ -357,7 +366,7 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
     wall = time.perf_counter() - t0
     if checkpoint is not None:
         sim.save_checkpoint(checkpoint)
-    return _measure(cfg, sim, rel_err, steps, wall, interval)
+    return _measure(cfg, sim, rel_err, steps, wall, interval, list(snapshots))
 
 
 def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.SteadyState | None,
@@ -370,7 +379,7 @@ def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.Stead
 
 
 def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int, wall: float,
-             interval: int) -> ShearResult:
+             interval: int, snapshots: list[tuple[float, np.ndarray, np.ndarray]]) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:
         raise invalid_parameter("max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval")
@@ -401,10 +410,22 @@ def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int
     if not v.converged:
         pending.append((f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: "
                         + "; ".join(v.reasons), NotSteadyWarning))
-    h = homogeneity.check_homogeneity(sim.positions, sim.velocities, sim.diameters, sim.box, sim.offset,
-                                      sim.shear_rate)
-    if not h.ok:
-        pending.append(("flow not homogeneous: " + "; ".join(h.warnings), InhomogeneousWarning))
+    # Clustering and Q6 from the final state; banding from the velocity profile
+    # pooled over the last few chunk-end snapshots of the steady part, since a
+    # single snapshot's profile is noisy (~0.05 of rate Lz at N = 2000, phi = 0.6).
+    box = sim.box
+    h = homogeneity.check_homogeneity(sim.positions, sim.velocities, sim.diameters, box, sim.offset,
+                                      sim.shear_rate, banding_warn=math.inf)
+    steady = [snap for snap in snapshots if snap[0] >= float(samples["strain"][start])] or snapshots[-1:]
+    banding = homogeneity.shear_banding_index(np.concatenate([snap[1] for snap in steady]),
+                                              np.concatenate([snap[2] for snap in steady]),
+                                              sim.shear_rate, float(box[2]), h.nbins)
+    inhomogeneous = list(h.warnings)
+    if banding > homogeneity.BANDING_WARN:
+        inhomogeneous.insert(0, f"shear banding: index {banding:.3g} > {homogeneity.BANDING_WARN:g} "
+                                f"(velocity profile of {len(steady)} snapshot(s))")
+    if inhomogeneous:
+        pending.append(("flow not homogeneous: " + "; ".join(inhomogeneous), InhomogeneousWarning))
     for msg, cls in pending:
         msgs.append(msg)
         warnings.warn(msg, cls, stacklevel=3)
@@ -445,11 +466,11 @@ def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int
         sample_interval=interval,
         stage_times=sim.stage_times,
         neighbor_rebuilds=sim.neighbor_rebuilds,
-        banding_index=h.banding_index,
+        banding_index=banding,
         clustering_index=h.clustering_index,
         q6=h.q6,
         q6_local=h.q6_local,
-        homogeneous=h.ok,
+        homogeneous=not inhomogeneous,
         warnings=tuple(msgs),
         engine_version=_core.engine_version(),
     )
