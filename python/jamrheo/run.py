@@ -339,7 +339,7 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
     chunk_steps = max(1, sim.steps_for_strain(chunk))
     steps = 0
     verdict: stats.SteadyState | None = None
-    snapshots: collections.deque[tuple[float, np.ndarray, np.ndarray]] = collections.deque(
+    snapshots: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(
         maxlen=HOMOGENEITY_SNAPSHOTS)
     try:
         while steps < cap_steps:
@@ -348,7 +348,7 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
                 k = cap_steps - steps
             sim.run(k)
             steps += k
-            snapshots.append((sim.strain, sim.positions[:, 2], sim.velocities[:, 0]))
+            snapshots.append((sim.step, sim.positions[:, 2], sim.velocities[:, 0]))
             samples = sim.samples
             if samples["p"].size >= 2:
                 verdict = _assess(samples, rel_err, extra=False)
@@ -379,7 +379,7 @@ def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.Stead
 
 
 def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int, wall: float,
-             interval: int, snapshots: list[tuple[float, np.ndarray, np.ndarray]]) -> ShearResult:
+             interval: int, snapshots: list[tuple[int, np.ndarray, np.ndarray]]) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:
         raise invalid_parameter("max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval")
@@ -416,7 +416,7 @@ def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int
     box = sim.box
     h = homogeneity.check_homogeneity(sim.positions, sim.velocities, sim.diameters, box, sim.offset,
                                       sim.shear_rate, banding_warn=math.inf)
-    steady = [snap for snap in snapshots if snap[0] >= float(samples["strain"][start])] or snapshots[-1:]
+    steady = [snap for snap in snapshots if snap[0] >= int(samples["step"][start])] or snapshots[-1:]
     banding = homogeneity.shear_banding_index(np.concatenate([snap[1] for snap in steady]),
                                               np.concatenate([snap[2] for snap in steady]),
                                               sim.shear_rate, float(box[2]), h.nbins)
