@@ -1009,78 +1009,76 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
 
 /// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
 /// drift since the last rebuild, any non-finite value seen).
-fn initial_integrate(
-    p: &mut Particles,
-    bx: &ShearBox,
-    dt: Real,
-    friction: bool,
-    parallel: bool,
-) -> (Real, bool) {
+fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, parallel: bool) -> (Real, bool) {
     let half = 0.5 * dt;
-    let (f, torque, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
-    let kernel = |s: usize,
-                  x: &mut [Vector],
-                  v: &mut [Vector],
-                  w: &mut [Vector],
-                  u: &mut [Vector]|
-     -> (Real, bool) {
+    let c = PARTICLE_CHUNK;
+    // One chunk of particles; every array is sliced to the chunk and zipped,
+    // so the loop carries no bounds checks. The spin update runs as its own
+    // loop and only with friction.
+    let kernel = |x: &mut [Vector], v: &mut [Vector], u: &mut [Vector], f: &[Vector], im: &[Real]| -> (Real, bool) {
         let mut m2: Real = 0.0;
-        let mut bad = false;
-        for o in 0..x.len() {
-            let i = s + o;
-            v[o] += f[i] * (half * im[i]);
-            if friction {
-                w[o] += torque[i] * (half * ii[i]);
-            }
-            let step = v[o] * dt;
+        for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f).zip(im) {
+            *v += *f * (half * im);
+            let step = *v * dt;
             // Non-affine part of this step's displacement, at the mid-step height.
-            let zmid = x[o].z + 0.5 * step.z;
+            let zmid = x.z + 0.5 * step.z;
             let mut du = step;
             du.x -= bx.streaming_vx(zmid) * dt;
-            u[o] += du;
-            x[o] += step;
-            bx.wrap(&mut x[o], &mut v[o]);
-            m2 = m2.max(u[o].length_squared());
-            bad |= !(x[o].is_finite() && v[o].is_finite());
+            *u += du;
+            *x += step;
+            bx.wrap(x, v);
+            // NaN-propagating max: a non-finite x or v makes u non-finite.
+            let d2 = u.length_squared();
+            m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
         }
-        (m2, bad)
+        (m2, m2.is_nan() || m2.is_infinite())
     };
-    let (x, v, w, u) = (&mut p.x, &mut p.v, &mut p.w, &mut p.drift);
-    let c = PARTICLE_CHUNK;
-    let merge = |a: (Real, bool), b: (Real, bool)| (a.0.max(b.0), a.1 | b.1);
+    let spin = |w: &mut [Vector], t: &[Vector], ii: &[Real]| {
+        for ((w, t), &ii) in w.iter_mut().zip(t).zip(ii) {
+            *w += *t * (half * ii);
+        }
+    };
+    let (x, v, u, w) = (&mut p.x, &mut p.v, &mut p.drift, &mut p.w);
+    let (f, im, torque, ii) = (&p.f, &p.inv_mass, &p.torque, &p.inv_inertia);
+    let merge = |a: (Real, bool), b: (Real, bool)| (if a.0 > b.0 || a.0.is_nan() { a.0 } else { b.0 }, a.1 | b.1);
     if parallel {
+        if friction {
+            w.par_chunks_mut(c).zip(torque.par_chunks(c)).zip(ii.par_chunks(c)).for_each(|((w, t), ii)| spin(w, t, ii));
+        }
         x.par_chunks_mut(c)
             .zip(v.par_chunks_mut(c))
-            .zip(w.par_chunks_mut(c))
             .zip(u.par_chunks_mut(c))
-            .enumerate()
-            .map(|(k, (((x, v), w), u))| kernel(k * c, x, v, w, u))
+            .zip(f.par_chunks(c))
+            .zip(im.par_chunks(c))
+            .map(|((((x, v), u), f), im)| kernel(x, v, u, f, im))
             .reduce(|| (0.0, false), merge)
     } else {
-        kernel(0, x, v, w, u)
+        if friction {
+            spin(w, torque, ii);
+        }
+        kernel(x, v, u, f, im)
     }
 }
 
 /// Second half kick.
 fn final_integrate(p: &mut Particles, dt: Real, friction: bool, parallel: bool) {
     let half = 0.5 * dt;
-    let (f, torque, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
-    let kernel = |s: usize, v: &mut [Vector], w: &mut [Vector]| {
-        for o in 0..v.len() {
-            let i = s + o;
-            v[o] += f[i] * (half * im[i]);
-            if friction {
-                w[o] += torque[i] * (half * ii[i]);
-            }
+    let kick = |v: &mut [Vector], f: &[Vector], im: &[Real]| {
+        for ((v, f), &im) in v.iter_mut().zip(f).zip(im) {
+            *v += *f * (half * im);
         }
     };
     let c = PARTICLE_CHUNK;
+    let (v, w, f, t, im, ii) = (&mut p.v, &mut p.w, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
     if parallel {
-        p.v.par_chunks_mut(c)
-            .zip(p.w.par_chunks_mut(c))
-            .enumerate()
-            .for_each(|(k, (v, w))| kernel(k * c, v, w));
+        v.par_chunks_mut(c).zip(f.par_chunks(c)).zip(im.par_chunks(c)).for_each(|((v, f), im)| kick(v, f, im));
+        if friction {
+            w.par_chunks_mut(c).zip(t.par_chunks(c)).zip(ii.par_chunks(c)).for_each(|((w, t), ii)| kick(w, t, ii));
+        }
     } else {
-        kernel(0, &mut p.v, &mut p.w);
+        kick(v, f, im);
+        if friction {
+            kick(w, t, ii);
+        }
     }
 }
