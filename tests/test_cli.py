@@ -18,7 +18,7 @@ JSON_KEYS = ("phi", "mu", "rate", "n", "contact", "p", "p_err", "tau", "tau_err"
 
 def test_run_json(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     out_file = tmp_path / "full.json"
-    rc = main(["run", *QUICK, "--strain", "2", "--rel-err", "0.05", "--json", "--series", "--out", str(out_file)])
+    rc = main(["run", *QUICK, "--strain", "2", "--rel-err", "0.001", "--json", "--series", "--out", str(out_file)])
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     d = json.loads(cap.out)
@@ -27,7 +27,7 @@ def test_run_json(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     assert (d["phi"], d["mu"], d["rate"], d["n"], d["contact"]) == (0.5, 0.5, 1e-2, 300, "hooke")
     assert d["strain"] == pytest.approx(2.0, abs=1e-3) and d["steps"] > 0 and d["p"] > 0
     assert len(d["series"]["p"]) == len(d["series"]["strain"]) > 100
-    # the short run misses 5 %: a warning line on stderr, listed in the JSON, exit code still 0
+    # the short run misses 0.1 %: a warning line on stderr, listed in the JSON, exit code still 0
     assert d["converged"] is False and d["warnings"]
     assert "warning: no steady state" in cap.err
     assert ShearResult.from_json(out_file.read_text()).p == d["p"]

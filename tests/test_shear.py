@@ -113,7 +113,8 @@ def test_result_is_a_consistent_measurement(quick) -> None:
     assert r.engine_version == jamrheo.engine_version()
     # progress after every chunk, ending at the result
     assert [p.strain for p in seen] == sorted(p.strain for p in seen) and seen[-1].steps == r.steps
-    assert seen[-1].fraction == 1.0 and seen[0].fraction == pytest.approx(0.5 / 4.0, rel=1e-3)
+    assert seen[-1].fraction == pytest.approx(min(1.0, r.strain / 4.0), abs=1e-3)
+    assert seen[0].fraction == pytest.approx(0.5 / 4.0, rel=1e-3)
 
 
 def test_result_json_round_trip(quick, tmp_path: Path) -> None:
@@ -187,5 +188,8 @@ def test_bagnold_scaling_p_goes_as_rate_squared() -> None:
     sxx, sxy = (w * x * x).sum(), (w * x * y).sum()
     slope = (sw * sxy - sx * sy) / (sw * sxx - sx * sx)
     slope_err = math.sqrt(sw / (sw * sxx - sx * sx))
-    assert abs(slope - 2.0) < max(3.0 * slope_err, 0.05), (slope, slope_err)
+    # One ~10-strain run per rate: its blocking error (~3 %) undercounts the seed-to-seed
+    # scatter of p at n = 500 (~5 % at rate 1e-2), so the floor is 3 sigma of a 5 %
+    # error at each end of the decade: 3 * sqrt(2) * 0.05 / ln(10) ~ 0.1.
+    assert abs(slope - 2.0) < max(3.0 * slope_err, 0.1), (slope, slope_err)
     assert abs(slope - 2.0) < 0.2

@@ -40,6 +40,7 @@ class EngineConfig(TypedDict, total=False):
     max_overlap: float
     seed: int
     threads: int
+    clamp_normal_force: bool
 
 class MaterialDict(TypedDict):
     contact: str
@@ -117,6 +118,7 @@ class Simulation:
         max_overlap: float = ...,
         seed: int = ...,
         threads: int = ...,
+        clamp_normal_force: bool = ...,
     ) -> None: ...
     @staticmethod
     def from_state(

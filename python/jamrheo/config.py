@@ -108,6 +108,8 @@ class ShearConfig:
     seed: int = 1
     #: Worker threads (0 = all cores); never changes the answer.
     threads: int = 1
+    #: Drop the tensile part of the normal force (Eq. 1 and the paper do not clamp).
+    clamp_normal_force: bool = False
     #: Derived contact constants (t_c, dt, gamma_n, ...), filled in by validation.
     material: Mapping[str, Any] = field(init=False, compare=False, repr=False)
 

@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt};
 
 /// Every accepted keyword, in `SimConfig` order.
-pub const KEYS: [&str; 20] = [
+pub const KEYS: [&str; 21] = [
     "n",
     "phi",
     "polydispersity",
@@ -32,6 +32,7 @@ pub const KEYS: [&str; 20] = [
     "max_overlap",
     "seed",
     "threads",
+    "clamp_normal_force",
 ];
 
 fn type_error(name: &str, want: &str, v: &Bound<'_, PyAny>) -> Error {
@@ -53,6 +54,13 @@ fn count(name: &'static str, v: &Bound<'_, PyAny>) -> Result<u64> {
     }
     let i: i128 = v.extract().map_err(|_| type_error(name, "an integer", v))?;
     u64::try_from(i).map_err(|_| invalid_parameter(name, i, "must be a non-negative integer"))
+}
+
+fn flag(name: &'static str, v: &Bound<'_, PyAny>) -> Result<bool> {
+    if !v.is_instance_of::<PyBool>() {
+        return Err(type_error(name, "a bool", v));
+    }
+    Ok(v.extract()?)
 }
 
 fn static_key(k: &str) -> Option<&'static str> {
@@ -102,6 +110,7 @@ pub fn from_kwargs(kwargs: Option<&Bound<'_, PyDict>>) -> Result<SimConfig> {
                 "threads" => {
                     c.threads = usize::try_from(count(name, &v)?).map_err(|_| invalid_parameter(name, &v, "too large"))?
                 }
+                "clamp_normal_force" => c.clamp_normal_force = flag(name, &v)?,
                 _ => unreachable!("every key of KEYS is handled"),
             }
         }
@@ -148,6 +157,7 @@ pub fn to_dict<'py>(py: Python<'py>, c: &SimConfig) -> PyResult<Bound<'py, PyDic
     d.set_item("max_overlap", c.max_overlap)?;
     d.set_item("seed", c.seed)?;
     d.set_item("threads", c.threads)?;
+    d.set_item("clamp_normal_force", c.clamp_normal_force)?;
     Ok(d)
 }
 
