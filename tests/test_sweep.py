@@ -65,3 +65,16 @@ def test_worker_processes_give_the_same_numbers(tmp_path):
     parallel = sweep.run_sweep(_points(), tmp_path / "b.csv", workers=2, **kw)
     by = lambda rows: {r["phi"]: (r["p"], r["tau"], r["steps"]) for r in rows}  # noqa: E731
     assert by(serial) == by(parallel)
+
+
+def test_cli_sweep_writes_csv_and_names_bad_parameters(tmp_path, capsys):
+    from jamrheo.cli import main
+
+    out = tmp_path / "cli.csv"
+    code = main(["sweep", "--phi", "0.5", "--rate", "2e-2", "--n", "200", "--rel-err", "0.5",
+                 "--strain", "1", "--out", str(out)])
+    assert code == 0
+    assert len(table.load_csv(out).phi) == 1
+    assert main(["sweep", "--phi", "0.9", "--rate", "1e-2", "--out", str(out)]) == 2
+    assert "phi" in capsys.readouterr().err.splitlines()[-1]
+    assert main(["sweep", "--phi", "a,b", "--rate", "1e-2", "--out", str(out)]) == 2
