@@ -412,7 +412,7 @@ impl Simulation {
         let max_ov = if observe {
             self.dispatch_serial::<true>(&mut sums)
         } else if parallel {
-            self.dispatch_parallel()
+            self.dispatch_parallel(Some(0.5 * dt))
         } else {
             self.dispatch_serial::<false>(&mut sums)
         };
@@ -420,7 +420,10 @@ impl Simulation {
         self.timers.add(Stage::Forces, t3 - t2);
         self.check_overlap(max_ov)?;
 
-        final_integrate(&mut self.particles, dt, self.config.frictional(), parallel);
+        if observe || !parallel {
+            // (The parallel force pass applied this half kick in its gather.)
+            final_integrate(&mut self.particles, dt, self.config.frictional());
+        }
         self.step += 1;
         self.time = self.step as Real * dt;
         self.strain += self.bx.rate * dt;
@@ -496,7 +499,7 @@ impl Simulation {
         }
     }
 
-    fn dispatch_parallel(&mut self) -> Real {
+    fn dispatch_parallel(&mut self, kick: Option<Real>) -> Real {
         let (m, p, b, nl, buf) = (
             &self.material,
             &mut self.particles,
@@ -507,7 +510,7 @@ impl Simulation {
         let mono = self.mono.unwrap_or_default();
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_parallel::<$s, $fr, $mo>(m, &mono, p, b, nl, buf)
+                forces_parallel::<$s, $fr, $mo>(m, &mono, p, b, nl, buf, kick)
             };
         }
         match (m.model, self.config.frictional(), self.mono.is_some()) {
@@ -907,6 +910,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     bx: &ShearBox,
     nl: &mut NeighborList,
     buf: &mut Vec<PairForce>,
+    kick: Option<Real>,
 ) -> Real {
     assert_indexable(p, nl);
     let npairs = nl.pj.len();
@@ -973,12 +977,17 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
         }
     };
     let buf: &[PairForce] = buf;
-    let radius = &p.radius;
+    let (radius, im, ii) = (&p.radius, &p.inv_mass, &p.inv_inertia);
     let (rs, inc, incs) = (&nl.row_start, &nl.incoming, &nl.incoming_start);
-    p.f.par_chunks_mut(PARTICLE_CHUNK)
-        .zip(p.torque.par_chunks_mut(PARTICLE_CHUNK))
+    let cs = PARTICLE_CHUNK;
+    // The gather also applies the closing half kick (same expression as
+    // `final_integrate`), which saves a fork-join per step.
+    p.f.par_chunks_mut(cs)
+        .zip(p.torque.par_chunks_mut(cs))
+        .zip(p.v.par_chunks_mut(cs))
+        .zip(p.w.par_chunks_mut(cs))
         .enumerate()
-        .for_each(|(c, (f, t))| {
+        .for_each(|(c, (((f, t), v), w))| {
             for o in 0..f.len() {
                 let i = c * PARTICLE_CHUNK + o;
                 let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
@@ -1001,6 +1010,12 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                 f[o] = if rs[i + 1] > rs[i] { fi + fr } else { fi };
                 if FR {
                     t[o] = if rs[i + 1] > rs[i] { ti + tr } else { ti };
+                }
+                if let Some(half) = kick {
+                    v[o] += f[o] * (half * im[i]);
+                    if FR {
+                        w[o] += t[o] * (half * ii[i]);
+                    }
                 }
             }
         });
@@ -1042,15 +1057,21 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     let (f, im, torque, ii) = (&p.f, &p.inv_mass, &p.torque, &p.inv_inertia);
     let merge = |a: (Real, bool), b: (Real, bool)| (if a.0 > b.0 || a.0.is_nan() { a.0 } else { b.0 }, a.1 | b.1);
     if parallel {
-        if friction {
-            w.par_chunks_mut(c).zip(torque.par_chunks(c)).zip(ii.par_chunks(c)).for_each(|((w, t), ii)| spin(w, t, ii));
-        }
+        // One fork-join: spins and translation of a chunk together.
         x.par_chunks_mut(c)
             .zip(v.par_chunks_mut(c))
             .zip(u.par_chunks_mut(c))
             .zip(f.par_chunks(c))
             .zip(im.par_chunks(c))
-            .map(|((((x, v), u), f), im)| kernel(x, v, u, f, im))
+            .zip(w.par_chunks_mut(c))
+            .zip(torque.par_chunks(c))
+            .zip(ii.par_chunks(c))
+            .map(|(((((((x, v), u), f), im), w), t), ii)| {
+                if friction {
+                    spin(w, t, ii);
+                }
+                kernel(x, v, u, f, im)
+            })
             .reduce(|| (0.0, false), merge)
     } else {
         if friction {
@@ -1060,25 +1081,16 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     }
 }
 
-/// Second half kick.
-fn final_integrate(p: &mut Particles, dt: Real, friction: bool, parallel: bool) {
+/// Second half kick (serial; the parallel force pass does it in its gather).
+fn final_integrate(p: &mut Particles, dt: Real, friction: bool) {
     let half = 0.5 * dt;
     let kick = |v: &mut [Vector], f: &[Vector], im: &[Real]| {
         for ((v, f), &im) in v.iter_mut().zip(f).zip(im) {
             *v += *f * (half * im);
         }
     };
-    let c = PARTICLE_CHUNK;
-    let (v, w, f, t, im, ii) = (&mut p.v, &mut p.w, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
-    if parallel {
-        v.par_chunks_mut(c).zip(f.par_chunks(c)).zip(im.par_chunks(c)).for_each(|((v, f), im)| kick(v, f, im));
-        if friction {
-            w.par_chunks_mut(c).zip(t.par_chunks(c)).zip(ii.par_chunks(c)).for_each(|((w, t), ii)| kick(w, t, ii));
-        }
-    } else {
-        kick(v, f, im);
-        if friction {
-            kick(w, t, ii);
-        }
+    kick(&mut p.v, &p.f, &p.inv_mass);
+    if friction {
+        kick(&mut p.w, &p.torque, &p.inv_inertia);
     }
 }
