@@ -3,7 +3,9 @@
 (a) ``fluctuation_peak``: the peak of ``sigma_p / p`` versus phi at the lowest rate
     (Figs. 3b, 4).  A parabola is fitted to ``ln(p_std / p)`` over the ``window`` points
     around the largest value (a Gaussian peak in the original variable); phi_c is its
-    vertex.  The error is the vertex error propagated from the parabola's coefficient
+    vertex.  The default window is 3: the spike is sharp and lopsided on the grids a
+    sweep affords (real DEM data: a factor 5 over 0.01 in phi), and wider windows drag the
+    vertex towards the flatter side.  The error is the vertex error propagated from the parabola's coefficient
     covariance (estimated from the residual scatter, so it needs >= 4 points) combined
     in quadrature with ``spacing / sqrt(12)``, the resolution of the phi grid.  The paper
     notes the spike sits *slightly under* phi_c; no correction is applied.
@@ -64,7 +66,7 @@ def _lowest_rate_rows(t: StateTable, rate: float | None) -> tuple[StateTable, fl
     return t.select(sel), r0
 
 
-def fluctuation_peak(table: StateTable, *, rate: float | None = None, window: int = 5) -> PhicEstimate:
+def fluctuation_peak(table: StateTable, *, rate: float | None = None, window: int = 3) -> PhicEstimate:
     """(a) Vertex of a parabola through ``ln(p_std/p)`` around its maximum at the lowest (or given) rate."""
     t = table.for_mu(None)
     if not t.has("p_std"):

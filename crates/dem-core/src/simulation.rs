@@ -759,8 +759,9 @@ struct Touch {
 /// without a data-dependent branch, histories of open pairs cleared.
 /// Returns the spring energy lost by contacts that opened (Hooke only).
 #[inline(always)]
-fn sweep<const FR: bool, const OBS: bool>(
+fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
     p: &Particles,
+    mono: &Mono,
     bx: &ShearBox,
     pi: &[u32],
     pj: &[u32],
@@ -781,7 +782,7 @@ fn sweep<const FR: bool, const OBS: bool>(
         unsafe {
             let (i, j) = (at(pi, o) as usize, at(pj, o) as usize);
             let (d, dvx) = bx.separation(at(&p.x, i), at(&p.x, j));
-            let rs = at(&p.radius, i) + at(&p.radius, j);
+            let rs = if MO { 2.0 * mono.r } else { at(&p.radius, i) + at(&p.radius, j) };
             let touching = d.length_squared() < rs * rs;
             *at_mut(out, m) = Touch {
                 k: o as u32,
@@ -822,7 +823,7 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     } else {
         0.0
     };
-    let (m, lost) = sweep::<FR, OBS>(p, bx, &nl.pi, &nl.pj, &mut nl.history, kt_lost, scratch);
+    let (m, lost) = sweep::<FR, MO, OBS>(p, mono, bx, &nl.pi, &nl.pj, &mut nl.history, kt_lost, scratch);
     if OBS {
         sums.lost_energy += lost;
     }
@@ -923,7 +924,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
             // A scratch buffer per worker thread, kept between steps.
             SCRATCH.with_borrow_mut(|scratch| {
                 let (m, _) =
-                    sweep::<FR, false>(p, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, scratch);
+                    sweep::<FR, MO, false>(p, mono, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, scratch);
                 out.iter_mut().for_each(|o| *o = PairForce::default());
                 let thr = mat.max_overlap;
                 let mut max_ov = Real::NEG_INFINITY;
