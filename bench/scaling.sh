@@ -15,6 +15,6 @@ for n in ${sizes[@]}; do
     out=$($bin --n "$n" --steps "$steps" --threads "$t")
     rate=$(sed -n 's/^particle_steps_per_s=//p' <<<"$out")
     bpp=$(sed -n 's/.*bytes_per_particle=\([0-9]*\).*/\1/p' <<<"$out")
-    printf "%8d %8d %8d %14.0f %10.1f %12s\n" "$n" "$t" "$steps" "$rate" "$(echo "1e9/$rate" | bc -l)" "$bpp"
+    printf "%8d %8d %8d %14.0f %10.1f %12s\n" "$n" "$t" "$steps" "$rate" "$(awk -v r="$rate" 'BEGIN{print 1e9/r}')" "$bpp"
   done
 done

@@ -746,13 +746,10 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Vec<Touch>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// A touching pair found by the first sweep: pair index and separation.
-#[derive(Clone, Copy, Default)]
-struct Touch {
-    k: u32,
-    dvx: Real,
-    d: Vector,
-}
+/// A touching pair found by the first sweep: its pair index. The separation
+/// is recomputed in the second pass from positions it loads anyway: 4 bytes a
+/// pair of scratch instead of 40 keeps large systems out of memory bandwidth.
+type Touch = u32;
 
 /// First sweep over pairs `k0..k0 + hist.len()` (or `count` pairs when
 /// frictionless): distances only, touching pairs compacted into `out`
@@ -769,9 +766,9 @@ fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
     kt_lost: Real,
     out: &mut Vec<Touch>,
 ) -> (usize, Real) {
-    // Grow only: re-zeroing 40 bytes a pair every step costs more than it saves.
+    // Grow only: no re-zeroing every step.
     if out.len() < pi.len() {
-        out.resize(pi.len(), Touch::default());
+        out.resize(pi.len(), 0);
     }
     let mut m = 0usize;
     let mut lost = 0.0;
@@ -781,14 +778,10 @@ fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
         // m <= o; particle indices bounded by `assert_indexable`.
         unsafe {
             let (i, j) = (at(pi, o) as usize, at(pj, o) as usize);
-            let (d, dvx) = bx.separation(at(&p.x, i), at(&p.x, j));
+            let (d, _) = bx.separation(at(&p.x, i), at(&p.x, j));
             let rs = if MO { 2.0 * mono.r } else { at(&p.radius, i) + at(&p.radius, j) };
             let touching = d.length_squared() < rs * rs;
-            *at_mut(out, m) = Touch {
-                k: o as u32,
-                dvx,
-                d,
-            };
+            *at_mut(out, m) = o as u32;
             m += touching as usize;
             if FR && !touching {
                 let u = at_mut(hist, o);
@@ -837,10 +830,10 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     let mut row = usize::MAX;
     let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
     for t in &scratch[..m] {
-        let k = t.k as usize;
+        let k = *t as usize;
         // SAFETY: k < pair count (it came from the sweep); i, j bounded by
         // `assert_indexable`; `row` is only used once set from such an i.
-        let (pf, extra, radsum) = unsafe {
+        let (pf, extra, radsum, d) = unsafe {
             let (i, j) = (at(&nl.pi, k) as usize, at(&nl.pj, k) as usize);
             if i != row {
                 if row != usize::MAX {
@@ -854,28 +847,20 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
                 ti = Vector::ZERO;
             }
             let (bi, bj) = (body::<MO, FR>(p, mono, i), body::<MO, FR>(p, mono, j));
+            let (d, dvx) = bx.separation(bi.x, bj.x);
             let hist = if FR {
                 at_mut(&mut nl.history, k)
             } else {
                 &mut dummy
             };
-            let (pf, extra) = pair_force::<S, FR, MO>(
-                mat,
-                mono,
-                &bi,
-                &bj,
-                t.d,
-                t.dvx,
-                t.d.length_squared(),
-                hist,
-            );
+            let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), hist);
             fi += pf.f;
             *at_mut(&mut p.f, j) -= pf.f;
             if FR {
                 ti -= pf.c * (bi.r - pf.half_delta);
                 *at_mut(&mut p.torque, j) -= pf.c * (bj.r - pf.half_delta);
             }
-            (pf, extra, bi.r + bj.r)
+            (pf, extra, bi.r + bj.r, d)
         };
         let excess = extra.delta - thr * radsum;
         max_ov = if excess > max_ov || excess.is_nan() {
@@ -885,7 +870,7 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
         };
         if OBS {
             let ov = extra.delta / radsum;
-            sums.add_virial(t.d, pf.f);
+            sums.add_virial(d, pf.f);
             sums.n_contacts += 1;
             sums.sum_overlap += ov;
             sums.max_overlap = sums.max_overlap.max(ov);
@@ -930,22 +915,14 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                 let mut max_ov = Real::NEG_INFINITY;
                 let mut dummy = Vector::ZERO;
                 for t in &scratch[..m] {
-                    let o = t.k as usize;
+                    let o = *t as usize;
                     let (i, j) = (pi[k0 + o] as usize, pj[k0 + o] as usize);
                     let radsum = p.radius[i] + p.radius[j];
                     let h = if FR { &mut hist[o] } else { &mut dummy };
                     // SAFETY: i, j bounded by `assert_indexable`.
                     let (bi, bj) = unsafe { (body::<MO, FR>(p, mono, i), body::<MO, FR>(p, mono, j)) };
-                    let (pf, extra) = pair_force::<S, FR, MO>(
-                        mat,
-                        mono,
-                        &bi,
-                        &bj,
-                        t.d,
-                        t.dvx,
-                        t.d.length_squared(),
-                        h,
-                    );
+                    let (d, dvx) = bx.separation(bi.x, bj.x);
+                    let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), h);
                     out[o] = pf;
                     let excess = extra.delta - thr * radsum;
                     max_ov = if excess > max_ov || excess.is_nan() {
