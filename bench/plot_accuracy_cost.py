@@ -12,6 +12,7 @@ import sys
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 
 def main(src: str, dst: str) -> int:
@@ -32,6 +33,7 @@ def main(src: str, dst: str) -> int:
     ax.errorbar(cost[:-1], bias62[:-1], yerr=se62[:-1], fmt="v", capsize=2, label=r"$p$ at $\phi=0.62$ vs $t_c/200$")
     for c, f in zip(cost, d["dt_over_tc"]):
         ax.annotate(f"1/{1 / f:.0f}", (c, d["restitution_rel_err"][list(cost).index(c)]), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("CPU seconds per unit strain, standard scene (N = 2000, 1 thread)")
     ax.set_ylabel("relative error")
     ax.set_title(r"Cost against error as $\Delta t/t_c$ grows")
