@@ -21,23 +21,14 @@ import sys
 import warnings
 from typing import Any, Sequence, TextIO
 
+from .analysis_cli import _clean  # strict JSON: NaN/inf -> null
+
 __all__ = ["main", "build_parser"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
-
-
-def _clean(x: Any) -> Any:
-    """Strict JSON: NaN/inf -> null."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    return x
 
 
 def _add_run(sub: Any) -> None:

@@ -23,6 +23,23 @@ use crate::prepare;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
+/// Pick the monomorphised kernel once per call: contact shape x friction x
+/// monodispersity, so the pair loop itself never branches on the model.
+macro_rules! with_law {
+    ($model:expr, $friction:expr, $mono:expr, $go:ident) => {
+        match ($model, $friction, $mono) {
+            (ContactModel::Hooke, true, true) => $go!(HookeShape, true, true),
+            (ContactModel::Hooke, true, false) => $go!(HookeShape, true, false),
+            (ContactModel::Hooke, false, true) => $go!(HookeShape, false, true),
+            (ContactModel::Hooke, false, false) => $go!(HookeShape, false, false),
+            (ContactModel::Hertz, true, true) => $go!(HertzShape, true, true),
+            (ContactModel::Hertz, true, false) => $go!(HertzShape, true, false),
+            (ContactModel::Hertz, false, true) => $go!(HertzShape, false, true),
+            (ContactModel::Hertz, false, false) => $go!(HertzShape, false, false),
+        }
+    };
+}
+
 /// Pairs per parallel task in the force pass.
 const PAIR_CHUNK: usize = 1024;
 
@@ -487,16 +504,7 @@ impl Simulation {
                 forces_serial::<$s, $fr, $mo, OBS>(m, &mono, p, b, nl, sums, tb)
             };
         }
-        match (m.model, self.config.frictional(), self.mono.is_some()) {
-            (ContactModel::Hooke, true, true) => go!(HookeShape, true, true),
-            (ContactModel::Hooke, true, false) => go!(HookeShape, true, false),
-            (ContactModel::Hooke, false, true) => go!(HookeShape, false, true),
-            (ContactModel::Hooke, false, false) => go!(HookeShape, false, false),
-            (ContactModel::Hertz, true, true) => go!(HertzShape, true, true),
-            (ContactModel::Hertz, true, false) => go!(HertzShape, true, false),
-            (ContactModel::Hertz, false, true) => go!(HertzShape, false, true),
-            (ContactModel::Hertz, false, false) => go!(HertzShape, false, false),
-        }
+        with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
     }
 
     fn dispatch_parallel(&mut self, kick: Option<Real>) -> Real {
@@ -513,16 +521,7 @@ impl Simulation {
                 forces_parallel::<$s, $fr, $mo>(m, &mono, p, b, nl, buf, kick)
             };
         }
-        match (m.model, self.config.frictional(), self.mono.is_some()) {
-            (ContactModel::Hooke, true, true) => go!(HookeShape, true, true),
-            (ContactModel::Hooke, true, false) => go!(HookeShape, true, false),
-            (ContactModel::Hooke, false, true) => go!(HookeShape, false, true),
-            (ContactModel::Hooke, false, false) => go!(HookeShape, false, false),
-            (ContactModel::Hertz, true, true) => go!(HertzShape, true, true),
-            (ContactModel::Hertz, true, false) => go!(HertzShape, true, false),
-            (ContactModel::Hertz, false, true) => go!(HertzShape, false, true),
-            (ContactModel::Hertz, false, false) => go!(HertzShape, false, false),
-        }
+        with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
     }
 
     // ----- observation -----------------------------------------------------
