@@ -2,6 +2,9 @@
 //! (d = rho_s = k_n = 1, so the dimensionless shear rate equals `shear_rate`),
 //! and its validation. Derived contact constants live in [`crate::contact::Material`].
 
+// `!(x > 0.0)` on purpose throughout: unlike `x <= 0.0` it also catches NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::error::{DemError, Result};
 use crate::math::Real;
 

@@ -225,6 +225,7 @@ pub struct PairExtra {
 /// Force of a touching pair. `d` is `r_i - r_j` (minimum image), `dvx` the
 /// Lees-Edwards velocity correction, `rsq = |d|^2 < (r_i + r_j)^2`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)] // the kernel's inputs, kept apart for inlining
 pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
     mat: &Material,
     mono: &Mono,

@@ -70,10 +70,7 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
             *r = r0 * scale;
         }
         let last = s == stages;
-        let it = relax(&mut p, &bx, if last { 1000 } else { 200 }, if last { 0.01 } else { 0.02 });
-        if std::env::var_os("JAMRHEO_DEBUG_PREP").is_some() {
-            eprintln!("prep stage {s}/{stages} phi={phi_s:.3} iterations={it}");
-        }
+        relax(&mut p, &bx, if last { 1000 } else { 200 }, if last { 0.01 } else { 0.02 });
     }
     p.radius = full_radius;
     sort_by_cell(&mut p, &bx);
@@ -88,14 +85,13 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
 
 /// Capped steepest descent on E = sum (k/2) delta^2 until the largest overlap
 /// is below `tol` (fraction of r_i + r_j), progress stalls, or `max_iter`.
-fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) -> usize {
+fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) {
     let skin = 0.3;
     let mut nl = NeighborList::new(skin);
     nl.rebuild(p, bx, 0.0, false);
     let cap = 0.05 * 2.0 * p.radius.iter().cloned().fold(Real::INFINITY, Real::min);
     let mut prev_energy = Real::INFINITY;
     let mut dummy_v = Vector::ZERO;
-    let mut iters = max_iter;
     for it in 0..max_iter {
         p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
         let mut max_ov: Real = 0.0;
@@ -116,14 +112,12 @@ fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) -> usize 
             }
         }
         if max_ov < tol {
-            iters = it;
             break;
         }
         // Stalled above jamming: the packing cannot lose its overlaps.
         if it % 50 == 49 {
             if energy > 0.999 * prev_energy {
-                iters = it;
-                break;
+                    break;
             }
             prev_energy = energy;
         }
@@ -146,7 +140,6 @@ fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) -> usize 
     }
     p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
     p.drift.iter_mut().for_each(|u| *u = Vector::ZERO);
-    iters
 }
 
 /// Order particles by cell (z, then y, then x), cells about one diameter wide.

@@ -99,6 +99,11 @@ impl std::fmt::Debug for Simulation {
     }
 }
 
+/// What a checkpoint restores besides particles and box: forces and torques
+/// of the last step, nonzero pair histories (i, j, u), the Lees-Edwards
+/// offset, and the samples.
+pub(crate) type Restored = (Vec<Vector>, Vec<Vector>, Vec<(u32, u32, Vector)>, Real, Vec<Sample>);
+
 /// Cells per direction needed for an unambiguous Lees-Edwards minimum image and
 /// duplicate-free cell stencils.
 const MIN_CELLS: Real = 3.0;
@@ -190,13 +195,7 @@ impl Simulation {
         step: u64,
         time: Real,
         strain: Real,
-        saved: Option<(
-            Vec<Vector>,
-            Vec<Vector>,
-            Vec<(u32, u32, Vector)>,
-            Real,
-            Vec<Sample>,
-        )>,
+        saved: Option<Restored>,
     ) -> Result<Self> {
         bx.rate = config.shear_rate;
         let reach = NeighborList::reach(&particles, config.skin * config.diameter);
@@ -388,7 +387,7 @@ impl Simulation {
 
     fn one_step(&mut self) -> Result<()> {
         let dt = self.material.dt;
-        let observe = (self.step + 1) % self.config.sample_interval == 0;
+        let observe = (self.step + 1).is_multiple_of(self.config.sample_interval);
         // Not `self.pool.is_some()`: the pool is taken out while it runs us.
         let parallel = self.threads > 1;
 
@@ -679,7 +678,7 @@ fn mono_of(p: &Particles) -> Option<Mono> {
     // Same expressions as the general path, so the two agree to the last bit.
     let (msum, radsum) = (m0 + m0, r0 + r0);
     let inv = 1.0 / (msum * radsum);
-    same.then(|| Mono {
+    same.then_some(Mono {
         meff: m0 * m0 * radsum * inv,
         reff: r0 * r0 * msum * inv,
         r: r0,
@@ -755,6 +754,7 @@ type Touch = u32;
 /// without a data-dependent branch, histories of open pairs cleared.
 /// Returns the spring energy lost by contacts that opened (Hooke only).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
     p: &Particles,
     mono: &Mono,
