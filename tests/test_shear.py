@@ -193,3 +193,11 @@ def test_bagnold_scaling_p_goes_as_rate_squared() -> None:
     # error at each end of the decade: 3 * sqrt(2) * 0.05 / ln(10) ~ 0.1.
     assert abs(slope - 2.0) < max(3.0 * slope_err, 0.1), (slope, slope_err)
     assert abs(slope - 2.0) < 0.2
+
+
+def test_shear_config_refuses_a_box_too_small_for_the_cutoff():
+    # Caught when the configuration is built, before any particle exists.
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        jamrheo.ShearConfig(n=10)
+    assert err.value.parameter == "n"
+    assert "box too small" in str(err.value)

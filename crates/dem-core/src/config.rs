@@ -243,6 +243,26 @@ impl SimConfig {
         Ok(())
     }
 
+    /// For a random initial state (`Simulation::new`): is the cubic box these
+    /// parameters imply at least 3 cutoffs wide? Uses the expected volume of
+    /// the diameter distribution, E[d^3] = d^3 (1 + w^2) for the uniform
+    /// distribution of half-width w; `prepare` checks the drawn diameters again.
+    pub fn check_random_box(&self) -> Result<()> {
+        self.validate()?;
+        let (d, w) = (self.diameter, self.polydispersity);
+        let solid = self.n as Real * std::f64::consts::PI / 6.0 * d * d * d * (1.0 + w * w);
+        let l = (solid / self.phi).cbrt();
+        let reach = (1.0 + w) * d + self.skin * d;
+        if l < 3.0 * reach {
+            return Err(DemError::param(
+                "n",
+                self.n,
+                format!("box too small for the cutoff: L = {l:.3} < 3 x (2 r_max + skin) = {:.3}; use more particles", 3.0 * reach),
+            ));
+        }
+        Ok(())
+    }
+
     /// True when the run needs tangential springs and rotation at all.
     pub fn frictional(&self) -> bool {
         self.mu > 0.0

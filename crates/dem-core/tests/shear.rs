@@ -445,6 +445,10 @@ fn bad_parameters_are_refused_by_name() {
     for (name, c) in cases {
         assert_eq!(param_name(Simulation::new(c.clone())), name, "for {c:?}");
     }
+    // The box check is also available without building anything.
+    let small = SimConfig { n: 20, ..d.clone() };
+    assert!(matches!(small.check_random_box(), Err(DemError::InvalidParameter { name: "n", .. })));
+    assert!(d.check_random_box().is_ok());
 }
 
 #[test]

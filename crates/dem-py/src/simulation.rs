@@ -398,6 +398,8 @@ fn with_path(e: Error, path: &std::path::Path) -> Error {
 pub fn validate_config<'py>(py: Python<'py>, config: Option<&Bound<'py, PyDict>>) -> Result<Bound<'py, PyDict>> {
     let c = config::from_kwargs(config)?;
     let m = dem_core::Material::from_config(&c)?;
+    // The state points validated here are prepared at random: check the box too.
+    c.check_random_box()?;
     Ok(config::material_dict(py, &m)?)
 }
 
