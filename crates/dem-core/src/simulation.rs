@@ -909,12 +909,16 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
             SCRATCH.with_borrow_mut(|scratch| {
                 let (m, _) =
                     sweep::<FR, MO, false>(p, mono, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, scratch);
-                out.iter_mut().for_each(|o| *o = PairForce::default());
                 let thr = mat.max_overlap;
                 let mut max_ov = Real::NEG_INFINITY;
                 let mut dummy = Vector::ZERO;
+                // Open pairs get a zero force; only the gaps between touching
+                // pairs are cleared, not the whole buffer.
+                let mut next = 0;
                 for t in &scratch[..m] {
                     let o = *t as usize;
+                    out[next..o].fill(PairForce::default());
+                    next = o + 1;
                     let (i, j) = (pi[k0 + o] as usize, pj[k0 + o] as usize);
                     let radsum = p.radius[i] + p.radius[j];
                     let h = if FR { &mut hist[o] } else { &mut dummy };
@@ -930,6 +934,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                         max_ov
                     };
                 }
+                out[next..].fill(PairForce::default());
                 max_ov
             })
         };
