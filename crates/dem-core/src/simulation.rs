@@ -861,12 +861,9 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             }
             (pf, extra, bi.r + bj.r, d)
         };
-        let excess = extra.delta - thr * radsum;
-        max_ov = if excess > max_ov || excess.is_nan() {
-            excess
-        } else {
-            max_ov
-        };
+        // Plain max: a NaN force (coincident centres) turns the velocities NaN,
+        // which the next integration step reports as Unstable.
+        max_ov = max_ov.max(extra.delta - thr * radsum);
         if OBS {
             let ov = extra.delta / radsum;
             sums.add_virial(d, pf.f);
@@ -927,12 +924,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                     let (d, dvx) = bx.separation(bi.x, bj.x);
                     let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), h);
                     out[o] = pf;
-                    let excess = extra.delta - thr * radsum;
-                    max_ov = if excess > max_ov || excess.is_nan() {
-                        excess
-                    } else {
-                        max_ov
-                    };
+                    max_ov = max_ov.max(extra.delta - thr * radsum);
                 }
                 out[next..].fill(PairForce::default());
                 max_ov
