@@ -74,20 +74,8 @@ impl CellGrid {
             p.x.iter()
                 .map(|x| Self::index(n, size, *x) as u32)
                 .collect();
-        // Counting sort: members of a cell in ascending particle order.
-        let mut start = vec![0u32; ncell + 1];
-        for &c in &cell_of {
-            start[c as usize + 1] += 1;
-        }
-        for c in 0..ncell {
-            start[c + 1] += start[c];
-        }
-        let mut fill = start.clone();
-        let mut members = vec![0u32; p.len()];
-        for (i, &c) in cell_of.iter().enumerate() {
-            members[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
+        // Members of a cell in ascending particle order.
+        let (start, members) = bucket(&cell_of, ncell);
         CellGrid {
             n,
             size,
@@ -113,6 +101,25 @@ impl CellGrid {
         let c = (cz * self.n[1] + cy) * self.n[0] + cx;
         &self.members[self.start[c] as usize..self.start[c + 1] as usize]
     }
+}
+
+/// Counting sort of the indices 0..keys.len() by key (keys < nbins): returns
+/// CSR offsets (nbins + 1) and the indices, ascending within each bin.
+fn bucket(keys: &[u32], nbins: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; nbins + 1];
+    for &c in keys {
+        start[c as usize + 1] += 1;
+    }
+    for c in 0..nbins {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut items = vec![0u32; keys.len()];
+    for (i, &c) in keys.iter().enumerate() {
+        items[fill[c as usize] as usize] = i as u32;
+        fill[c as usize] += 1;
+    }
+    (start, items)
 }
 
 /// Partners j > i of particle i within r_i + r_j + skin, ascending.
@@ -230,19 +237,7 @@ impl NeighborList {
         };
 
         // Transpose: for each particle, the pairs where it is second, ascending.
-        let mut incoming_start = vec![0u32; n + 1];
-        for &j in &pj {
-            incoming_start[j as usize + 1] += 1;
-        }
-        for j in 0..n {
-            incoming_start[j + 1] += incoming_start[j];
-        }
-        let mut fill = incoming_start.clone();
-        let mut incoming = vec![0u32; pj.len()];
-        for (k, &j) in pj.iter().enumerate() {
-            incoming[fill[j as usize] as usize] = k as u32;
-            fill[j as usize] += 1;
-        }
+        let (incoming_start, incoming) = bucket(&pj, n);
 
         self.max_j = pj.iter().copied().max().unwrap_or(0);
         self.pi = pi;
