@@ -84,6 +84,8 @@ pub struct Simulation {
     timers: StageTimes,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
+    /// 2 r_max + skin (radii never change during a run).
+    reach: Real,
     pair_buf: Vec<PairForce>,
     touch_buf: Vec<Touch>,
     /// Set when all spheres are equal (the kernel then uses constants).
@@ -244,6 +246,7 @@ impl Simulation {
             timers: StageTimes::default(),
             pool,
             threads,
+            reach,
             pair_buf: Vec::new(),
             touch_buf: Vec::new(),
             mono: None,
@@ -409,10 +412,9 @@ impl Simulation {
         let t1 = Instant::now();
         self.timers.add(Stage::Integrate, t1 - t0);
 
-        let reach = NeighborList::reach(&self.particles, self.nlist.skin);
         if self
             .nlist
-            .needs_rebuild(max_drift2.sqrt(), self.bx.rate, reach, self.time + dt)
+            .needs_rebuild(max_drift2.sqrt(), self.bx.rate, self.reach, self.time + dt)
         {
             self.nlist.rebuild(
                 &mut self.particles,
