@@ -258,3 +258,11 @@ def test_engine_panic_is_an_exception() -> None:
     with pytest.raises(EnginePanicError, match="boom"):
         _core._panic_for_testing("boom")
     assert Simulation(n=200, phi=0.5).n == 200  # interpreter and engine still fine
+
+
+def test_negative_step_count_is_refused_by_name(make_sim):
+    sim = make_sim()
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        sim.run(-5)
+    assert err.value.parameter == "steps"
+    assert sim.step == 0

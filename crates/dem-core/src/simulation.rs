@@ -273,6 +273,11 @@ impl Simulation {
                 // A fresh state has no tangential history yet.
                 sim.nlist.history.iter_mut().for_each(|u| *u = Vector::ZERO);
                 sim.check_overlap(max_ov)?;
+                // Coincident centres give a NaN force that the overlap check
+                // cannot see; refuse such a state before anything runs.
+                if sim.particles.f.iter().chain(&sim.particles.torque).any(|f| !f.is_finite()) {
+                    return Err(DemError::Unstable { step: 0, cause: "non-finite initial force (coincident particles?)".into() });
+                }
             }
         }
         Ok(sim)

@@ -492,6 +492,10 @@ fn blow_ups_stop_with_the_step_and_the_cause() {
         matches!(r, Err(DemError::Unstable { step: 0, .. })),
         "{r:?}"
     );
+    // Coincident centres (a NaN force) are refused before anything runs.
+    let same = [Vector::new(4.0, 5.0, 5.0); 2];
+    let r = Simulation::from_state(cfg.clone(), Vector::splat(10.0), &same, &[Vector::ZERO; 2], &[Vector::ZERO; 2], &[1.0, 1.0]);
+    assert!(matches!(r, Err(DemError::Unstable { step: 0, .. })), "{r:?}");
     // Non-finite input is refused by name.
     let r = Simulation::from_state(
         cfg,

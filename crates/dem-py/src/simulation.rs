@@ -159,7 +159,10 @@ impl PySimulation {
 
     /// Advance `steps` time steps (GIL released; Ctrl-C raises
     /// KeyboardInterrupt with the state at a step boundary).
-    fn run(&mut self, py: Python<'_>, steps: u64) -> Result<()> {
+    fn run(&mut self, py: Python<'_>, steps: i64) -> Result<()> {
+        // Take a signed integer so that a negative count gets a named error,
+        // not pyo3's bare OverflowError.
+        let steps = u64::try_from(steps).map_err(|_| crate::errors::invalid_parameter("steps", steps, "must be >= 0"))?;
         self.run_chunked(py, steps)
     }
 
