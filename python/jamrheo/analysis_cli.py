@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from . import model
+from ._json import json_safe
 from .table import StateTable, TableError, load_csv
 
 __all__ = ["register"]
@@ -60,19 +61,8 @@ def _table(path: str) -> StateTable:
     return load_csv(p)
 
 
-def _clean(x: Any) -> Any:
-    """JSON-safe: NaN/inf -> None."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    return x
-
-
 def _print_json(obj: Any) -> None:
-    print(json.dumps(_clean(obj), indent=2, allow_nan=False))
+    print(json.dumps(json_safe(obj), indent=2, allow_nan=False))
 
 
 # -- model ------------------------------------------------------------------------------

@@ -21,7 +21,7 @@ import sys
 import warnings
 from typing import Any, Sequence, TextIO
 
-from .analysis_cli import _clean  # strict JSON: NaN/inf -> null
+from ._json import json_safe
 
 __all__ = ["main", "build_parser"]
 
@@ -165,12 +165,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"warning: {w.message}", file=sys.stderr)
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:
-            json.dump(_clean(res.to_dict()), f, allow_nan=False)
+            json.dump(json_safe(res.to_dict()), f, allow_nan=False)
     if args.json:
         out = res.summary()
         if args.series:
             out["series"] = {k: v.tolist() for k, v in res.series.items()}
-        print(json.dumps(_clean(out), indent=2, allow_nan=False))
+        print(json.dumps(json_safe(out), indent=2, allow_nan=False))
     else:
         print(_summary_text(res))
     return EXIT_OK

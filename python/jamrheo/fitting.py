@@ -91,10 +91,9 @@ def _scale(chi2_red: float, errors_given: bool) -> float:
     return max(1.0, chi2_red) if errors_given else chi2_red
 
 
-# -- pressure -------------------------------------------------------------------------
 @dataclass(frozen=True)
-class PressureFit:
-    """Pressure constants with 1-sigma errors (``errors[k]`` is 0 for held parameters)."""
+class _PartFit:
+    """Fitted constants with 1-sigma errors (``errors[k]`` is 0 for held parameters)."""
 
     values: dict[str, float]
     errors: dict[str, float]
@@ -103,6 +102,13 @@ class PressureFit:
     dof: int
     errors_given: bool
     free: tuple[str, ...]
+
+
+# -- pressure -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PressureFit(_PartFit):
+    """Pressure constants, plus the chi^2 profile over phi_c."""
+
     profile_phi_c: Array = field(repr=False)
     profile_chi2: Array = field(repr=False)
 
@@ -375,14 +381,8 @@ def _profile_halfwidth(table: StateTable, vals: Mapping[str, float], held: Mappi
 
 # -- stress ratio ---------------------------------------------------------------------
 @dataclass(frozen=True)
-class StressRatioFit:
-    values: dict[str, float]
-    errors: dict[str, float]
-    chi2_red: float
-    n: int
-    dof: int
-    errors_given: bool
-    free: tuple[str, ...]
+class StressRatioFit(_PartFit):
+    """Stress-ratio constants (Eqs. 11-13)."""
 
 
 _LOG_S = {"I0", "beta_1", "gamma_0", "beta_2"}

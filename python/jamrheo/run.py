@@ -57,6 +57,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from . import _core, homogeneity, stats
+from ._json import json_safe
 from .config import ShearConfig, invalid_parameter
 
 __all__ = [
@@ -229,7 +230,7 @@ class ShearResult:
 
     def to_json(self, **kwargs: Any) -> str:
         """Strict JSON text of :meth:`to_dict` (non-finite numbers as null)."""
-        return json.dumps(_json_safe(self.to_dict()), allow_nan=False, **kwargs)
+        return json.dumps(json_safe(self.to_dict()), allow_nan=False, **kwargs)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ShearResult:
@@ -247,17 +248,6 @@ class ShearResult:
     @classmethod
     def from_json(cls, text: str) -> ShearResult:
         return cls.from_dict(json.loads(text))
-
-
-def _json_safe(x: Any) -> Any:
-    """NaN/inf -> None, recursively (strict JSON)."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    return x
 
 
 # --------------------------------------------------------------------------

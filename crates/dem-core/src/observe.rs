@@ -86,7 +86,7 @@ impl Default for Sample {
 
 impl Sample {
     /// Number of scalar fields in [`Sample::to_row`].
-    pub const ROW_LEN: usize = 4 + 9 + 9 + 11;
+    pub const ROW_LEN: usize = 4 + 9 + 9 + 9;
 
     /// Flat row of every field (for checkpoints and array exports).
     pub fn to_row(&self) -> Vec<Real> {
@@ -108,8 +108,6 @@ impl Sample {
             self.ke_rot,
             self.dissipation,
             self.power_input,
-            0.0,
-            0.0,
         ]);
         r
     }

@@ -642,8 +642,7 @@ impl Simulation {
         out
     }
 
-    /// Total momentum (lab frame) and angular momentum about the origin of the
-    /// spins alone, for conservation checks.
+    /// Total linear momentum in the lab frame, for conservation checks.
     pub fn momentum(&self) -> Vector {
         let p = &self.particles;
         (0..p.len()).fold(Vector::ZERO, |acc, i| acc + p.v[i] * p.mass[i])
