@@ -3,6 +3,7 @@
 //! moves faster by `rate * L_z`; the streaming velocity is
 //! `u_x(z) = rate * (z - L_z / 2)`, so the mean momentum is zero.
 
+use crate::lanes::{F4, V4};
 use crate::math::{Real, Vector};
 
 #[derive(Clone, Debug, PartialEq)]
@@ -65,6 +66,25 @@ impl ShearBox {
         (d, dvx)
     }
 
+    /// `separation` for four pairs: the branches become lane selects between
+    /// the same candidate values, so each lane is bitwise the scalar result.
+    #[inline(always)]
+    pub fn separation4(&self, xi: V4, xj: V4) -> (V4, F4) {
+        let mut d = xi - xj;
+        let (lx, ly, lz) = (F4::splat(self.l.x), F4::splat(self.l.y), F4::splat(self.l.z));
+        let hz = F4::splat(0.5 * self.l.z);
+        let (off, jump) = (F4::splat(self.offset), F4::splat(self.jump()));
+        let up = d.z.gt(hz);
+        let down = d.z.lt(-hz);
+        let zero = F4::splat(0.0);
+        d.z = up.select(d.z - lz, down.select(d.z + lz, d.z));
+        let x = up.select(d.x - off, down.select(d.x + off, d.x));
+        let dvx = up.select(-jump, down.select(jump, zero));
+        d.x = fold4(fold4(x, lx), lx);
+        d.y = fold4(fold4(d.y, ly), ly);
+        (d, dvx)
+    }
+
     /// Wrap a particle back into the primary box after a drift, applying the
     /// Lees-Edwards shift to x and the jump to v_x when it crosses a z face.
     #[inline(always)]
@@ -104,6 +124,14 @@ fn fold(mut a: Real, l: Real) -> Real {
     a
 }
 
+/// One conditional shift by L; applied twice it is `fold` (after one shift
+/// of a value in (-2L, 2L) the second can only go the same way).
+#[inline(always)]
+fn fold4(a: F4, l: F4) -> F4 {
+    let h = F4::splat(0.5) * l;
+    a.gt(h).select(a - l, a.lt(-h).select(a + l, a))
+}
+
 /// Map a coordinate into [0, L). One step almost always suffices (a particle
 /// moves far less than L per step; the offset is below L), so branch first and
 /// fall back to rem_euclid (a slow libm fmod) only for far-out values.
@@ -122,4 +150,33 @@ fn into_box(mut a: Real, l: Real) -> Real {
         }
     }
     a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::LANES;
+    use crate::rng::Rng;
+
+    /// Lanes of `separation4` equal `separation` bit for bit, across every
+    /// face and with differences up to two box lengths.
+    #[test]
+    fn four_lane_separation_is_the_scalar_one() {
+        let mut g = Rng::new(3);
+        let mut bx = ShearBox::new(Vector::new(7.0, 5.5, 6.25), 0.37);
+        for t in 0..2000 {
+            bx.offset = 7.0 * g.uniform();
+            let pt = |g: &mut Rng, s: Real| {
+                Vector::new(s * 7.0 * (2.0 * g.uniform() - 1.0), s * 5.5 * (2.0 * g.uniform() - 1.0), 6.25 * g.uniform())
+            };
+            let xi: [Vector; LANES] = std::array::from_fn(|_| pt(&mut g, if t % 2 == 0 { 0.5 } else { 1.0 }));
+            let xj: [Vector; LANES] = std::array::from_fn(|_| pt(&mut g, if t % 2 == 0 { 0.5 } else { 1.0 }));
+            let (d4, v4) = bx.separation4(V4::from_lanes(xi), V4::from_lanes(xj));
+            for l in 0..LANES {
+                let (d, v) = bx.separation(xi[l], xj[l]);
+                assert_eq!(d.to_array().map(Real::to_bits), d4.lane(l).to_array().map(Real::to_bits));
+                assert_eq!(v.to_bits(), v4.0[l].to_bits());
+            }
+        }
+    }
 }

@@ -10,6 +10,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod contact;
 pub mod error;
+pub mod lanes;
 pub mod lees_edwards;
 pub mod math;
 pub mod neighbor;
@@ -26,6 +27,6 @@ pub use lees_edwards::ShearBox;
 pub use math::{Real, Tensor, Vector};
 pub use observe::Sample;
 pub use particles::Particles;
-pub use simulation::{Simulation, Stage, StageTimes};
+pub use simulation::{Kernel, Simulation, Stage, StageTimes};
 
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -12,7 +12,8 @@
 #![allow(unsafe_code)]
 
 use crate::config::{ContactModel, SimConfig};
-use crate::contact::{pair_force, Body, HertzShape, HookeShape, Material, Mono, PairForce, Shape};
+use crate::contact::{pair_force4, Body4, HertzShape, HookeShape, Material, Mono, PairExtra, PairForce, Shape};
+use crate::lanes::{per_lane, F4, LANES, V4};
 use crate::error::{DemError, Result};
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
@@ -90,6 +91,7 @@ pub struct Simulation {
     touch_buf: Vec<Touch>,
     /// Set when all spheres are equal (the kernel then uses constants).
     mono: Option<Mono>,
+    kernel: Kernel,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -250,6 +252,7 @@ impl Simulation {
             pair_buf: Vec::new(),
             touch_buf: Vec::new(),
             mono: None,
+            kernel: Kernel::best(),
         };
         sim.mono = mono_of(&sim.particles);
         let friction = sim.config.frictional();
@@ -331,6 +334,19 @@ impl Simulation {
     }
     pub fn take_samples(&mut self) -> Vec<Sample> {
         std::mem::take(&mut self.samples)
+    }
+    /// The contact-kernel build in use (see [`Kernel`]).
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+    /// Choose the kernel build; refused if this CPU cannot run it. Changes the
+    /// speed only, never the trajectory.
+    pub fn set_kernel(&mut self, k: Kernel) -> Result<()> {
+        if !k.available() {
+            return Err(DemError::param("kernel", format!("{k:?}"), "not supported by this CPU"));
+        }
+        self.kernel = k;
+        Ok(())
     }
     pub fn stage_times(&self) -> &StageTimes {
         &self.timers
@@ -505,9 +521,10 @@ impl Simulation {
             &mut self.touch_buf,
         );
         let mono = self.mono.unwrap_or_default();
+        let avx2 = self.kernel == Kernel::Avx2;
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_serial::<$s, $fr, $mo, OBS>(m, &mono, p, b, nl, sums, tb)
+                forces_serial::<$s, $fr, $mo, OBS>(m, &mono, p, b, nl, sums, tb, avx2)
             };
         }
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
@@ -522,9 +539,10 @@ impl Simulation {
             &mut self.pair_buf,
         );
         let mono = self.mono.unwrap_or_default();
+        let avx2 = self.kernel == Kernel::Avx2;
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_parallel::<$s, $fr, $mo>(m, &mono, p, b, nl, buf, kick)
+                forces_parallel::<$s, $fr, $mo>(m, &mono, p, b, nl, buf, kick, avx2)
             };
         }
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
@@ -730,22 +748,6 @@ unsafe fn at_mut<T>(a: &mut [T], i: usize) -> &mut T {
     unsafe { a.get_unchecked_mut(i) }
 }
 
-/// SAFETY: `i < p.len()`, checked by `assert_indexable`.
-#[inline(always)]
-unsafe fn body<const MO: bool, const FR: bool>(p: &Particles, mono: &Mono, i: usize) -> Body {
-    // A monodisperse run reads radius and mass from the constants, a
-    // frictionless one never reads the spin: fewer cache lines per pair.
-    unsafe {
-        Body {
-            x: at(&p.x, i),
-            v: at(&p.v, i),
-            w: if FR { at(&p.w, i) } else { Vector::ZERO },
-            r: if MO { mono.r } else { at(&p.radius, i) },
-            m: if MO { mono.m } else { at(&p.mass, i) },
-        }
-    }
-}
-
 thread_local! {
     static SCRATCH: std::cell::RefCell<Vec<Touch>> = const { std::cell::RefCell::new(Vec::new()) };
 }
@@ -800,8 +802,153 @@ fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
     (m, lost)
 }
 
+/// Per-particle arrays the force kernel reads (borrowed apart from the force
+/// and torque arrays it writes).
+#[derive(Clone, Copy)]
+struct Bodies<'a> {
+    x: &'a [Vector],
+    v: &'a [Vector],
+    w: &'a [Vector],
+    radius: &'a [Real],
+    mass: &'a [Real],
+}
+
+impl<'a> Bodies<'a> {
+    fn of(p: &'a Particles) -> Self {
+        Bodies { x: &p.x, v: &p.v, w: &p.w, radius: &p.radius, mass: &p.mass }
+    }
+}
+
+/// Forces of the touching pairs `touch` (indices into `pi`, `pj`, `hist`,
+/// ascending), `LANES` at a time through `pair_force4`; then
+/// `emit(k, i, j, force, extra, d)` for each pair in `touch` order. Lanes are
+/// independent, so how pairs fall into batches never changes a result: the
+/// serial and parallel passes may batch differently and still agree bitwise.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
+    mat: &Material,
+    mono: &Mono,
+    b: Bodies,
+    bx: &ShearBox,
+    pi: &[u32],
+    pj: &[u32],
+    hist: &mut [Vector],
+    touch: &[Touch],
+    mut emit: E,
+) where
+    E: FnMut(usize, usize, usize, &PairForce, &PairExtra, Vector),
+{
+    let Some(&last) = touch.last() else { return };
+    let xs = |a: &[Vector], i: &[usize; LANES]| -> V4 {
+        // SAFETY: indices bounded by `assert_indexable`.
+        let v: [Vector; LANES] = per_lane!(|l| unsafe { at(a, i[l]) });
+        V4::from_lanes(v)
+    };
+    let sc = |a: &[Real], i: &[usize; LANES], c: Real| -> F4 {
+        // SAFETY: as above.
+        if MO { F4::splat(c) } else { F4(per_lane!(|l| unsafe { at(a, i[l]) })) }
+    };
+    for batch in touch.chunks(LANES) {
+        // Short last batch: pad with copies of the last pair, results dropped.
+        let k: [usize; LANES] = per_lane!(|l| *batch.get(l).unwrap_or(&last) as usize);
+        // SAFETY: k < pair count (from the sweep over these slices).
+        let i: [usize; LANES] = per_lane!(|l| unsafe { at(pi, k[l]) } as usize);
+        let j: [usize; LANES] = per_lane!(|l| unsafe { at(pj, k[l]) } as usize);
+        let body = |ix: &[usize; LANES], c: &Mono| Body4 {
+            x: xs(b.x, ix),
+            v: xs(b.v, ix),
+            w: if FR { xs(b.w, ix) } else { V4::default() },
+            r: sc(b.radius, ix, c.r),
+            m: sc(b.mass, ix, c.m),
+        };
+        let (bi, bj) = (body(&i, mono), body(&j, mono));
+        let (d, dvx) = bx.separation4(bi.x, bj.x);
+        let mut h = if FR { xs(hist, &k) } else { V4::default() };
+        let out = pair_force4::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), &mut h);
+        for l in 0..batch.len() {
+            if FR {
+                // SAFETY: as above (hist has one entry per pair with friction).
+                unsafe { *at_mut(hist, k[l]) = h.lane(l) };
+            }
+            let (pf, extra) = out.lane(l);
+            emit(k[l], i[l], j[l], &pf, &extra, d.lane(l));
+        }
+    }
+}
+
+/// `batch_forces` compiled for AVX2 (four f64 lanes per instruction).
+/// SAFETY: the CPU must support AVX2 and FMA (`simd_level`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn batch_forces_avx2<S: Shape, const FR: bool, const MO: bool, E>(
+    mat: &Material,
+    mono: &Mono,
+    b: Bodies,
+    bx: &ShearBox,
+    pi: &[u32],
+    pj: &[u32],
+    hist: &mut [Vector],
+    touch: &[Touch],
+    emit: E,
+) where
+    E: FnMut(usize, usize, usize, &PairForce, &PairExtra, Vector),
+{
+    batch_forces::<S, FR, MO, E>(mat, mono, b, bx, pi, pj, hist, touch, emit)
+}
+
+/// Which build of the contact kernel runs. Every choice gives bitwise the
+/// same trajectory (the lanes do the scalar IEEE operations); they differ in
+/// speed only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// Baseline x86-64 / any target: two-wide SSE2 or scalar.
+    Portable,
+    /// Four-wide AVX2 (x86-64 with AVX2 and FMA, detected at run time).
+    Avx2,
+}
+
+impl Kernel {
+    /// The widest kernel this CPU runs.
+    pub fn best() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Portable
+    }
+
+    pub fn available(self) -> bool {
+        self == Kernel::Portable || Kernel::best() == Kernel::Avx2
+    }
+}
+
+/// Call `batch_forces` in its widest available build.
+macro_rules! run_batch {
+    ($s:ty, $fr:expr, $mo:expr, $avx2:expr, $($arg:expr),* $(,)?) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if $avx2 {
+                // SAFETY: AVX2 and FMA were detected at run time.
+                unsafe { batch_forces_avx2::<$s, $fr, $mo, _>($($arg),*) }
+            } else {
+                batch_forces::<$s, $fr, $mo, _>($($arg),*)
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = $avx2;
+            batch_forces::<$s, $fr, $mo, _>($($arg),*)
+        }
+    }};
+}
+
 /// Serial pass: scatter each pair's force to both particles in ascending pair
 /// order; on observation steps also gather the virial and dissipation.
+#[allow(clippy::too_many_arguments)]
 fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     mat: &Material,
     mono: &Mono,
@@ -810,6 +957,7 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     nl: &mut NeighborList,
     sums: &mut PairSums,
     scratch: &mut Vec<Touch>,
+    avx2: bool,
 ) -> Real {
     p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
     if FR {
@@ -827,46 +975,38 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     }
     let thr = mat.max_overlap;
     let mut max_ov = Real::NEG_INFINITY;
-    let mut dummy = Vector::ZERO;
     // Pairs come in row order (ascending i): particle i's own-row sum stays in
     // registers and is added once at the end of its row. The parallel gather
     // forms the same two partial sums (incoming, own row) and adds them the
     // same way, so both passes round identically.
     let mut row = usize::MAX;
     let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
-    for t in &scratch[..m] {
-        let k = *t as usize;
-        // SAFETY: k < pair count (it came from the sweep); i, j bounded by
-        // `assert_indexable`; `row` is only used once set from such an i.
-        let (pf, extra, radsum, d) = unsafe {
-            let (i, j) = (at(&nl.pi, k) as usize, at(&nl.pj, k) as usize);
+    let (f, torque) = (&mut p.f, &mut p.torque);
+    let b = Bodies { x: &p.x, v: &p.v, w: &p.w, radius: &p.radius, mass: &p.mass };
+    let emit = |_k: usize, i: usize, j: usize, pf: &PairForce, extra: &PairExtra, d: Vector| {
+        let (ri, rj) = if MO { (mono.r, mono.r) } else { (b.radius[i], b.radius[j]) };
+        // SAFETY: i, j bounded by `assert_indexable`; `row` is only used once
+        // set from such an i.
+        unsafe {
             if i != row {
                 if row != usize::MAX {
-                    *at_mut(&mut p.f, row) += fi;
+                    *at_mut(f, row) += fi;
                     if FR {
-                        *at_mut(&mut p.torque, row) += ti;
+                        *at_mut(torque, row) += ti;
                     }
                 }
                 row = i;
                 fi = Vector::ZERO;
                 ti = Vector::ZERO;
             }
-            let (bi, bj) = (body::<MO, FR>(p, mono, i), body::<MO, FR>(p, mono, j));
-            let (d, dvx) = bx.separation(bi.x, bj.x);
-            let hist = if FR {
-                at_mut(&mut nl.history, k)
-            } else {
-                &mut dummy
-            };
-            let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), hist);
             fi += pf.f;
-            *at_mut(&mut p.f, j) -= pf.f;
+            *at_mut(f, j) -= pf.f;
             if FR {
-                ti -= pf.c * (bi.r - pf.half_delta);
-                *at_mut(&mut p.torque, j) -= pf.c * (bj.r - pf.half_delta);
+                ti -= pf.c * (ri - pf.half_delta);
+                *at_mut(torque, j) -= pf.c * (rj - pf.half_delta);
             }
-            (pf, extra, bi.r + bj.r, d)
-        };
+        }
+        let radsum = ri + rj;
         // Plain max: a NaN force (coincident centres) turns the velocities NaN,
         // which the next integration step reports as Unstable.
         max_ov = max_ov.max(extra.delta - thr * radsum);
@@ -879,7 +1019,8 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             sums.dashpot_power += extra.dashpot_power;
             sums.lost_energy += extra.slip_loss;
         }
-    }
+    };
+    run_batch!(S, FR, MO, avx2, mat, mono, b, bx, &nl.pi, &nl.pj, &mut nl.history, &scratch[..m], emit);
     if row != usize::MAX {
         p.f[row] += fi;
         if FR {
@@ -891,6 +1032,7 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
 
 /// Parallel pass: pair forces into `buf` in fixed-size chunks, then each
 /// particle gathers its pairs in ascending pair order (the scatter order).
+#[allow(clippy::too_many_arguments)]
 fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     mat: &Material,
     mono: &Mono,
@@ -899,6 +1041,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     nl: &mut NeighborList,
     buf: &mut Vec<PairForce>,
     kick: Option<Real>,
+    avx2: bool,
 ) -> Real {
     assert_indexable(p, nl);
     let npairs = nl.pj.len();
@@ -914,24 +1057,17 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                     sweep::<FR, MO, false>(p, mono, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, scratch);
                 let thr = mat.max_overlap;
                 let mut max_ov = Real::NEG_INFINITY;
-                let mut dummy = Vector::ZERO;
                 // Open pairs get a zero force; only the gaps between touching
                 // pairs are cleared, not the whole buffer.
                 let mut next = 0;
-                for t in &scratch[..m] {
-                    let o = *t as usize;
+                let emit = |o: usize, i: usize, j: usize, pf: &PairForce, extra: &PairExtra, _d: Vector| {
                     out[next..o].fill(PairForce::default());
                     next = o + 1;
-                    let (i, j) = (pi[k0 + o] as usize, pj[k0 + o] as usize);
-                    let radsum = p.radius[i] + p.radius[j];
-                    let h = if FR { &mut hist[o] } else { &mut dummy };
-                    // SAFETY: i, j bounded by `assert_indexable`.
-                    let (bi, bj) = unsafe { (body::<MO, FR>(p, mono, i), body::<MO, FR>(p, mono, j)) };
-                    let (d, dvx) = bx.separation(bi.x, bj.x);
-                    let (pf, extra) = pair_force::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), h);
-                    out[o] = pf;
+                    out[o] = *pf;
+                    let radsum = if MO { 2.0 * mono.r } else { p.radius[i] + p.radius[j] };
                     max_ov = max_ov.max(extra.delta - thr * radsum);
-                }
+                };
+                run_batch!(S, FR, MO, avx2, mat, mono, Bodies::of(p), bx, &pi[k0..k1], &pj[k0..k1], hist, &scratch[..m], emit);
                 out[next..].fill(PairForce::default());
                 max_ov
             })

@@ -3,7 +3,7 @@
 
 mod common;
 use common::*;
-use dem_core::{ContactModel, DemError, SimConfig, Simulation, Vector};
+use dem_core::{ContactModel, DemError, Kernel, SimConfig, Simulation, Vector};
 
 #[test]
 fn energy_is_conserved_at_e_1_and_the_error_scales_as_dt_squared() {
@@ -192,6 +192,42 @@ fn thread_count_does_not_change_the_trajectory() {
     let one = run(1);
     assert_eq!(one, run(2), "2 threads differ from 1");
     assert_eq!(one, run(4), "4 threads differ from 1");
+}
+
+#[test]
+fn kernel_build_does_not_change_the_trajectory() {
+    // The four-lane kernel in its AVX2 and portable builds, frictional and
+    // frictionless, mono- and polydisperse, Hooke and Hertz.
+    for (mu, poly, contact) in [
+        (0.5, 0.0, ContactModel::Hooke),
+        (0.0, 0.2, ContactModel::Hooke),
+        (0.3, 0.2, ContactModel::Hertz),
+    ] {
+        let cfg = SimConfig {
+            n: 1200,
+            phi: 0.62,
+            mu,
+            polydispersity: poly,
+            contact,
+            shear_rate: 5e-3,
+            sample_interval: 29,
+            seed: 5,
+            ..SimConfig::default()
+        };
+        let run = |k: Kernel| {
+            let mut sim = Simulation::new(cfg.clone()).unwrap();
+            sim.set_kernel(k).unwrap();
+            sim.run(800).unwrap();
+            (state_hash(&sim), sim.samples().iter().map(|s| s.p.to_bits()).collect::<Vec<_>>())
+        };
+        let portable = run(Kernel::Portable);
+        if Kernel::Avx2.available() {
+            assert_eq!(portable, run(Kernel::Avx2), "AVX2 kernel differs (mu {mu}, poly {poly})");
+        } else {
+            let mut sim = Simulation::new(cfg.clone()).unwrap();
+            assert!(sim.set_kernel(Kernel::Avx2).is_err(), "AVX2 accepted on a CPU without it");
+        }
+    }
 }
 
 #[test]
