@@ -15,6 +15,7 @@ pub mod lees_edwards;
 pub mod math;
 pub mod neighbor;
 pub mod observe;
+pub mod parallel;
 pub mod particles;
 pub mod prepare;
 pub mod rng;

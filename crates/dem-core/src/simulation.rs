@@ -3,8 +3,9 @@
 //! pipeline holds only scratch buffers and timers.
 //!
 //! Determinism: every particle sums its pair forces in ascending pair order,
-//! whether the pass is serial (scatter) or parallel (pair forces into a buffer,
-//! then a gather in that same order), so 1, 2 or N threads give bitwise the
+//! whether the pass is serial (scatter) or parallel (row sums and partner
+//! shares into buffers, then a gather in that same order), and no result
+//! depends on how the work is split, so 1, 2 or N threads give bitwise the
 //! same trajectory. Observation steps always take the serial pass, so their
 //! sums are in one fixed order too.
 
@@ -17,11 +18,11 @@ use crate::lanes::{per_lane, F4, LANES, V4};
 use crate::error::{DemError, Result};
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
-use crate::neighbor::{NeighborList, PARTICLE_CHUNK};
+use crate::neighbor::NeighborList;
 use crate::observe::{PairSums, Sample};
+use crate::parallel::{balanced_split, split_by, Team};
 use crate::particles::Particles;
 use crate::prepare;
-use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
 /// Pick the monomorphised kernel once per call: contact shape x friction x
@@ -40,9 +41,6 @@ macro_rules! with_law {
         }
     };
 }
-
-/// Pairs per parallel task in the force pass.
-const PAIR_CHUNK: usize = 1024;
 
 /// The stages of one step, for timing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -84,10 +82,9 @@ pub struct Simulation {
     pub(crate) samples: Vec<Sample>,
     timers: StageTimes,
     pool: Option<rayon::ThreadPool>,
-    threads: usize,
     /// 2 r_max + skin (radii never change during a run).
     reach: Real,
-    pair_buf: Vec<PairForce>,
+    pair_buf: ParallelBuffers,
     touch_buf: Vec<Touch>,
     /// Set when all spheres are equal (the kernel then uses constants).
     mono: Option<Mono>,
@@ -247,9 +244,8 @@ impl Simulation {
             samples: Vec::new(),
             timers: StageTimes::default(),
             pool,
-            threads,
             reach,
-            pair_buf: Vec::new(),
+            pair_buf: ParallelBuffers::default(),
             touch_buf: Vec::new(),
             mono: None,
             kernel: Kernel::best(),
@@ -394,26 +390,27 @@ impl Simulation {
     pub fn run(&mut self, nsteps: u64) -> Result<()> {
         match self.pool.take() {
             Some(pool) => {
-                let r = pool.install(|| self.run_steps(nsteps));
+                // The pool's workers spin in the team for the whole call.
+                let r = Team::with(&pool, |team| self.run_steps(nsteps, Some(team)));
                 self.pool = Some(pool);
                 r
             }
-            None => self.run_steps(nsteps),
+            None => self.run_steps(nsteps, None),
         }
     }
 
-    fn run_steps(&mut self, nsteps: u64) -> Result<()> {
+    fn run_steps(&mut self, nsteps: u64, team: Option<&Team>) -> Result<()> {
         for _ in 0..nsteps {
-            self.one_step()?;
+            self.one_step(team)?;
         }
         Ok(())
     }
 
-    fn one_step(&mut self) -> Result<()> {
+    fn one_step(&mut self, team: Option<&Team>) -> Result<()> {
         let dt = self.material.dt;
         let observe = (self.step + 1).is_multiple_of(self.config.sample_interval);
-        // Not `self.pool.is_some()`: the pool is taken out while it runs us.
-        let parallel = self.threads > 1;
+        let team = team.filter(|t| t.size() > 1);
+        let parallel = team.is_some();
 
         let t0 = Instant::now();
         self.bx.advance(dt);
@@ -422,7 +419,7 @@ impl Simulation {
             &self.bx,
             dt,
             self.config.frictional(),
-            parallel,
+            team,
         );
         if bad {
             return Err(DemError::Unstable {
@@ -450,8 +447,8 @@ impl Simulation {
         let mut sums = PairSums::default();
         let max_ov = if observe {
             self.dispatch_serial::<true>(&mut sums)
-        } else if parallel {
-            self.dispatch_parallel(Some(0.5 * dt))
+        } else if let Some(team) = team {
+            self.dispatch_parallel(team, Some(0.5 * dt))
         } else {
             self.dispatch_serial::<false>(&mut sums)
         };
@@ -530,7 +527,7 @@ impl Simulation {
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
     }
 
-    fn dispatch_parallel(&mut self, kick: Option<Real>) -> Real {
+    fn dispatch_parallel(&mut self, team: &Team, kick: Option<Real>) -> Real {
         let (m, p, b, nl, buf) = (
             &self.material,
             &mut self.particles,
@@ -542,7 +539,7 @@ impl Simulation {
         let avx2 = self.kernel == Kernel::Avx2;
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_parallel::<$s, $fr, $mo>(m, &mono, p, b, nl, buf, kick, avx2)
+                forces_parallel::<$s, $fr, $mo>(team, m, &mono, p, b, nl, buf, kick, avx2)
             };
         }
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
@@ -1030,45 +1027,95 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     max_ov
 }
 
-/// Parallel pass: pair forces into `buf` in fixed-size chunks, then each
-/// particle gathers its pairs in ascending pair order (the scatter order).
+/// What the parallel pass leaves for particle j of pair (i, j): the force on
+/// j is `-f`, the torque `-q` (q = c (r_j - delta/2), as the serial scatter
+/// forms it). Open pairs hold zeros.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Incoming {
+    f: Vector,
+    q: Vector,
+}
+
+/// Sum of the forces and torques of a particle's own row of pairs (where it
+/// is i), `touched` when the row has a touching pair.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct RowSum {
+    f: Vector,
+    t: Vector,
+    touched: bool,
+}
+
+/// Scratch of the parallel pass, kept between steps.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ParallelBuffers {
+    incoming: Vec<Incoming>,
+    rows: Vec<RowSum>,
+}
+
+/// Parallel pass. Phase 1, one task per particle chunk: the chunk's rows of
+/// pairs, each row summed as the serial pass sums it, and the partner's share
+/// of every pair into `incoming`. Phase 2, per particle chunk again: each
+/// particle adds its incoming shares in ascending pair order, then its row
+/// sum, which is the serial scatter's order and rounding.
 #[allow(clippy::too_many_arguments)]
 fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
+    team: &Team,
     mat: &Material,
     mono: &Mono,
     p: &mut Particles,
     bx: &ShearBox,
     nl: &mut NeighborList,
-    buf: &mut Vec<PairForce>,
+    bufs: &mut ParallelBuffers,
     kick: Option<Real>,
     avx2: bool,
 ) -> Real {
     assert_indexable(p, nl);
-    let npairs = nl.pj.len();
-    buf.resize(npairs, PairForce::default());
+    let n = p.len();
+    bufs.incoming.resize(nl.pj.len(), Incoming::default());
+    bufs.rows.resize(n, RowSum::default());
     let max_ov = {
         let p: &Particles = p;
         let (pi, pj) = (&nl.pi, &nl.pj);
-        let work = |k0: usize, out: &mut [PairForce], hist: &mut [Vector]| -> Real {
+        let work = |p0: usize, k0: usize, out: &mut [Incoming], rows: &mut [RowSum], hist: &mut [Vector]| -> Real {
             let k1 = k0 + out.len();
+            rows.fill(RowSum::default());
             // A scratch buffer per worker thread, kept between steps.
             SCRATCH.with_borrow_mut(|scratch| {
                 let (m, _) =
                     sweep::<FR, MO, false>(p, mono, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, scratch);
                 let thr = mat.max_overlap;
                 let mut max_ov = Real::NEG_INFINITY;
-                // Open pairs get a zero force; only the gaps between touching
-                // pairs are cleared, not the whole buffer.
+                // Open pairs get zeros; only the gaps between touching pairs
+                // are cleared, not the whole buffer.
                 let mut next = 0;
+                let mut row = usize::MAX;
+                let mut acc = RowSum::default();
                 let emit = |o: usize, i: usize, j: usize, pf: &PairForce, extra: &PairExtra, _d: Vector| {
-                    out[next..o].fill(PairForce::default());
+                    let (ri, rj) = if MO { (mono.r, mono.r) } else { (p.radius[i], p.radius[j]) };
+                    out[next..o].fill(Incoming::default());
                     next = o + 1;
-                    out[o] = *pf;
-                    let radsum = if MO { 2.0 * mono.r } else { p.radius[i] + p.radius[j] };
-                    max_ov = max_ov.max(extra.delta - thr * radsum);
+                    out[o] = Incoming {
+                        f: pf.f,
+                        q: if FR { pf.c * (rj - pf.half_delta) } else { Vector::ZERO },
+                    };
+                    if i != row {
+                        if row != usize::MAX {
+                            rows[row - p0] = acc;
+                        }
+                        row = i;
+                        acc = RowSum { touched: true, ..RowSum::default() };
+                    }
+                    acc.f += pf.f;
+                    if FR {
+                        acc.t -= pf.c * (ri - pf.half_delta);
+                    }
+                    max_ov = max_ov.max(extra.delta - thr * (ri + rj));
                 };
                 run_batch!(S, FR, MO, avx2, mat, mono, Bodies::of(p), bx, &pi[k0..k1], &pj[k0..k1], hist, &scratch[..m], emit);
-                out[next..].fill(PairForce::default());
+                if row != usize::MAX {
+                    rows[row - p0] = acc;
+                }
+                out[next..].fill(Incoming::default());
                 max_ov
             })
         };
@@ -1079,53 +1126,56 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                 a.max(b)
             }
         };
-        if FR {
-            buf.par_chunks_mut(PAIR_CHUNK)
-                .zip(nl.history.par_chunks_mut(PAIR_CHUNK))
-                .enumerate()
-                .map(|(c, (out, hist))| work(c * PAIR_CHUNK, out, hist))
-                .reduce(|| Real::NEG_INFINITY, nan_max)
-        } else {
-            buf.par_chunks_mut(PAIR_CHUNK)
-                .enumerate()
-                .map(|(c, out)| work(c * PAIR_CHUNK, out, &mut []))
-                .reduce(|| Real::NEG_INFINITY, nan_max)
-        }
+        // One task per team member: a contiguous range of rows balanced by
+        // pair count (the low rows carry the pairs that wrap around z). The
+        // gather and the integration split the particles nearly the same way,
+        // so each thread mostly meets the particles it touched last.
+        let rs = &nl.row_start;
+        let bounds = balanced_split(n, team.size(), |i| rs[i] as u64 + i as u64);
+        let kb: Vec<usize> = bounds.iter().map(|&i| rs[i] as usize).collect();
+        let outs = split_by(&mut bufs.incoming[..], &kb);
+        let rows = split_by(&mut bufs.rows[..], &bounds);
+        let hists = if FR { split_by(&mut nl.history[..], &kb) } else { (0..team.size()).map(|_| &mut [][..]).collect() };
+        let tasks: Vec<_> = outs
+            .into_iter()
+            .zip(rows)
+            .zip(hists)
+            .enumerate()
+            .map(|(m, ((out, rows), hist))| (bounds[m], kb[m], out, rows, hist))
+            .collect();
+        team.map_pinned(tasks, |(p0, k0, out, rows, hist)| work(p0, k0, out, rows, hist))
+            .into_iter()
+            .fold(Real::NEG_INFINITY, nan_max)
     };
-    let buf: &[PairForce] = buf;
-    let (radius, im, ii) = (&p.radius, &p.inv_mass, &p.inv_inertia);
-    let (rs, inc, incs) = (&nl.row_start, &nl.incoming, &nl.incoming_start);
-    let cs = PARTICLE_CHUNK;
+    let (inb, rows): (&[Incoming], &[RowSum]) = (&bufs.incoming, &bufs.rows);
+    let (im, ii) = (&p.inv_mass, &p.inv_inertia);
+    let (inc, incs) = (&nl.incoming, &nl.incoming_start);
     // The gather also applies the closing half kick (same expression as
-    // `final_integrate`), which saves a fork-join per step.
-    p.f.par_chunks_mut(cs)
-        .zip(p.torque.par_chunks_mut(cs))
-        .zip(p.v.par_chunks_mut(cs))
-        .zip(p.w.par_chunks_mut(cs))
+    // `final_integrate`), which saves a phase per step. Balanced by incoming
+    // pairs.
+    let bounds = balanced_split(n, team.size(), |i| incs[i] as u64 + i as u64);
+    let chunks: Vec<_> = split_by(&mut p.f[..], &bounds)
+        .into_iter()
+        .zip(split_by(&mut p.torque[..], &bounds))
+        .zip(split_by(&mut p.v[..], &bounds))
+        .zip(split_by(&mut p.w[..], &bounds))
         .enumerate()
-        .for_each(|(c, (((f, t), v), w))| {
+        .collect();
+    team.map_pinned(chunks, |(c, (((f, t), v), w))| {
             for o in 0..f.len() {
-                let i = c * PARTICLE_CHUNK + o;
+                let i = bounds[c] + o;
                 let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
                 for &k in &inc[incs[i] as usize..incs[i + 1] as usize] {
-                    let pf = &buf[k as usize];
-                    fi -= pf.f;
+                    let s = &inb[k as usize];
+                    fi -= s.f;
                     if FR {
-                        ti -= pf.c * (radius[i] - pf.half_delta);
+                        ti -= s.q;
                     }
                 }
-                let (mut fr, mut tr) = (Vector::ZERO, Vector::ZERO);
-                for pf in &buf[rs[i] as usize..rs[i + 1] as usize] {
-                    fr += pf.f;
-                    if FR {
-                        tr -= pf.c * (radius[i] - pf.half_delta);
-                    }
-                }
-                // Same two partial sums as the serial pass (which only adds the row
-                // sum when the row has a contact; adding +0.0 changes nothing).
-                f[o] = if rs[i + 1] > rs[i] { fi + fr } else { fi };
+                let r = &rows[i];
+                f[o] = if r.touched { fi + r.f } else { fi };
                 if FR {
-                    t[o] = if rs[i + 1] > rs[i] { ti + tr } else { ti };
+                    t[o] = if r.touched { ti + r.t } else { ti };
                 }
                 if let Some(half) = kick {
                     v[o] += f[o] * (half * im[i]);
@@ -1140,9 +1190,8 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
 
 /// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
 /// drift since the last rebuild, any non-finite value seen).
-fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, parallel: bool) -> (Real, bool) {
+fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, team: Option<&Team>) -> (Real, bool) {
     let half = 0.5 * dt;
-    let c = PARTICLE_CHUNK;
     // One chunk of particles; every array is sliced to the chunk and zipped,
     // so the loop carries no bounds checks. The spin update runs as its own
     // loop and only with friction.
@@ -1172,23 +1221,27 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     let (x, v, u, w) = (&mut p.x, &mut p.v, &mut p.drift, &mut p.w);
     let (f, im, torque, ii) = (&p.f, &p.inv_mass, &p.torque, &p.inv_inertia);
     let merge = |a: (Real, bool), b: (Real, bool)| (if a.0 > b.0 || a.0.is_nan() { a.0 } else { b.0 }, a.1 | b.1);
-    if parallel {
-        // One fork-join: spins and translation of a chunk together.
-        x.par_chunks_mut(c)
-            .zip(v.par_chunks_mut(c))
-            .zip(u.par_chunks_mut(c))
-            .zip(f.par_chunks(c))
-            .zip(im.par_chunks(c))
-            .zip(w.par_chunks_mut(c))
-            .zip(torque.par_chunks(c))
-            .zip(ii.par_chunks(c))
-            .map(|(((((((x, v), u), f), im), w), t), ii)| {
-                if friction {
-                    spin(w, t, ii);
-                }
-                kernel(x, v, u, f, im)
-            })
-            .reduce(|| (0.0, false), merge)
+    if let Some(team) = team {
+        // One phase: spins and translation of a chunk together.
+        let b = balanced_split(x.len(), team.size(), |i| i as u64);
+        let chunks: Vec<_> = split_by(x, &b)
+            .into_iter()
+            .zip(split_by(v, &b))
+            .zip(split_by(u, &b))
+            .zip(split_by_ref(f, &b))
+            .zip(split_by_ref(im, &b))
+            .zip(split_by(w, &b))
+            .zip(split_by_ref(torque, &b))
+            .zip(split_by_ref(ii, &b))
+            .collect();
+        team.map_pinned(chunks, |(((((((x, v), u), f), im), w), t), ii)| {
+            if friction {
+                spin(w, t, ii);
+            }
+            kernel(x, v, u, f, im)
+        })
+        .into_iter()
+        .fold((0.0, false), merge)
     } else {
         if friction {
             spin(w, torque, ii);
@@ -1209,4 +1262,9 @@ fn final_integrate(p: &mut Particles, dt: Real, friction: bool) {
     if friction {
         kick(&mut p.w, &p.torque, &p.inv_inertia);
     }
+}
+
+/// `s` cut at `bounds`, shared.
+fn split_by_ref<'a, T>(s: &'a [T], bounds: &[usize]) -> Vec<&'a [T]> {
+    bounds.windows(2).map(|w| &s[w[0]..w[1]]).collect()
 }
