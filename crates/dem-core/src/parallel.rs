@@ -34,7 +34,19 @@ pub struct Team {
     /// The current job, lifetime erased. Written by the leader only while
     /// every member waits for the next epoch; read by members after it.
     job: UnsafeCell<Option<Job<'static>>>,
+    /// Per phase kind, each member's share of the work, adapted to the
+    /// members' measured speeds (see `split`).
+    shares: Mutex<Vec<Vec<f64>>>,
 }
+
+/// The phases a step splits, each with its own balance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Integrate = 0,
+    Pairs = 1,
+    Gather = 2,
+}
+const PHASES: usize = 3;
 
 // SAFETY: `job` is written by the leader only between phases (all members are
 // spinning on `epoch`, see `run_phase`), with Release/Acquire on `epoch`
@@ -55,6 +67,7 @@ impl Team {
             stop: AtomicBool::new(false),
             panicked: AtomicBool::new(false),
             job: UnsafeCell::new(None),
+            shares: Mutex::new(vec![vec![1.0 / size as f64; size]; PHASES]),
         };
         if size == 1 {
             return body(&team);
@@ -153,6 +166,51 @@ impl Team {
         }
     }
 
+    /// Boundaries of `0..n` for the members in `phase`: member m gets a
+    /// contiguous range carrying its current share of the weight (`prefix(i)`
+    /// is the monotone weight below i). Shares start equal and follow the
+    /// members' measured speeds: on a shared VM one core is often slower, and
+    /// no result depends on the split, only the balance does.
+    pub fn split(&self, phase: Phase, n: usize, prefix: impl Fn(usize) -> u64) -> Vec<usize> {
+        let shares = self.shares.lock().unwrap_or_else(|e| e.into_inner())[phase as usize].clone();
+        let mut cum = Vec::with_capacity(self.size + 1);
+        let mut acc = 0.0;
+        cum.push(0.0);
+        for s in &shares {
+            acc += s;
+            cum.push(acc);
+        }
+        split_at_fractions(n, &cum, prefix)
+    }
+
+    /// `f(items[m])` on member m (one item per member, as cut by `split`),
+    /// timing each member to adapt the shares of `phase`; results in order.
+    pub fn map_split<I: Send, R: Send>(&self, phase: Phase, items: Vec<I>, f: impl Fn(I) -> R + Sync) -> Vec<R> {
+        assert_eq!(items.len(), self.size, "one item per member");
+        let timed: Vec<(R, f64)> = self.map_pinned(items, |it| {
+            let t0 = std::time::Instant::now();
+            let r = f(it);
+            (r, t0.elapsed().as_secs_f64())
+        });
+        if self.size > 1 {
+            let mut all = self.shares.lock().unwrap_or_else(|e| e.into_inner());
+            let shares = &mut all[phase as usize];
+            // Speed = share / time; move 20 % of the way to shares
+            // proportional to speed (smooths out one-off stalls), and keep
+            // every member at >= 5 % so that a stalled one is measured again.
+            let speed: Vec<f64> = shares.iter().zip(&timed).map(|(s, (_, t))| s / t.max(1e-9)).collect();
+            let total: f64 = speed.iter().sum();
+            if total.is_finite() && total > 0.0 {
+                for (s, v) in shares.iter_mut().zip(&speed) {
+                    *s = (0.8 * *s + 0.2 * v / total).max(0.05);
+                }
+                let norm: f64 = shares.iter().sum();
+                shares.iter_mut().for_each(|s| *s /= norm);
+            }
+        }
+        timed.into_iter().map(|(r, _)| r).collect()
+    }
+
     /// `f(item)` for every item, item c on member `c * T / n`; results in item
     /// order.
     pub fn map_pinned<I: Send, R: Send>(&self, items: Vec<I>, f: impl Fn(I) -> R + Sync) -> Vec<R> {
@@ -180,15 +238,17 @@ impl Team {
     }
 }
 
-/// Boundaries 0 = b_0 <= ... <= b_parts = n splitting 0..n into `parts`
-/// contiguous ranges of about equal weight; `prefix(i)` is the (monotone)
-/// total weight of items below i. Results never depend on the split, only
-/// the balance does.
-pub fn balanced_split(n: usize, parts: usize, prefix: impl Fn(usize) -> u64) -> Vec<usize> {
-    let total = prefix(n);
-    let mut b: Vec<usize> = (0..=parts)
-        .map(|m| {
-            let target = (total as u128 * m as u128 / parts.max(1) as u128) as u64;
+/// Boundaries 0 = b_0 <= ... <= b_parts = n splitting 0..n into contiguous
+/// ranges whose weights are the fractions `cum[m+1] - cum[m]` of the total
+/// (`cum` ascending from 0 to 1); `prefix(i)` is the monotone total weight of
+/// items below i. Results never depend on the split, only the balance does.
+pub fn split_at_fractions(n: usize, cum: &[f64], prefix: impl Fn(usize) -> u64) -> Vec<usize> {
+    let total = prefix(n) as f64;
+    let parts = cum.len().saturating_sub(1);
+    let mut b: Vec<usize> = cum
+        .iter()
+        .map(|&c| {
+            let target = (total * c.clamp(0.0, 1.0)).round() as u64;
             // First i with prefix(i) >= target.
             let (mut lo, mut hi) = (0usize, n);
             while lo < hi {
@@ -202,11 +262,22 @@ pub fn balanced_split(n: usize, parts: usize, prefix: impl Fn(usize) -> u64) -> 
             lo
         })
         .collect();
+    b[0] = 0;
     b[parts] = n;
+    // Rounding may leave a later boundary below an earlier one.
+    for m in 1..=parts {
+        b[m] = b[m].max(b[m - 1]);
+    }
     b
 }
 
-/// `s` cut at `bounds` (as from `balanced_split`).
+/// Equal fractions: `parts` ranges of about equal weight.
+pub fn balanced_split(n: usize, parts: usize, prefix: impl Fn(usize) -> u64) -> Vec<usize> {
+    let cum: Vec<f64> = (0..=parts).map(|m| m as f64 / parts.max(1) as f64).collect();
+    split_at_fractions(n, &cum, prefix)
+}
+
+/// `s` cut at `bounds` (as from `split`).
 pub fn split_by<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
     let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
     for w in bounds.windows(2) {

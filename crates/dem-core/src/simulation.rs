@@ -20,7 +20,7 @@ use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
 use crate::neighbor::NeighborList;
 use crate::observe::{PairSums, Sample};
-use crate::parallel::{balanced_split, split_by, Team};
+use crate::parallel::{split_by, Phase, Team};
 use crate::particles::Particles;
 use crate::prepare;
 use std::time::{Duration, Instant};
@@ -1131,7 +1131,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
         // gather and the integration split the particles nearly the same way,
         // so each thread mostly meets the particles it touched last.
         let rs = &nl.row_start;
-        let bounds = balanced_split(n, team.size(), |i| rs[i] as u64 + i as u64);
+        let bounds = team.split(Phase::Pairs, n, |i| rs[i] as u64 + i as u64);
         let kb: Vec<usize> = bounds.iter().map(|&i| rs[i] as usize).collect();
         let outs = split_by(&mut bufs.incoming[..], &kb);
         let rows = split_by(&mut bufs.rows[..], &bounds);
@@ -1143,7 +1143,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
             .enumerate()
             .map(|(m, ((out, rows), hist))| (bounds[m], kb[m], out, rows, hist))
             .collect();
-        team.map_pinned(tasks, |(p0, k0, out, rows, hist)| work(p0, k0, out, rows, hist))
+        team.map_split(Phase::Pairs, tasks, |(p0, k0, out, rows, hist)| work(p0, k0, out, rows, hist))
             .into_iter()
             .fold(Real::NEG_INFINITY, nan_max)
     };
@@ -1153,7 +1153,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     // The gather also applies the closing half kick (same expression as
     // `final_integrate`), which saves a phase per step. Balanced by incoming
     // pairs.
-    let bounds = balanced_split(n, team.size(), |i| incs[i] as u64 + i as u64);
+    let bounds = team.split(Phase::Gather, n, |i| incs[i] as u64 + i as u64);
     let chunks: Vec<_> = split_by(&mut p.f[..], &bounds)
         .into_iter()
         .zip(split_by(&mut p.torque[..], &bounds))
@@ -1161,7 +1161,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
         .zip(split_by(&mut p.w[..], &bounds))
         .enumerate()
         .collect();
-    team.map_pinned(chunks, |(c, (((f, t), v), w))| {
+    team.map_split(Phase::Gather, chunks, |(c, (((f, t), v), w))| {
             for o in 0..f.len() {
                 let i = bounds[c] + o;
                 let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
@@ -1223,7 +1223,7 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     let merge = |a: (Real, bool), b: (Real, bool)| (if a.0 > b.0 || a.0.is_nan() { a.0 } else { b.0 }, a.1 | b.1);
     if let Some(team) = team {
         // One phase: spins and translation of a chunk together.
-        let b = balanced_split(x.len(), team.size(), |i| i as u64);
+        let b = team.split(Phase::Integrate, x.len(), |i| i as u64);
         let chunks: Vec<_> = split_by(x, &b)
             .into_iter()
             .zip(split_by(v, &b))
@@ -1234,7 +1234,7 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
             .zip(split_by_ref(torque, &b))
             .zip(split_by_ref(ii, &b))
             .collect();
-        team.map_pinned(chunks, |(((((((x, v), u), f), im), w), t), ii)| {
+        team.map_split(Phase::Integrate, chunks, |(((((((x, v), u), f), im), w), t), ii)| {
             if friction {
                 spin(w, t, ii);
             }
