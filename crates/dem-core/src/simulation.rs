@@ -400,27 +400,35 @@ impl Simulation {
     }
 
     fn run_steps(&mut self, nsteps: u64, team: Option<&Team>) -> Result<()> {
-        for _ in 0..nsteps {
-            self.one_step(team)?;
+        let mut opened = None;
+        for s in 0..nsteps {
+            opened = self.one_step(team, opened, s + 1 < nsteps)?;
         }
         Ok(())
     }
 
-    fn one_step(&mut self, team: Option<&Team>) -> Result<()> {
+    /// One velocity-Verlet step. `opened` is this step's opening half kick and
+    /// drift if the previous step already did them (see below). With
+    /// `open_next`, a step that ends cleanly and takes no sample does the next
+    /// step's opening half kick and drift in the same pass as its own closing
+    /// kick, and returns their result: per particle the same operations in the
+    /// same order as two passes, so the same bits, with one pass (and, in
+    /// parallel, one phase) fewer. Never across `run` calls, so the state
+    /// between calls is always at a step's end.
+    fn one_step(&mut self, team: Option<&Team>, opened: Option<(Real, bool)>, open_next: bool) -> Result<Option<(Real, bool)>> {
         let dt = self.material.dt;
         let observe = (self.step + 1).is_multiple_of(self.config.sample_interval);
         let team = team.filter(|t| t.size() > 1);
-        let parallel = team.is_some();
+        let friction = self.config.frictional();
 
         let t0 = Instant::now();
-        self.bx.advance(dt);
-        let (max_drift2, bad) = initial_integrate(
-            &mut self.particles,
-            &self.bx,
-            dt,
-            self.config.frictional(),
-            team,
-        );
+        let (max_drift2, bad) = match opened {
+            Some(done) => done,
+            None => {
+                self.bx.advance(dt);
+                initial_integrate(&mut self.particles, &self.bx, dt, friction, team, false)
+            }
+        };
         if bad {
             return Err(DemError::Unstable {
                 step: self.step + 1,
@@ -445,10 +453,19 @@ impl Simulation {
         self.timers.add(Stage::Neighbors, t2 - t1);
 
         let mut sums = PairSums::default();
+        let next_bx = (open_next && !observe).then(|| {
+            let mut b = self.bx.clone();
+            b.advance(dt);
+            b
+        });
+        let mut next = None;
         let max_ov = if observe {
             self.dispatch_serial::<true>(&mut sums)
         } else if let Some(team) = team {
-            self.dispatch_parallel(team, Some(0.5 * dt))
+            // Closing kick (and, if `next_bx`, the next opening) in the gather.
+            let (max_ov, opened) = self.dispatch_parallel(team, next_bx.as_ref());
+            next = opened;
+            max_ov
         } else {
             self.dispatch_serial::<false>(&mut sums)
         };
@@ -456,9 +473,16 @@ impl Simulation {
         self.timers.add(Stage::Forces, t3 - t2);
         self.check_overlap(max_ov)?;
 
-        if observe || !parallel {
-            // (The parallel force pass applied this half kick in its gather.)
-            final_integrate(&mut self.particles, dt, self.config.frictional());
+        if observe || team.is_none() {
+            match next_bx {
+                Some(b) => {
+                    self.bx = b;
+                    next = Some(initial_integrate(&mut self.particles, &self.bx, dt, friction, None, true));
+                }
+                None => final_integrate(&mut self.particles, dt, friction),
+            }
+        } else if next.is_some() {
+            self.bx = next_bx.expect("opened with the next box");
         }
         self.step += 1;
         self.time = self.step as Real * dt;
@@ -477,7 +501,7 @@ impl Simulation {
             self.samples.push(s);
             self.timers.add(Stage::Observe, t4.elapsed());
         }
-        Ok(())
+        Ok(next)
     }
 
     /// `excess` is the largest delta - max_overlap (r_i + r_j) over touching
@@ -527,7 +551,7 @@ impl Simulation {
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
     }
 
-    fn dispatch_parallel(&mut self, team: &Team, kick: Option<Real>) -> Real {
+    fn dispatch_parallel(&mut self, team: &Team, next_bx: Option<&ShearBox>) -> (Real, Option<(Real, bool)>) {
         let (m, p, b, nl, buf) = (
             &self.material,
             &mut self.particles,
@@ -539,7 +563,7 @@ impl Simulation {
         let avx2 = self.kernel == Kernel::Avx2;
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_parallel::<$s, $fr, $mo>(team, m, &mono, p, b, nl, buf, kick, avx2)
+                forces_parallel::<$s, $fr, $mo>(team, m, &mono, p, b, nl, buf, next_bx, avx2)
             };
         }
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
@@ -1066,9 +1090,9 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     bx: &ShearBox,
     nl: &mut NeighborList,
     bufs: &mut ParallelBuffers,
-    kick: Option<Real>,
+    next_bx: Option<&ShearBox>,
     avx2: bool,
-) -> Real {
+) -> (Real, Option<(Real, bool)>) {
     assert_indexable(p, nl);
     let n = p.len();
     bufs.incoming.resize(nl.pj.len(), Incoming::default());
@@ -1150,47 +1174,84 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     let (inb, rows): (&[Incoming], &[RowSum]) = (&bufs.incoming, &bufs.rows);
     let (im, ii) = (&p.inv_mass, &p.inv_inertia);
     let (inc, incs) = (&nl.incoming, &nl.incoming_start);
+    let (dt, half) = (mat.dt, 0.5 * mat.dt);
+    // Open the next step only after a clean one (an overlap error must leave
+    // the state at this step's end).
+    let next_bx = next_bx.filter(|_| !(max_ov.is_nan() || max_ov > 0.0));
     // The gather also applies the closing half kick (same expression as
-    // `final_integrate`), which saves a phase per step. Balanced by incoming
-    // pairs.
+    // `final_integrate`) and, with `next_bx`, the next opening kick and drift
+    // (same as `initial_integrate`): fewer phases per step. Balanced by
+    // incoming pairs.
     let bounds = team.split(Phase::Gather, n, |i| incs[i] as u64 + i as u64);
     let chunks: Vec<_> = split_by(&mut p.f[..], &bounds)
         .into_iter()
         .zip(split_by(&mut p.torque[..], &bounds))
         .zip(split_by(&mut p.v[..], &bounds))
         .zip(split_by(&mut p.w[..], &bounds))
+        .zip(split_by(&mut p.x[..], &bounds))
+        .zip(split_by(&mut p.drift[..], &bounds))
         .enumerate()
         .collect();
-    team.map_split(Phase::Gather, chunks, |(c, (((f, t), v), w))| {
-            for o in 0..f.len() {
-                let i = bounds[c] + o;
-                let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
-                for &k in &inc[incs[i] as usize..incs[i + 1] as usize] {
-                    let s = &inb[k as usize];
-                    fi -= s.f;
-                    if FR {
-                        ti -= s.q;
-                    }
-                }
-                let r = &rows[i];
-                f[o] = if r.touched { fi + r.f } else { fi };
+    let opened = team.map_split(Phase::Gather, chunks, |(c, (((((f, t), v), w), x), u))| {
+        let mut m2: Real = 0.0;
+        for o in 0..f.len() {
+            let i = bounds[c] + o;
+            let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
+            for &k in &inc[incs[i] as usize..incs[i + 1] as usize] {
+                let s = &inb[k as usize];
+                fi -= s.f;
                 if FR {
-                    t[o] = if r.touched { ti + r.t } else { ti };
-                }
-                if let Some(half) = kick {
-                    v[o] += f[o] * (half * im[i]);
-                    if FR {
-                        w[o] += t[o] * (half * ii[i]);
-                    }
+                    ti -= s.q;
                 }
             }
-        });
-    max_ov
+            let r = &rows[i];
+            f[o] = if r.touched { fi + r.f } else { fi };
+            if FR {
+                t[o] = if r.touched { ti + r.t } else { ti };
+            }
+            v[o] += f[o] * (half * im[i]);
+            if FR {
+                w[o] += t[o] * (half * ii[i]);
+            }
+            if let Some(bx) = next_bx {
+                if FR {
+                    w[o] += t[o] * (half * ii[i]);
+                }
+                v[o] += f[o] * (half * im[i]);
+                let d2 = drift_one(&mut x[o], &mut v[o], &mut u[o], bx, dt);
+                m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
+            }
+        }
+        (m2, m2.is_nan() || m2.is_infinite())
+    });
+    (max_ov, next_bx.map(|_| opened.into_iter().fold((0.0, false), merge_drift)))
+}
+
+/// Combine (max drift^2, non-finite seen) of two chunks; NaN wins.
+fn merge_drift(a: (Real, bool), b: (Real, bool)) -> (Real, bool) {
+    (if a.0 > b.0 || a.0.is_nan() { a.0 } else { b.0 }, a.1 | b.1)
+}
+
+/// Drift one particle by `v dt`, accumulate its non-affine displacement and
+/// wrap it into the box; returns |u|^2 (non-finite if x or v is).
+#[inline(always)]
+fn drift_one(x: &mut Vector, v: &mut Vector, u: &mut Vector, bx: &ShearBox, dt: Real) -> Real {
+    let step = *v * dt;
+    // Non-affine part of this step's displacement, at the mid-step height.
+    let zmid = x.z + 0.5 * step.z;
+    let mut du = step;
+    du.x -= bx.streaming_vx(zmid) * dt;
+    *u += du;
+    *x += step;
+    bx.wrap(x, v);
+    u.length_squared()
 }
 
 /// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
-/// drift since the last rebuild, any non-finite value seen).
-fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, team: Option<&Team>) -> (Real, bool) {
+/// drift since the last rebuild, any non-finite value seen). With
+/// `closing_kick`, first the previous step's closing half kick (the same
+/// operations `final_integrate` would do).
+fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, team: Option<&Team>, closing_kick: bool) -> (Real, bool) {
     let half = 0.5 * dt;
     // One chunk of particles; every array is sliced to the chunk and zipped,
     // so the loop carries no bounds checks. The spin update runs as its own
@@ -1198,29 +1259,26 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     let kernel = |x: &mut [Vector], v: &mut [Vector], u: &mut [Vector], f: &[Vector], im: &[Real]| -> (Real, bool) {
         let mut m2: Real = 0.0;
         for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f).zip(im) {
+            if closing_kick {
+                *v += *f * (half * im);
+            }
             *v += *f * (half * im);
-            let step = *v * dt;
-            // Non-affine part of this step's displacement, at the mid-step height.
-            let zmid = x.z + 0.5 * step.z;
-            let mut du = step;
-            du.x -= bx.streaming_vx(zmid) * dt;
-            *u += du;
-            *x += step;
-            bx.wrap(x, v);
             // NaN-propagating max: a non-finite x or v makes u non-finite.
-            let d2 = u.length_squared();
+            let d2 = drift_one(x, v, u, bx, dt);
             m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
         }
         (m2, m2.is_nan() || m2.is_infinite())
     };
     let spin = |w: &mut [Vector], t: &[Vector], ii: &[Real]| {
         for ((w, t), &ii) in w.iter_mut().zip(t).zip(ii) {
+            if closing_kick {
+                *w += *t * (half * ii);
+            }
             *w += *t * (half * ii);
         }
     };
     let (x, v, u, w) = (&mut p.x, &mut p.v, &mut p.drift, &mut p.w);
     let (f, im, torque, ii) = (&p.f, &p.inv_mass, &p.torque, &p.inv_inertia);
-    let merge = |a: (Real, bool), b: (Real, bool)| (if a.0 > b.0 || a.0.is_nan() { a.0 } else { b.0 }, a.1 | b.1);
     if let Some(team) = team {
         // One phase: spins and translation of a chunk together.
         let b = team.split(Phase::Integrate, x.len(), |i| i as u64);
@@ -1241,7 +1299,7 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
             kernel(x, v, u, f, im)
         })
         .into_iter()
-        .fold((0.0, false), merge)
+        .fold((0.0, false), merge_drift)
     } else {
         if friction {
             spin(w, torque, ii);

@@ -231,6 +231,26 @@ fn kernel_build_does_not_change_the_trajectory() {
 }
 
 #[test]
+fn run_call_boundaries_do_not_change_the_trajectory() {
+    // Steps inside one `run` call share a pass between one step's closing kick
+    // and the next step's opening; run(1) repeatedly never does. Both must
+    // give the same bits, with and without threads, with samples between.
+    for threads in [1, 2] {
+        let cfg = SimConfig { n: 1500, phi: 0.62, shear_rate: 5e-3, sample_interval: 7, seed: 21, threads, ..SimConfig::default() };
+        let mut whole = Simulation::new(cfg.clone()).unwrap();
+        whole.run(300).unwrap();
+        let mut pieces = Simulation::new(cfg).unwrap();
+        for chunk in [1u64, 2, 3, 50, 1, 143, 100] {
+            pieces.run(chunk).unwrap();
+        }
+        assert_eq!(pieces.step_count(), 300);
+        assert_eq!(state_hash(&whole), state_hash(&pieces), "{threads} threads");
+        let bits = |s: &Simulation| s.samples().iter().map(|x| (x.p.to_bits(), x.tau.to_bits())).collect::<Vec<_>>();
+        assert_eq!(bits(&whole), bits(&pieces));
+    }
+}
+
+#[test]
 fn a_seed_fixes_the_run() {
     let c = SimConfig {
         n: 400,
