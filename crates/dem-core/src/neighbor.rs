@@ -12,6 +12,7 @@
 
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Vector};
+use crate::parallel::Team;
 use crate::particles::Particles;
 use rayon::prelude::*;
 
@@ -192,27 +193,37 @@ impl NeighborList {
     }
 
     /// Rebuild from the current positions, carrying the tangential history of
-    /// every pair that is in both the old and the new list.
+    /// every pair that is in both the old and the new list. Rows are built in
+    /// parallel on rayon's current pool.
     pub fn rebuild(&mut self, p: &mut Particles, bx: &ShearBox, time: Real, friction: bool) {
+        self.rebuild_with(p, bx, time, friction, None)
+    }
+
+    /// `rebuild`, with the rows built by `team` when given (during a run the
+    /// pool's workers belong to the team; see `parallel`). The list is the
+    /// same either way.
+    pub fn rebuild_with(&mut self, p: &mut Particles, bx: &ShearBox, time: Real, friction: bool, team: Option<&Team>) {
         let n = p.len();
         let reach = Self::reach(p, self.skin);
         let grid = CellGrid::build(p, bx, reach);
         let skin = self.skin;
         let rows: Vec<Vec<u32>> = {
             let p: &Particles = p;
-            (0..n.div_ceil(PARTICLE_CHUNK))
-                .into_par_iter()
-                .map(|c| {
-                    let mut out = Vec::new();
-                    let mut buf = Vec::new();
-                    for i in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
-                        row_of(i, p, bx, &grid, skin, reach, &mut buf);
-                        out.push(buf.len() as u32);
-                        out.extend_from_slice(&buf);
-                    }
-                    out
-                })
-                .collect()
+            let chunk_rows = |c: usize| {
+                let mut out = Vec::new();
+                let mut buf = Vec::new();
+                for i in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
+                    row_of(i, p, bx, &grid, skin, reach, &mut buf);
+                    out.push(buf.len() as u32);
+                    out.extend_from_slice(&buf);
+                }
+                out
+            };
+            let chunks = n.div_ceil(PARTICLE_CHUNK);
+            match team {
+                Some(t) => t.map_pinned((0..chunks).collect(), chunk_rows),
+                None => (0..chunks).into_par_iter().map(chunk_rows).collect(),
+            }
         };
         let mut row_start = Vec::with_capacity(n + 1);
         let mut pi = Vec::new();

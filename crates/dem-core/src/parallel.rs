@@ -62,12 +62,8 @@ impl Team {
         let size = pool.current_num_threads().max(1);
         let team = Team {
             size,
-            epoch: AtomicU64::new(0),
-            done: AtomicUsize::new(0),
-            stop: AtomicBool::new(false),
-            panicked: AtomicBool::new(false),
-            job: UnsafeCell::new(None),
             shares: Mutex::new(vec![vec![1.0 / size as f64; size]; PHASES]),
+            ..Team::solo()
         };
         if size == 1 {
             return body(&team);
@@ -91,6 +87,19 @@ impl Team {
         })
     }
 
+    /// A team of one: every phase runs serially on the caller's thread.
+    pub fn solo() -> Team {
+        Team {
+            size: 1,
+            epoch: AtomicU64::new(0),
+            done: AtomicUsize::new(0),
+            stop: AtomicBool::new(false),
+            panicked: AtomicBool::new(false),
+            job: UnsafeCell::new(None),
+            shares: Mutex::new(vec![vec![1.0]; PHASES]),
+        }
+    }
+
     pub fn size(&self) -> usize {
         self.size
     }
@@ -105,7 +114,7 @@ impl Team {
                     break e;
                 }
                 spins = spins.wrapping_add(1);
-                if spins % 1024 == 0 {
+                if spins.is_multiple_of(1024) {
                     // Let the OS run something else if the leader is in a long
                     // serial stretch (a neighbour rebuild, an observation).
                     std::thread::yield_now();
@@ -148,7 +157,7 @@ impl Team {
         let mut spins = 0u32;
         while self.done.load(Ordering::Acquire) != self.size - 1 {
             spins = spins.wrapping_add(1);
-            if spins % 1024 == 0 {
+            if spins.is_multiple_of(1024) {
                 std::thread::yield_now();
             } else {
                 std::hint::spin_loop();

@@ -114,7 +114,14 @@ impl Simulation {
     /// linear streaming profile.
     pub fn new(config: SimConfig) -> Result<Self> {
         let material = Material::from_config(&config)?;
-        let (particles, bx) = prepare::random_packing(&config)?;
+        // Prepare on `config.threads` threads too (its neighbour rebuilds use
+        // rayon's current pool).
+        let prep_pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(config.threads)
+            .build()
+            .map_err(|e| DemError::param("threads", config.threads, format!("cannot start thread pool: {e}")))?;
+        let (particles, bx) = prep_pool.install(|| prepare::random_packing(&config))?;
+        drop(prep_pool);
         Self::assemble(config, material, particles, bx, 0, 0.0, 0.0, None)
     }
 
@@ -255,7 +262,7 @@ impl Simulation {
         match saved {
             Some((f, torque, hist, offset, samples)) => {
                 sim.bx.offset = offset;
-                sim.run_in_pool(|s| s.nlist.rebuild(&mut s.particles, &s.bx, s.time, friction));
+                sim.rebuild_now();
                 sim.particles.f = f;
                 sim.particles.torque = torque;
                 if friction {
@@ -266,7 +273,7 @@ impl Simulation {
                 sim.samples = samples;
             }
             None => {
-                sim.run_in_pool(|s| s.nlist.rebuild(&mut s.particles, &s.bx, s.time, friction));
+                sim.rebuild_now();
                 let mut sums = PairSums::default();
                 let max_ov = sim.dispatch_serial::<false>(&mut sums);
                 // A fresh state has no tangential history yet.
@@ -282,14 +289,15 @@ impl Simulation {
         Ok(sim)
     }
 
-    fn run_in_pool<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
+    /// Rebuild the neighbour list on this simulation's threads.
+    fn rebuild_now(&mut self) {
+        let friction = self.config.frictional();
         match self.pool.take() {
             Some(pool) => {
-                let r = pool.install(|| f(self));
+                pool.install(|| self.nlist.rebuild(&mut self.particles, &self.bx, self.time, friction));
                 self.pool = Some(pool);
-                r
             }
-            None => f(self),
+            None => self.nlist.rebuild_with(&mut self.particles, &self.bx, self.time, friction, Some(&Team::solo())),
         }
     }
 
@@ -395,7 +403,7 @@ impl Simulation {
                 self.pool = Some(pool);
                 r
             }
-            None => self.run_steps(nsteps, None),
+            None => self.run_steps(nsteps, Some(&Team::solo())),
         }
     }
 
@@ -418,6 +426,9 @@ impl Simulation {
     fn one_step(&mut self, team: Option<&Team>, opened: Option<(Real, bool)>, open_next: bool) -> Result<Option<(Real, bool)>> {
         let dt = self.material.dt;
         let observe = (self.step + 1).is_multiple_of(self.config.sample_interval);
+        // The rebuild takes the team of any size (one thread means one);
+        // the force and integration passes go parallel only for two or more.
+        let rebuild_team = team;
         let team = team.filter(|t| t.size() > 1);
         let friction = self.config.frictional();
 
@@ -442,12 +453,7 @@ impl Simulation {
             .nlist
             .needs_rebuild(max_drift2.sqrt(), self.bx.rate, self.reach, self.time + dt)
         {
-            self.nlist.rebuild(
-                &mut self.particles,
-                &self.bx,
-                self.time + dt,
-                self.config.frictional(),
-            );
+            self.nlist.rebuild_with(&mut self.particles, &self.bx, self.time + dt, friction, rebuild_team);
         }
         let t2 = Instant::now();
         self.timers.add(Stage::Neighbors, t2 - t1);
