@@ -2,13 +2,15 @@
 //! only. Last line: `particle_steps_per_s=<number>`.
 //!
 //! cargo run --release -p dem-core --example shear_bench -- --n 2000 --phi 0.60 --mu 0.5 --rate 1e-3 --steps 20000 --threads 1
+//! (`--kernel portable` forces the baseline build of the contact kernel; same results.)
 
-use dem_core::{ContactModel, SimConfig, Simulation};
+use dem_core::{ContactModel, Kernel, SimConfig, Simulation};
 use std::time::Instant;
 
 fn main() {
     let mut c = SimConfig::default();
     let mut steps: u64 = 20_000;
+    let mut kernel = Kernel::best();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut k = 0;
     while k < args.len() {
@@ -30,6 +32,16 @@ fn main() {
             "--e" => c.damping = dem_core::Damping::Restitution(num(&val)),
             "--skin" => c.skin = num(&val),
             "--sample" => c.sample_interval = num(&val) as u64,
+            "--kernel" => {
+                kernel = match val.as_str() {
+                    "portable" => Kernel::Portable,
+                    "avx2" => Kernel::Avx2,
+                    _ => {
+                        eprintln!("--kernel: expected portable or avx2");
+                        std::process::exit(2)
+                    }
+                }
+            }
             "--contact" => {
                 c.contact = ContactModel::from_name(&val).unwrap_or_else(|e| {
                     eprintln!("{e}");
@@ -49,6 +61,10 @@ fn main() {
         std::process::exit(2)
     });
     let prep = t0.elapsed().as_secs_f64();
+    if let Err(e) = sim.set_kernel(kernel) {
+        eprintln!("error: {e}");
+        std::process::exit(2)
+    }
     let rss0 = rss_kib();
     let t1 = Instant::now();
     if let Err(e) = sim.run(steps) {
@@ -63,13 +79,14 @@ fn main() {
         tail.iter().map(f).sum::<f64>() / tail.len().max(1) as f64
     };
     println!(
-        "n={} phi={} mu={} rate={} contact={} threads={} dt={:.5} t_c={:.5}",
+        "n={} phi={} mu={} rate={} contact={} threads={} kernel={:?} dt={:.5} t_c={:.5}",
         c.n,
         c.phi,
         c.mu,
         c.shear_rate,
         c.contact.name(),
         c.threads,
+        sim.kernel(),
         sim.dt(),
         sim.collision_time()
     );
