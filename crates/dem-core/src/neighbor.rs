@@ -221,7 +221,7 @@ impl NeighborList {
             };
             let chunks = n.div_ceil(PARTICLE_CHUNK);
             match team {
-                Some(t) => t.map_pinned((0..chunks).collect(), chunk_rows),
+                Some(t) => t.map((0..chunks).collect(), chunk_rows),
                 None => (0..chunks).into_par_iter().map(chunk_rows).collect(),
             }
         };

@@ -18,9 +18,9 @@ use crate::lanes::{per_lane, F4, LANES, V4};
 use crate::error::{DemError, Result};
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
-use crate::neighbor::NeighborList;
+use crate::neighbor::{NeighborList, PARTICLE_CHUNK};
 use crate::observe::{PairSums, Sample};
-use crate::parallel::{split_by, Phase, Team};
+use crate::parallel::{chunk_bounds, split_by, Team};
 use crate::particles::Particles;
 use crate::prepare;
 use std::time::{Duration, Instant};
@@ -1156,16 +1156,16 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
                 a.max(b)
             }
         };
-        // One task per team member: a contiguous range of rows balanced by
-        // pair count (the low rows carry the pairs that wrap around z). The
-        // gather and the integration split the particles nearly the same way,
-        // so each thread mostly meets the particles it touched last.
+        // One task per particle chunk: its rows of pairs. The gather and the
+        // integration use the same chunks, and the team hands them out from
+        // the two ends, so each thread mostly meets the particles it touched
+        // in the previous phase.
         let rs = &nl.row_start;
-        let bounds = team.split(Phase::Pairs, n, |i| rs[i] as u64 + i as u64);
+        let bounds = chunk_bounds(n, PARTICLE_CHUNK);
         let kb: Vec<usize> = bounds.iter().map(|&i| rs[i] as usize).collect();
         let outs = split_by(&mut bufs.incoming[..], &kb);
         let rows = split_by(&mut bufs.rows[..], &bounds);
-        let hists = if FR { split_by(&mut nl.history[..], &kb) } else { (0..team.size()).map(|_| &mut [][..]).collect() };
+        let hists = if FR { split_by(&mut nl.history[..], &kb) } else { (1..bounds.len()).map(|_| &mut [][..]).collect() };
         let tasks: Vec<_> = outs
             .into_iter()
             .zip(rows)
@@ -1173,7 +1173,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
             .enumerate()
             .map(|(m, ((out, rows), hist))| (bounds[m], kb[m], out, rows, hist))
             .collect();
-        team.map_split(Phase::Pairs, tasks, |(p0, k0, out, rows, hist)| work(p0, k0, out, rows, hist))
+        team.map(tasks, |(p0, k0, out, rows, hist)| work(p0, k0, out, rows, hist))
             .into_iter()
             .fold(Real::NEG_INFINITY, nan_max)
     };
@@ -1186,9 +1186,8 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
     let next_bx = next_bx.filter(|_| !(max_ov.is_nan() || max_ov > 0.0));
     // The gather also applies the closing half kick (same expression as
     // `final_integrate`) and, with `next_bx`, the next opening kick and drift
-    // (same as `initial_integrate`): fewer phases per step. Balanced by
-    // incoming pairs.
-    let bounds = team.split(Phase::Gather, n, |i| incs[i] as u64 + i as u64);
+    // (same as `initial_integrate`): fewer phases per step.
+    let bounds = chunk_bounds(n, PARTICLE_CHUNK);
     let chunks: Vec<_> = split_by(&mut p.f[..], &bounds)
         .into_iter()
         .zip(split_by(&mut p.torque[..], &bounds))
@@ -1198,7 +1197,7 @@ fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
         .zip(split_by(&mut p.drift[..], &bounds))
         .enumerate()
         .collect();
-    let opened = team.map_split(Phase::Gather, chunks, |(c, (((((f, t), v), w), x), u))| {
+    let opened = team.map(chunks, |(c, (((((f, t), v), w), x), u))| {
         let mut m2: Real = 0.0;
         for o in 0..f.len() {
             let i = bounds[c] + o;
@@ -1287,7 +1286,7 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     let (f, im, torque, ii) = (&p.f, &p.inv_mass, &p.torque, &p.inv_inertia);
     if let Some(team) = team {
         // One phase: spins and translation of a chunk together.
-        let b = team.split(Phase::Integrate, x.len(), |i| i as u64);
+        let b = chunk_bounds(x.len(), PARTICLE_CHUNK);
         let chunks: Vec<_> = split_by(x, &b)
             .into_iter()
             .zip(split_by(v, &b))
@@ -1298,7 +1297,7 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
             .zip(split_by_ref(torque, &b))
             .zip(split_by_ref(ii, &b))
             .collect();
-        team.map_split(Phase::Integrate, chunks, |(((((((x, v), u), f), im), w), t), ii)| {
+        team.map(chunks, |(((((((x, v), u), f), im), w), t), ii)| {
             if friction {
                 spin(w, t, ii);
             }
