@@ -71,6 +71,7 @@ def main() -> int:
     ap.add_argument("--strain", type=float, default=15.0)
     ap.add_argument("--discard", type=float, default=3.0)
     ap.add_argument("--blocks", type=int, default=10)
+    ap.add_argument("--dt-frac", type=float, default=50.0, help="dt = t_c / this (both engines)")
     ap.add_argument("--out", default=None)
     ap.add_argument("--trajectory", type=int, default=0, help="compare p(t) over this many steps instead")
     a = ap.parse_args()
@@ -80,7 +81,7 @@ def main() -> int:
     if a.trajectory > 0:
         return trajectory(a, jamrheo)
 
-    s = lmpdeck.Scene(phi=a.phi, mu=a.mu, rate=a.rate, seed=a.seed, steps=0)
+    s = lmpdeck.Scene(phi=a.phi, mu=a.mu, rate=a.rate, seed=a.seed, steps=0, dt_frac=a.dt_frac)
     with tempfile.TemporaryDirectory() as tmp:
         st = lammps_start(s, tmp)
     n = len(st["d"])
@@ -90,13 +91,13 @@ def main() -> int:
     v[:, 0] -= a.rate * 0.5 * st["box"][2]
     sim = jamrheo.Simulation.from_state(
         st["box"], st["x"], v, st["w"], st["d"],
-        n=n, phi=a.phi, mu=a.mu, shear_rate=a.rate, restitution=0.7, dt_over_tc=0.02, threads=1,
+        n=n, phi=a.phi, mu=a.mu, shear_rate=a.rate, restitution=0.7, dt_over_tc=1.0 / a.dt_frac, threads=1,
     )
     sim.run_strain(a.discard)
     sim.take_samples()
     sim.run_strain(a.strain - a.discard)
     smp = sim.samples
-    out = {"lammps_seed": a.seed, "n": n, "phi_of_start": float(np.sum(np.pi / 6 * st["d"] ** 3) / np.prod(st["box"]))}
+    out = {"lammps_seed": a.seed, "dt_over_tc": 1.0 / a.dt_frac, "n": n, "phi_of_start": float(np.sum(np.pi / 6 * st["d"] ** 3) / np.prod(st["box"]))}
     for q in ("p", "tau", "z"):
         x = np.asarray(smp[q])
         b = len(x) // a.blocks
@@ -104,7 +105,7 @@ def main() -> int:
         out[q] = {"mean": float(x.mean()), "se": float(bm.std(ddof=1) / np.sqrt(a.blocks))}
     ref = os.path.join(HERE, "results", f"phi{a.phi:.2f}_mu{a.mu:g}_rate{a.rate:.0e}".replace("e-0", "e-")
                        + ("" if a.seed == 12345 else f"_seed{a.seed}") + ".json")
-    if os.path.exists(ref):
+    if os.path.exists(ref) and a.dt_frac == 50.0:
         r = json.load(open(ref))
         out["lammps_same_start"] = {q: r["stats"][q]["mean"] for q in ("p", "tau")}
     print(json.dumps(out, indent=1))
