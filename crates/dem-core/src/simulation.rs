@@ -399,15 +399,15 @@ impl Simulation {
         match self.pool.take() {
             Some(pool) => {
                 // The pool's workers spin in the team for the whole call.
-                let r = Team::with(&pool, |team| self.run_steps(nsteps, Some(team)));
+                let r = Team::with(&pool, |team| self.run_steps(nsteps, team));
                 self.pool = Some(pool);
                 r
             }
-            None => self.run_steps(nsteps, Some(&Team::solo())),
+            None => self.run_steps(nsteps, &Team::solo()),
         }
     }
 
-    fn run_steps(&mut self, nsteps: u64, team: Option<&Team>) -> Result<()> {
+    fn run_steps(&mut self, nsteps: u64, team: &Team) -> Result<()> {
         let mut opened = None;
         for s in 0..nsteps {
             opened = self.one_step(team, opened, s + 1 < nsteps)?;
@@ -423,13 +423,13 @@ impl Simulation {
     /// same order as two passes, so the same bits, with one pass (and, in
     /// parallel, one phase) fewer. Never across `run` calls, so the state
     /// between calls is always at a step's end.
-    fn one_step(&mut self, team: Option<&Team>, opened: Option<(Real, bool)>, open_next: bool) -> Result<Option<(Real, bool)>> {
+    fn one_step(&mut self, team: &Team, opened: Option<(Real, bool)>, open_next: bool) -> Result<Option<(Real, bool)>> {
         let dt = self.material.dt;
         let observe = (self.step + 1).is_multiple_of(self.config.sample_interval);
         // The rebuild takes the team of any size (one thread means one);
         // the force and integration passes go parallel only for two or more.
-        let rebuild_team = team;
-        let team = team.filter(|t| t.size() > 1);
+        let rebuild_team = Some(team);
+        let team = Some(team).filter(|t| t.size() > 1);
         let friction = self.config.frictional();
 
         let t0 = Instant::now();
