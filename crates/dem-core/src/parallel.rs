@@ -29,6 +29,9 @@ type Job<'a> = &'a (dyn Fn(usize) + Sync);
 
 pub struct Team {
     size: usize,
+    /// Phases through rayon's own fork-join (inside `pool.install`) instead
+    /// of the polling members.
+    forkjoin: bool,
     /// Bumped by the leader to announce a phase (and once more to stop).
     epoch: AtomicU64,
     /// True while a phase's job may be picked up.
@@ -74,6 +77,7 @@ impl Team {
     pub fn solo() -> Team {
         Team {
             size: 1,
+            forkjoin: false,
             epoch: AtomicU64::new(0),
             open: AtomicBool::new(false),
             active: AtomicUsize::new(0),
@@ -89,9 +93,15 @@ impl Team {
     /// members than cores would only take turns (measured: 8 threads on 2
     /// cores ran 16x slower than one before this cap). Nothing else may run
     /// on the pool meanwhile; parallel work inside `body` goes through the team.
-    pub fn with<R>(pool: &rayon::ThreadPool, body: impl FnOnce(&Team) -> R) -> R {
+    pub fn with<R: Send>(pool: &rayon::ThreadPool, body: impl FnOnce(&Team) -> R + Send) -> R {
         let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
         let size = pool.current_num_threads().min(cores).max(1);
+        // JAMRHEO_FORKJOIN=1: rayon's own fork-join for the phases (same
+        // results; for machines where polling threads hurt other jobs).
+        if std::env::var_os("JAMRHEO_FORKJOIN").is_some() {
+            let team = Team { size: pool.current_num_threads(), forkjoin: true, ..Team::solo() };
+            return pool.install(|| body(&team));
+        }
         let team = Team { size, ..Team::solo() };
         if size == 1 {
             return body(&team);
@@ -192,6 +202,11 @@ impl Team {
         let n = items.len();
         if self.size <= 1 || n <= 1 {
             return items.into_iter().map(f).collect();
+        }
+        if self.forkjoin {
+            use rayon::prelude::*;
+            let f = &f;
+            return items.into_par_iter().map(f).collect();
         }
         let slots: Vec<Mutex<Option<I>>> = items.into_iter().map(|i| Mutex::new(Some(i))).collect();
         let results: Vec<Mutex<Option<R>>> = (0..n).map(|_| Mutex::new(None)).collect();
