@@ -21,17 +21,6 @@ pub struct F4(pub [Real; LANES]);
 #[repr(C, align(32))]
 pub struct M4(pub [u64; LANES]);
 
-macro_rules! lanes {
-    (|$l:ident| $e:expr) => {
-        F4([
-            { let $l = 0; $e },
-            { let $l = 1; $e },
-            { let $l = 2; $e },
-            { let $l = 3; $e },
-        ])
-    };
-}
-
 /// `[e(0), e(1), e(2), e(3)]` written out, so that nothing goes through a
 /// loop or `array::from_fn` that might stay a call.
 macro_rules! per_lane {
@@ -45,6 +34,13 @@ macro_rules! per_lane {
     };
 }
 pub(crate) use per_lane;
+
+/// An `F4` from a per-lane expression.
+macro_rules! lanes {
+    (|$l:ident| $e:expr) => {
+        F4(per_lane!(|$l| $e))
+    };
+}
 
 macro_rules! binop {
     ($tr:ident, $f:ident, $op:tt) => {
@@ -110,10 +106,6 @@ impl M4 {
     pub fn and(self, o: M4) -> M4 {
         M4(per_lane!(|l| self.0[l] & o.0[l]))
     }
-    #[inline(always)]
-    pub fn splat(b: bool) -> M4 {
-        M4([if b { !0 } else { 0 }; LANES])
-    }
     /// `a` where the mask is set, else `b`, bit for bit.
     #[inline(always)]
     pub fn select(self, a: F4, b: F4) -> F4 {
@@ -142,10 +134,6 @@ pub struct V4 {
 }
 
 impl V4 {
-    #[inline(always)]
-    pub fn splat(v: Vector) -> V4 {
-        V4 { x: F4::splat(v.x), y: F4::splat(v.y), z: F4::splat(v.z) }
-    }
     #[inline(always)]
     pub fn from_lanes(v: [Vector; LANES]) -> V4 {
         V4 {

@@ -2,18 +2,19 @@
 //!
 //! A step has three short parallel phases (integration, pair forces, gather),
 //! 5-70 us each at N = 2000. Rayon parks an idle worker after a few dozen
-//! yields, and waking it on this 2-vCPU VM took from 1 to over 40 us, so the
-//! second thread often joined a phase late (measured: a gather of 8 chunks ran
-//! at one-thread speed on average). A `Team` instead holds the rayon pool's
-//! workers for the length of one `Simulation::run` call; they poll an epoch
-//! counter between phases, so a phase starts in well under a microsecond.
+//! yields, and waking it on this 2-vCPU VM takes tens of us (example
+//! `wakeup_latency`), so the second thread often joined a phase late. A
+//! `Team` instead holds the rayon pool's workers for the length of one
+//! `Simulation::run` call; they poll an epoch counter between phases, so a
+//! phase starts in well under a microsecond.
 //!
-//! Within a phase, members claim chunks from a shared counter, so the leader
+//! Within a phase, members claim chunks from the two ends of a shared range
+//! (see `Team::map`), so the leader
 //! (the caller's thread) never waits for a member that the OS has not
 //! scheduled: it takes the remaining chunks itself, and waits only for chunks
 //! a member has already started. A static split would stall every phase for a
-//! whole scheduler slice whenever another process holds a core (measured: 30x
-//! slower with one core busy). Chunks are independent and results come back
+//! whole scheduler slice whenever another process holds a core
+//! (`bench/threads_under_load.sh`). Chunks are independent and results come back
 //! in chunk order, so who runs which never changes a result.
 
 // Lifetime-erased job pointer behind an open/active handshake; see the SAFETY notes.
@@ -90,8 +91,7 @@ impl Team {
     /// Run `body` with a team of `pool.current_num_threads()` members, but no
     /// more than the machine has cores: the caller's thread leads, and
     /// `size - 1` pool workers join it. Members poll between phases, so more
-    /// members than cores would only take turns (measured: 8 threads on 2
-    /// cores ran 16x slower than one before this cap). Nothing else may run
+    /// members than cores would only take turns. Nothing else may run
     /// on the pool meanwhile; parallel work inside `body` goes through the team.
     pub fn with<R: Send>(pool: &rayon::ThreadPool, body: impl FnOnce(&Team) -> R + Send) -> R {
         let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);

@@ -905,7 +905,7 @@ fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
 }
 
 /// `batch_forces` compiled for AVX2 (four f64 lanes per instruction).
-/// SAFETY: the CPU must support AVX2 and FMA (`simd_level`).
+/// SAFETY: the CPU must support AVX2 and FMA (`Kernel::best`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
