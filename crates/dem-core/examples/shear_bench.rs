@@ -31,6 +31,8 @@ fn main() {
             "--seed" => c.seed = num(&val) as u64,
             "--e" => c.damping = dem_core::Damping::Restitution(num(&val)),
             "--skin" => c.skin = num(&val),
+            "--poly" => c.polydispersity = num(&val),
+            "--gamma-t" => c.gamma_t = num(&val),
             "--sample" => c.sample_interval = num(&val) as u64,
             "--kernel" => {
                 kernel = match val.as_str() {
@@ -116,10 +118,31 @@ fn main() {
             b.max(a) as f64 * 1024.0 / c.n as f64
         );
     }
+    // The bits of the final state: a change that claims to leave the
+    // trajectory alone must leave this line alone.
+    println!("state_hash={:016x}", state_hash(&sim));
     println!(
         "particle_steps_per_s={:.0}",
         c.n as f64 * steps as f64 / wall
     );
+}
+
+/// FNV-1a over the bits of positions, velocities, spins and contact histories.
+fn state_hash(sim: &Simulation) -> u64 {
+    let p = sim.particles();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |a: f64| {
+        for b in a.to_bits().to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    for v in p.x.iter().chain(&p.v).chain(&p.w) {
+        v.to_array().into_iter().for_each(&mut eat);
+    }
+    for (_, _, u) in sim.neighbor_list().contact_histories() {
+        u.to_array().into_iter().for_each(&mut eat);
+    }
+    h
 }
 
 /// Resident set size from /proc (Linux); None elsewhere.

@@ -817,16 +817,27 @@ fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
             let touching = d.length_squared() < rs * rs;
             *at_mut(out, m) = o as u32;
             m += touching as usize;
-            if FR && !touching {
+            if FR {
+                // Cleared by a bit mask, not a branch: about a third of the
+                // pairs are open, in no pattern a predictor can learn.
                 let u = at_mut(hist, o);
+                let keep = if touching { u64::MAX } else { 0 };
+                let open = Vector::new(mask(u.x, !keep), mask(u.y, !keep), mask(u.z, !keep));
                 if OBS {
-                    lost += 0.5 * kt_lost * u.length_squared();
+                    // + 0.0 for a touching pair: lost >= 0, so exact.
+                    lost += 0.5 * kt_lost * open.length_squared();
                 }
-                *u = Vector::ZERO;
+                *u = Vector::new(mask(u.x, keep), mask(u.y, keep), mask(u.z, keep));
             }
         }
     }
     (m, lost)
+}
+
+/// `a` where `m` is all ones, +0.0 where it is zero.
+#[inline(always)]
+fn mask(a: Real, m: u64) -> Real {
+    Real::from_bits(a.to_bits() & m)
 }
 
 /// Per-particle arrays the force kernel reads (borrowed apart from the force
