@@ -93,9 +93,11 @@ fn main() {
         sim.collision_time()
     );
     println!(
-        "prep_s={prep:.2} shear_s={wall:.3} steps={steps} rebuilds={} pairs={}",
+        "prep_s={prep:.2} shear_s={wall:.3} steps={steps} rebuilds={} pairs={} blocks={} cross_pairs={}",
         sim.neighbor_list().rebuilds,
-        sim.neighbor_list().len()
+        sim.neighbor_list().len(),
+        sim.neighbor_list().blocks.len() - 1,
+        sim.neighbor_list().cross.len()
     );
     println!(
         "stage_s: forces={:.3} neighbors={:.3} integrate={:.3} observe={:.3}",

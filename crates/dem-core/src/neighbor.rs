@@ -30,10 +30,16 @@ pub struct NeighborList {
     pub row_start: Vec<u32>,
     /// Tangential displacement per pair (empty for frictionless runs).
     pub history: Vec<Vector>,
-    /// Pairs in which particle i is the second member, in ascending pair order
-    /// (CSR via `incoming_start`): what a gather needs to sum in scatter order.
-    pub incoming: Vec<u32>,
-    pub incoming_start: Vec<u32>,
+    /// Particle blocks of the force pass (bounds, see `block_bounds`).
+    pub blocks: Vec<usize>,
+    /// Cross pairs: pairs whose second member lies in a later block than the
+    /// first. Block b's, ascending, are `cross[cross_start[b]..cross_start[b + 1]]`.
+    pub cross: Vec<u32>,
+    pub cross_start: Vec<u32>,
+    /// The cross pairs in which particle j is second, ascending (CSR via
+    /// `cross_in_start`): what j's block adds once every block is done.
+    pub cross_in: Vec<u32>,
+    pub cross_in_start: Vec<u32>,
     pub skin: Real,
     /// Time of the last rebuild.
     pub built_at: Real,
@@ -121,6 +127,18 @@ fn bucket(keys: &[u32], nbins: usize) -> (Vec<u32>, Vec<u32>) {
         fill[c as usize] += 1;
     }
     (start, items)
+}
+
+/// Bounds of the particle blocks of the force pass: contiguous index ranges
+/// of equal size, as many as z slabs at least two cutoffs thick (a power of
+/// two, at most 64). The preparation orders particles z-major, so a block is
+/// about a slab and few pairs cross from one block to another. Depends on the
+/// system only, never on the thread count: the blocks fix how force sums
+/// associate (see `simulation::block_forces`).
+pub fn block_bounds(n: usize, lz: Real, reach: Real) -> Vec<usize> {
+    let slabs = (lz / (2.0 * reach)).floor().clamp(1.0, 64.0) as usize;
+    let nb = (1usize << slabs.ilog2()).min(n.max(1));
+    (0..=nb).map(|b| b * n / nb).collect()
 }
 
 /// Partners j > i of particle i within r_i + r_j + skin, ascending.
@@ -247,16 +265,34 @@ impl NeighborList {
             Vec::new()
         };
 
-        // Transpose: for each particle, the pairs where it is second, ascending.
-        let (incoming_start, incoming) = bucket(&pj, n);
+        let blocks = block_bounds(n, bx.l.z, reach);
+        let mut cross = Vec::new();
+        let mut cross_start = vec![0u32];
+        for b in 0..blocks.len() - 1 {
+            let end = blocks[b + 1] as u32;
+            for k in row_start[blocks[b]]..row_start[blocks[b + 1]] {
+                if pj[k as usize] >= end {
+                    cross.push(k);
+                }
+            }
+            cross_start.push(cross.len() as u32);
+        }
+        // Transpose: for each particle, the cross pairs where it is second,
+        // ascending (the bucket sort is stable).
+        let keys: Vec<u32> = cross.iter().map(|&k| pj[k as usize]).collect();
+        let (cross_in_start, slots) = bucket(&keys, n);
+        let cross_in = slots.iter().map(|&s| cross[s as usize]).collect();
 
         self.max_j = pj.iter().copied().max().unwrap_or(0);
         self.pi = pi;
         self.pj = pj;
         self.row_start = row_start;
         self.history = history;
-        self.incoming = incoming;
-        self.incoming_start = incoming_start;
+        self.blocks = blocks;
+        self.cross = cross;
+        self.cross_start = cross_start;
+        self.cross_in = cross_in;
+        self.cross_in_start = cross_in_start;
         self.built_at = time;
         self.rebuilds += 1;
         p.drift.iter_mut().for_each(|u| *u = Vector::ZERO);

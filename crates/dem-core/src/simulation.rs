@@ -84,8 +84,8 @@ pub struct Simulation {
     pool: Option<rayon::ThreadPool>,
     /// 2 r_max + skin (radii never change during a run).
     reach: Real,
-    pair_buf: ParallelBuffers,
-    touch_buf: Vec<Touch>,
+    /// Partner shares of the cross-block pairs, kept between steps.
+    shares: Vec<Share>,
     /// Set when all spheres are equal (the kernel then uses constants).
     mono: Option<Mono>,
     kernel: Kernel,
@@ -252,8 +252,7 @@ impl Simulation {
             timers: StageTimes::default(),
             pool,
             reach,
-            pair_buf: ParallelBuffers::default(),
-            touch_buf: Vec::new(),
+            shares: Vec::new(),
             mono: None,
             kernel: Kernel::best(),
         };
@@ -275,7 +274,8 @@ impl Simulation {
             None => {
                 sim.rebuild_now();
                 let mut sums = PairSums::default();
-                let max_ov = sim.dispatch_serial::<false>(&mut sums);
+                // Forces only: the state stays at the start of step 0.
+                let (max_ov, _) = sim.dispatch::<false>(None, &mut sums, None, false);
                 // A fresh state has no tangential history yet.
                 sim.nlist.history.iter_mut().for_each(|u| *u = Vector::ZERO);
                 sim.check_overlap(max_ov)?;
@@ -437,7 +437,7 @@ impl Simulation {
             Some(done) => done,
             None => {
                 self.bx.advance(dt);
-                initial_integrate(&mut self.particles, &self.bx, dt, friction, team, false)
+                initial_integrate(&mut self.particles, &self.bx, dt, friction, team)
             }
         };
         if bad {
@@ -464,30 +464,17 @@ impl Simulation {
             b.advance(dt);
             b
         });
-        let mut next = None;
-        let max_ov = if observe {
-            self.dispatch_serial::<true>(&mut sums)
-        } else if let Some(team) = team {
-            // Closing kick (and, if `next_bx`, the next opening) in the gather.
-            let (max_ov, opened) = self.dispatch_parallel(team, next_bx.as_ref());
-            next = opened;
-            max_ov
+        // Observation steps run serially (the pair sums accumulate in pair
+        // order) and end at the step's end: they open no next step.
+        let (max_ov, next) = if observe {
+            self.dispatch::<true>(None, &mut sums, None, true)
         } else {
-            self.dispatch_serial::<false>(&mut sums)
+            self.dispatch::<false>(team, &mut sums, next_bx.as_ref(), true)
         };
         let t3 = Instant::now();
         self.timers.add(Stage::Forces, t3 - t2);
         self.check_overlap(max_ov)?;
-
-        if observe || team.is_none() {
-            match next_bx {
-                Some(b) => {
-                    self.bx = b;
-                    next = Some(initial_integrate(&mut self.particles, &self.bx, dt, friction, None, true));
-                }
-                None => final_integrate(&mut self.particles, dt, friction),
-            }
-        } else if next.is_some() {
+        if next.is_some() {
             self.bx = next_bx.expect("opened with the next box");
         }
         self.step += 1;
@@ -539,37 +526,21 @@ impl Simulation {
 
     // ----- forces ----------------------------------------------------------
 
-    fn dispatch_serial<const OBS: bool>(&mut self, sums: &mut PairSums) -> Real {
-        let (m, p, b, nl, tb) = (
-            &self.material,
-            &mut self.particles,
-            &self.bx,
-            &mut self.nlist,
-            &mut self.touch_buf,
-        );
+    /// The force pass with the closing kick (and, with `next_bx`, the next
+    /// step's opening): see `forces_blocks`.
+    fn dispatch<const OBS: bool>(
+        &mut self,
+        team: Option<&Team>,
+        sums: &mut PairSums,
+        next_bx: Option<&ShearBox>,
+        kick: bool,
+    ) -> (Real, Option<(Real, bool)>) {
+        let (m, p, b, nl, sh) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.shares);
         let mono = self.mono.unwrap_or_default();
-        let avx2 = self.kernel == Kernel::Avx2;
+        let kernel = self.kernel;
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_serial::<$s, $fr, $mo, OBS>(m, &mono, p, b, nl, sums, tb, avx2)
-            };
-        }
-        with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
-    }
-
-    fn dispatch_parallel(&mut self, team: &Team, next_bx: Option<&ShearBox>) -> (Real, Option<(Real, bool)>) {
-        let (m, p, b, nl, buf) = (
-            &self.material,
-            &mut self.particles,
-            &self.bx,
-            &mut self.nlist,
-            &mut self.pair_buf,
-        );
-        let mono = self.mono.unwrap_or_default();
-        let avx2 = self.kernel == Kernel::Avx2;
-        macro_rules! go {
-            ($s:ty, $fr:literal, $mo:literal) => {
-                forces_parallel::<$s, $fr, $mo>(team, m, &mono, p, b, nl, buf, next_bx, avx2)
+                forces_blocks::<$s, $fr, $mo, OBS>(team, m, &mono, p, b, nl, sh, sums, next_bx, kick, kernel)
             };
         }
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
@@ -791,7 +762,7 @@ type Touch = u32;
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
-    p: &Particles,
+    p: &Bodies,
     mono: &Mono,
     bx: &ShearBox,
     pi: &[u32],
@@ -851,11 +822,6 @@ struct Bodies<'a> {
     mass: &'a [Real],
 }
 
-impl<'a> Bodies<'a> {
-    fn of(p: &'a Particles) -> Self {
-        Bodies { x: &p.x, v: &p.v, w: &p.w, radius: &p.radius, mass: &p.mass }
-    }
-}
 
 /// Forces of the touching pairs `touch` (indices into `pi`, `pj`, `hist`,
 /// ascending), `LANES` at a time through `pair_force4`; then
@@ -964,12 +930,13 @@ impl Kernel {
     }
 }
 
-/// Call `batch_forces` in its widest available build.
+/// Call `batch_forces` in the build `kernel` names (checked available by
+/// `set_kernel`/`best`).
 macro_rules! run_batch {
-    ($s:ty, $fr:expr, $mo:expr, $avx2:expr, $($arg:expr),* $(,)?) => {{
+    ($s:ty, $fr:expr, $mo:expr, $kernel:expr, $($arg:expr),* $(,)?) => {{
         #[cfg(target_arch = "x86_64")]
         {
-            if $avx2 {
+            if $kernel == Kernel::Avx2 {
                 // SAFETY: AVX2 and FMA were detected at run time.
                 unsafe { batch_forces_avx2::<$s, $fr, $mo, _>($($arg),*) }
             } else {
@@ -978,59 +945,83 @@ macro_rules! run_batch {
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            let _ = $avx2;
+            let _ = $kernel;
             batch_forces::<$s, $fr, $mo, _>($($arg),*)
         }
     }};
 }
 
-/// Serial pass: scatter each pair's force to both particles in ascending pair
-/// order; on observation steps also gather the virial and dissipation.
+/// What a cross pair (i, j) leaves for particle j's block: the force on j is
+/// `-f`, the torque `-q` (q = c (r_j - delta/2), as the scatter forms it).
+/// Open pairs hold zeros.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Share {
+    f: Vector,
+    q: Vector,
+}
+
+/// Phase 1 of the force pass for the particle block starting at `p0` (`f`
+/// and `torque` are the block's slices; `pi`, `pj`, `hist`, `shares` its rows
+/// of pairs, which start at pair `k0`; `cross` its cross pairs): forces of
+/// the touching pairs in ascending pair order. A pair inside the block is
+/// scattered to both particles; a cross pair leaves its partner's share.
+/// Particle j thus ends with f_j = (in-block incoming forces, then its own
+/// row's sum, in ascending pair order) + (cross-block incoming, ascending,
+/// added in phase 2): an association fixed by the blocks, which depend on
+/// the system only, so every thread count rounds the same way.
+/// Returns the largest delta - max_overlap (r_i + r_j) over touching pairs.
 #[allow(clippy::too_many_arguments)]
-fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     mat: &Material,
     mono: &Mono,
-    p: &mut Particles,
+    b: Bodies,
     bx: &ShearBox,
-    nl: &mut NeighborList,
+    p0: usize,
+    f: &mut [Vector],
+    torque: &mut [Vector],
+    pi: &[u32],
+    pj: &[u32],
+    hist: &mut [Vector],
+    shares: &mut [Share],
+    cross: &[u32],
+    k0: usize,
     sums: &mut PairSums,
     scratch: &mut Vec<Touch>,
-    avx2: bool,
+    kernel: Kernel,
 ) -> Real {
-    p.f.iter_mut().for_each(|f| *f = Vector::ZERO);
+    let p1 = p0 + f.len();
+    // What the unchecked accesses below rely on (rows ascend in i).
+    assert!(pi.len() == pj.len() && shares.len() == pi.len() && (!FR || hist.len() == pi.len()));
+    assert!(!FR || torque.len() == f.len());
+    assert!(pi.first().is_none_or(|&i| i as usize >= p0) && pi.last().is_none_or(|&i| (i as usize) < p1));
+    f.fill(Vector::ZERO);
     if FR {
-        p.torque.iter_mut().for_each(|t| *t = Vector::ZERO);
+        torque.fill(Vector::ZERO);
     }
-    assert_indexable(p, nl);
-    let kt_lost = if mat.model == ContactModel::Hooke {
-        mat.kt
-    } else {
-        0.0
-    };
-    let (m, lost) = sweep::<FR, MO, OBS>(p, mono, bx, &nl.pi, &nl.pj, &mut nl.history, kt_lost, scratch);
+    for &k in cross {
+        shares[k as usize - k0] = Share::default();
+    }
+    let kt_lost = if mat.model == ContactModel::Hooke { mat.kt } else { 0.0 };
+    let (m, lost) = sweep::<FR, MO, OBS>(&b, mono, bx, pi, pj, hist, kt_lost, scratch);
     if OBS {
         sums.lost_energy += lost;
     }
     let thr = mat.max_overlap;
     let mut max_ov = Real::NEG_INFINITY;
     // Pairs come in row order (ascending i): particle i's own-row sum stays in
-    // registers and is added once at the end of its row. The parallel gather
-    // forms the same two partial sums (incoming, own row) and adds them the
-    // same way, so both passes round identically.
+    // registers and is added once at the end of its row.
     let mut row = usize::MAX;
     let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
-    let (f, torque) = (&mut p.f, &mut p.torque);
-    let b = Bodies { x: &p.x, v: &p.v, w: &p.w, radius: &p.radius, mass: &p.mass };
-    let emit = |_k: usize, i: usize, j: usize, pf: &PairForce, extra: &PairExtra, d: Vector| {
+    let emit = |o: usize, i: usize, j: usize, pf: &PairForce, extra: &PairExtra, d: Vector| {
         let (ri, rj) = if MO { (mono.r, mono.r) } else { (b.radius[i], b.radius[j]) };
-        // SAFETY: i, j bounded by `assert_indexable`; `row` is only used once
-        // set from such an i.
+        // SAFETY: p0 <= i <= j (asserted above, pj > pi), in-block j < p1,
+        // o < pi.len() == shares.len(); `row` is only used once set from an i.
         unsafe {
             if i != row {
                 if row != usize::MAX {
-                    *at_mut(f, row) += fi;
+                    *at_mut(f, row - p0) += fi;
                     if FR {
-                        *at_mut(torque, row) += ti;
+                        *at_mut(torque, row - p0) += ti;
                     }
                 }
                 row = i;
@@ -1038,10 +1029,19 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
                 ti = Vector::ZERO;
             }
             fi += pf.f;
-            *at_mut(f, j) -= pf.f;
-            if FR {
+            let q = if FR {
                 ti -= pf.c * (ri - pf.half_delta);
-                *at_mut(torque, j) -= pf.c * (rj - pf.half_delta);
+                pf.c * (rj - pf.half_delta)
+            } else {
+                Vector::ZERO
+            };
+            if j < p1 {
+                *at_mut(f, j - p0) -= pf.f;
+                if FR {
+                    *at_mut(torque, j - p0) -= q;
+                }
+            } else {
+                *at_mut(shares, o) = Share { f: pf.f, q };
             }
         }
         let radsum = ri + rj;
@@ -1058,188 +1058,167 @@ fn forces_serial<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             sums.lost_energy += extra.slip_loss;
         }
     };
-    run_batch!(S, FR, MO, avx2, mat, mono, b, bx, &nl.pi, &nl.pj, &mut nl.history, &scratch[..m], emit);
+    run_batch!(S, FR, MO, kernel, mat, mono, b, bx, pi, pj, hist, &scratch[..m], emit);
     if row != usize::MAX {
-        p.f[row] += fi;
+        f[row - p0] += fi;
         if FR {
-            p.torque[row] += ti;
+            torque[row - p0] += ti;
         }
     }
     max_ov
 }
 
-/// What the parallel pass leaves for particle j of pair (i, j): the force on
-/// j is `-f`, the torque `-q` (q = c (r_j - delta/2), as the serial scatter
-/// forms it). Open pairs hold zeros.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Incoming {
-    f: Vector,
-    q: Vector,
-}
-
-/// Sum of the forces and torques of a particle's own row of pairs (where it
-/// is i), `touched` when the row has a touching pair.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct RowSum {
-    f: Vector,
-    t: Vector,
-    touched: bool,
-}
-
-/// Scratch of the parallel pass, kept between steps.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct ParallelBuffers {
-    incoming: Vec<Incoming>,
-    rows: Vec<RowSum>,
-}
-
-/// Parallel pass. Phase 1, one task per particle chunk: the chunk's rows of
-/// pairs, each row summed as the serial pass sums it, and the partner's share
-/// of every pair into `incoming`. Phase 2, per particle chunk again: each
-/// particle adds its incoming shares in ascending pair order, then its row
-/// sum, which is the serial scatter's order and rounding.
+/// Phase 2 for the block starting at `p0` (slices of its particles): each
+/// particle adds its cross-block shares, then (with `kick`) gets the closing half kick
+/// (the expression of `final_integrate`) and, with `next_bx`, the next
+/// step's opening half kick and drift (as `initial_integrate`). Returns
+/// (max |u|^2, non-finite seen) of the drift, as `initial_integrate`.
 #[allow(clippy::too_many_arguments)]
-fn forces_parallel<S: Shape, const FR: bool, const MO: bool>(
-    team: &Team,
+fn block_finish<const FR: bool>(
+    p0: usize,
+    (f, t, v, w, x, u): (&mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector]),
+    (im, ii): (&[Real], &[Real]),
+    (cross_in, cross_in_start): (&[u32], &[u32]),
+    shares: &[Share],
+    dt: Real,
+    kick: bool,
+    next_bx: Option<&ShearBox>,
+) -> (Real, bool) {
+    let half = 0.5 * dt;
+    let (s0, s1) = (cross_in_start[p0] as usize, cross_in_start[p0 + f.len()] as usize);
+    if s0 < s1 {
+        for o in 0..f.len() {
+            let (s, e) = (cross_in_start[p0 + o] as usize, cross_in_start[p0 + o + 1] as usize);
+            if s < e {
+                let (mut fc, mut tc) = (Vector::ZERO, Vector::ZERO);
+                for &k in &cross_in[s..e] {
+                    let sh = &shares[k as usize];
+                    fc -= sh.f;
+                    if FR {
+                        tc -= sh.q;
+                    }
+                }
+                f[o] += fc;
+                if FR {
+                    t[o] += tc;
+                }
+            }
+        }
+    }
+    if !kick {
+        return (0.0, false);
+    }
+    let (im, ii) = (&im[p0..p0 + f.len()], &ii[p0..p0 + f.len()]);
+    // Zipped loops (no bounds checks); the same operations per particle as
+    // `final_integrate` + `initial_integrate` would do in two passes.
+    if FR {
+        let twice = next_bx.is_some();
+        for ((w, t), &ii) in w.iter_mut().zip(t.iter()).zip(ii) {
+            *w += *t * (half * ii);
+            if twice {
+                *w += *t * (half * ii);
+            }
+        }
+    }
+    let mut m2: Real = 0.0;
+    match next_bx {
+        Some(bx) => {
+            for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f.iter()).zip(im) {
+                *v += *f * (half * im);
+                *v += *f * (half * im);
+                let d2 = drift_one(x, v, u, bx, dt);
+                m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
+            }
+        }
+        None => {
+            for ((v, f), &im) in v.iter_mut().zip(f.iter()).zip(im) {
+                *v += *f * (half * im);
+            }
+        }
+    }
+    (m2, m2.is_nan() || m2.is_infinite())
+}
+
+/// The force pass and the closing kick, block by block (`block_forces`, then
+/// `block_finish`), each phase on the team when one is given. On observation
+/// steps (`OBS`, always serial) also the pair sums. With `next_bx`, a clean
+/// step (no overlap beyond the threshold) also opens the next step and
+/// returns its drift result. Returns the largest overlap excess too.
+#[allow(clippy::too_many_arguments)]
+fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+    team: Option<&Team>,
     mat: &Material,
     mono: &Mono,
     p: &mut Particles,
     bx: &ShearBox,
     nl: &mut NeighborList,
-    bufs: &mut ParallelBuffers,
+    shares: &mut Vec<Share>,
+    sums: &mut PairSums,
     next_bx: Option<&ShearBox>,
-    avx2: bool,
+    kick: bool,
+    kernel: Kernel,
 ) -> (Real, Option<(Real, bool)>) {
     assert_indexable(p, nl);
-    let n = p.len();
-    bufs.incoming.resize(nl.pj.len(), Incoming::default());
-    bufs.rows.resize(n, RowSum::default());
+    let team = team.filter(|_| !OBS);
+    shares.resize(nl.pj.len(), Share::default());
+    let blocks = &nl.blocks;
+    assert!(blocks.first() == Some(&0) && blocks.last() == Some(&p.len()), "neighbour list blocks out of step");
+    let kb: Vec<usize> = blocks.iter().map(|&i| nl.row_start[i] as usize).collect();
+    let nan_max = |a: Real, b: Real| if a.is_nan() || b.is_nan() { Real::NAN } else { a.max(b) };
+
     let max_ov = {
-        let p: &Particles = p;
-        let (pi, pj) = (&nl.pi, &nl.pj);
-        let work = |p0: usize, k0: usize, out: &mut [Incoming], rows: &mut [RowSum], hist: &mut [Vector]| -> Real {
-            let k1 = k0 + out.len();
-            rows.fill(RowSum::default());
-            // A scratch buffer per worker thread, kept between steps.
+        let b = Bodies { x: &p.x, v: &p.v, w: &p.w, radius: &p.radius, mass: &p.mass };
+        let (pi, pj, cross, cs) = (&nl.pi, &nl.pj, &nl.cross, &nl.cross_start);
+        let hists = if FR { split_by(&mut nl.history[..], &kb) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
+        let torques = if FR { split_by(&mut p.torque[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
+        let tasks: Vec<_> = split_by(&mut p.f[..], blocks)
+            .into_iter()
+            .zip(torques)
+            .zip(hists)
+            .zip(split_by(&mut shares[..], &kb))
+            .enumerate()
+            .collect();
+        let one = |(blk, (((f, t), h), sh)): (usize, (((&mut [Vector], &mut [Vector]), &mut [Vector]), &mut [Share])), sums: &mut PairSums| {
+            let (k0, k1) = (kb[blk], kb[blk + 1]);
+            let cr = &cross[cs[blk] as usize..cs[blk + 1] as usize];
             SCRATCH.with_borrow_mut(|scratch| {
-                let (m, _) =
-                    sweep::<FR, MO, false>(p, mono, bx, &pi[k0..k1], &pj[k0..k1], hist, 0.0, scratch);
-                let thr = mat.max_overlap;
-                let mut max_ov = Real::NEG_INFINITY;
-                // Open pairs get zeros; only the gaps between touching pairs
-                // are cleared, not the whole buffer.
-                let mut next = 0;
-                let mut row = usize::MAX;
-                let mut acc = RowSum::default();
-                let emit = |o: usize, i: usize, j: usize, pf: &PairForce, extra: &PairExtra, _d: Vector| {
-                    let (ri, rj) = if MO { (mono.r, mono.r) } else { (p.radius[i], p.radius[j]) };
-                    out[next..o].fill(Incoming::default());
-                    next = o + 1;
-                    out[o] = Incoming {
-                        f: pf.f,
-                        q: if FR { pf.c * (rj - pf.half_delta) } else { Vector::ZERO },
-                    };
-                    if i != row {
-                        if row != usize::MAX {
-                            rows[row - p0] = acc;
-                        }
-                        row = i;
-                        acc = RowSum { touched: true, ..RowSum::default() };
-                    }
-                    acc.f += pf.f;
-                    if FR {
-                        acc.t -= pf.c * (ri - pf.half_delta);
-                    }
-                    max_ov = max_ov.max(extra.delta - thr * (ri + rj));
-                };
-                run_batch!(S, FR, MO, avx2, mat, mono, Bodies::of(p), bx, &pi[k0..k1], &pj[k0..k1], hist, &scratch[..m], emit);
-                if row != usize::MAX {
-                    rows[row - p0] = acc;
-                }
-                out[next..].fill(Incoming::default());
-                max_ov
+                block_forces::<S, FR, MO, OBS>(mat, mono, b, bx, blocks[blk], f, t, &pi[k0..k1], &pj[k0..k1], h, sh, cr, k0, sums, scratch, kernel)
             })
         };
-        let nan_max = |a: Real, b: Real| {
-            if a.is_nan() || b.is_nan() {
-                Real::NAN
-            } else {
-                a.max(b)
-            }
-        };
-        // One task per particle chunk: its rows of pairs. The gather and the
-        // integration use the same chunks, and the team hands them out from
-        // the two ends, so each thread mostly meets the particles it touched
-        // in the previous phase.
-        let rs = &nl.row_start;
-        let bounds = chunk_bounds(n, PARTICLE_CHUNK);
-        let kb: Vec<usize> = bounds.iter().map(|&i| rs[i] as usize).collect();
-        let outs = split_by(&mut bufs.incoming[..], &kb);
-        let rows = split_by(&mut bufs.rows[..], &bounds);
-        let hists = if FR { split_by(&mut nl.history[..], &kb) } else { (1..bounds.len()).map(|_| &mut [][..]).collect() };
-        let tasks: Vec<_> = outs
-            .into_iter()
-            .zip(rows)
-            .zip(hists)
-            .enumerate()
-            .map(|(m, ((out, rows), hist))| (bounds[m], kb[m], out, rows, hist))
-            .collect();
-        team.map(tasks, |(p0, k0, out, rows, hist)| work(p0, k0, out, rows, hist))
-            .into_iter()
-            .fold(Real::NEG_INFINITY, nan_max)
+        match team {
+            Some(team) => team
+                .map(tasks, |task| one(task, &mut PairSums::default()))
+                .into_iter()
+                .fold(Real::NEG_INFINITY, nan_max),
+            None => tasks.into_iter().map(|task| one(task, sums)).fold(Real::NEG_INFINITY, nan_max),
+        }
     };
-    let (inb, rows): (&[Incoming], &[RowSum]) = (&bufs.incoming, &bufs.rows);
-    let (im, ii) = (&p.inv_mass, &p.inv_inertia);
-    let (inc, incs) = (&nl.incoming, &nl.incoming_start);
-    let (dt, half) = (mat.dt, 0.5 * mat.dt);
+
     // Open the next step only after a clean one (an overlap error must leave
     // the state at this step's end).
-    let next_bx = next_bx.filter(|_| !(max_ov.is_nan() || max_ov > 0.0));
-    // The gather also applies the closing half kick (same expression as
-    // `final_integrate`) and, with `next_bx`, the next opening kick and drift
-    // (same as `initial_integrate`): fewer phases per step.
-    let bounds = chunk_bounds(n, PARTICLE_CHUNK);
-    let chunks: Vec<_> = split_by(&mut p.f[..], &bounds)
+    let next_bx = next_bx.filter(|_| kick && !(max_ov.is_nan() || max_ov > 0.0));
+    let (im, ii) = (&p.inv_mass[..], &p.inv_inertia[..]);
+    let cin = (&nl.cross_in[..], &nl.cross_in_start[..]);
+    let sh: &[Share] = shares;
+    let dt = mat.dt;
+    let torques = if FR { split_by(&mut p.torque[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
+    let spins = if FR { split_by(&mut p.w[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
+    let chunks: Vec<_> = split_by(&mut p.f[..], blocks)
         .into_iter()
-        .zip(split_by(&mut p.torque[..], &bounds))
-        .zip(split_by(&mut p.v[..], &bounds))
-        .zip(split_by(&mut p.w[..], &bounds))
-        .zip(split_by(&mut p.x[..], &bounds))
-        .zip(split_by(&mut p.drift[..], &bounds))
+        .zip(torques)
+        .zip(split_by(&mut p.v[..], blocks))
+        .zip(spins)
+        .zip(split_by(&mut p.x[..], blocks))
+        .zip(split_by(&mut p.drift[..], blocks))
         .enumerate()
         .collect();
-    let opened = team.map(chunks, |(c, (((((f, t), v), w), x), u))| {
-        let mut m2: Real = 0.0;
-        for o in 0..f.len() {
-            let i = bounds[c] + o;
-            let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
-            for &k in &inc[incs[i] as usize..incs[i + 1] as usize] {
-                let s = &inb[k as usize];
-                fi -= s.f;
-                if FR {
-                    ti -= s.q;
-                }
-            }
-            let r = &rows[i];
-            f[o] = if r.touched { fi + r.f } else { fi };
-            if FR {
-                t[o] = if r.touched { ti + r.t } else { ti };
-            }
-            v[o] += f[o] * (half * im[i]);
-            if FR {
-                w[o] += t[o] * (half * ii[i]);
-            }
-            if let Some(bx) = next_bx {
-                if FR {
-                    w[o] += t[o] * (half * ii[i]);
-                }
-                v[o] += f[o] * (half * im[i]);
-                let d2 = drift_one(&mut x[o], &mut v[o], &mut u[o], bx, dt);
-                m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
-            }
-        }
-        (m2, m2.is_nan() || m2.is_infinite())
-    });
+    let finish = |(blk, (((((f, t), v), w), x), u))| {
+        block_finish::<FR>(blocks[blk], (f, t, v, w, x, u), (im, ii), cin, sh, dt, kick, next_bx)
+    };
+    let opened: Vec<(Real, bool)> = match team {
+        Some(team) => team.map(chunks, finish),
+        None => chunks.into_iter().map(finish).collect(),
+    };
     (max_ov, next_bx.map(|_| opened.into_iter().fold((0.0, false), merge_drift)))
 }
 
@@ -1264,10 +1243,9 @@ fn drift_one(x: &mut Vector, v: &mut Vector, u: &mut Vector, bx: &ShearBox, dt: 
 }
 
 /// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
-/// drift since the last rebuild, any non-finite value seen). With
-/// `closing_kick`, first the previous step's closing half kick (the same
-/// operations `final_integrate` would do).
-fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, team: Option<&Team>, closing_kick: bool) -> (Real, bool) {
+/// drift since the last rebuild, any non-finite value seen). Only a `run`
+/// call's first step needs it: later steps open in `block_finish`.
+fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, team: Option<&Team>) -> (Real, bool) {
     let half = 0.5 * dt;
     // One chunk of particles; every array is sliced to the chunk and zipped,
     // so the loop carries no bounds checks. The spin update runs as its own
@@ -1275,9 +1253,6 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     let kernel = |x: &mut [Vector], v: &mut [Vector], u: &mut [Vector], f: &[Vector], im: &[Real]| -> (Real, bool) {
         let mut m2: Real = 0.0;
         for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f).zip(im) {
-            if closing_kick {
-                *v += *f * (half * im);
-            }
             *v += *f * (half * im);
             // NaN-propagating max: a non-finite x or v makes u non-finite.
             let d2 = drift_one(x, v, u, bx, dt);
@@ -1287,9 +1262,6 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
     };
     let spin = |w: &mut [Vector], t: &[Vector], ii: &[Real]| {
         for ((w, t), &ii) in w.iter_mut().zip(t).zip(ii) {
-            if closing_kick {
-                *w += *t * (half * ii);
-            }
             *w += *t * (half * ii);
         }
     };
@@ -1321,20 +1293,6 @@ fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool,
             spin(w, torque, ii);
         }
         kernel(x, v, u, f, im)
-    }
-}
-
-/// Second half kick (serial; the parallel force pass does it in its gather).
-fn final_integrate(p: &mut Particles, dt: Real, friction: bool) {
-    let half = 0.5 * dt;
-    let kick = |v: &mut [Vector], f: &[Vector], im: &[Real]| {
-        for ((v, f), &im) in v.iter_mut().zip(f).zip(im) {
-            *v += *f * (half * im);
-        }
-    };
-    kick(&mut p.v, &p.f, &p.inv_mass);
-    if friction {
-        kick(&mut p.w, &p.torque, &p.inv_inertia);
     }
 }
 

@@ -9,14 +9,14 @@ use dem_core::{ContactModel, DemError, Kernel, SimConfig, Simulation, Vector};
 fn energy_is_conserved_at_e_1_and_the_error_scales_as_dt_squared() {
     // Frictionless elastic gas with random velocities: kinetic plus spring
     // energy is conserved up to the integrator's O(dt^2) error.
-    let run = |frac: f64| {
+    let run = |frac: f64, seed: u64| {
         let base = SimConfig {
             n: 300,
             phi: 0.35,
             mu: 0.0,
             shear_rate: 0.0,
             dt_over_tc: frac,
-            seed: 11,
+            seed,
             ..cfg(1.0, 0.0)
         };
         let prepared = Simulation::new(base.clone()).unwrap();
@@ -50,13 +50,20 @@ fn energy_is_conserved_at_e_1_and_the_error_scales_as_dt_squared() {
     };
     // Contacts open and close between steps (a kink in the force), so the
     // asymptotic dt^2 regime starts below t_c/50: measure the order between
-    // t_c/50 and t_c/200 (two halvings).
-    let coarse = run(1.0 / 50.0);
-    let fine = run(1.0 / 200.0);
-    assert!(
-        coarse < 1e-3,
-        "energy error {coarse} at t_c/50 over 400 collision times"
-    );
+    // t_c/50 and t_c/200 (two halvings). The gas is chaotic and each
+    // collision's error has a random sign, so one trajectory's worst error is
+    // a random walk (single seeds give orders from 1.5 to 2.4): the order is
+    // taken from the mean over four seeds.
+    let seeds = [11u64, 12, 13, 14];
+    let mean = |frac: f64| {
+        let errs: Vec<f64> = seeds.iter().map(|&s| run(frac, s)).collect();
+        for e in &errs {
+            assert!(*e < 1e-3, "energy error {e} at dt = t_c * {frac} over 400 collision times");
+        }
+        errs.iter().sum::<f64>() / errs.len() as f64
+    };
+    let coarse = mean(1.0 / 50.0);
+    let fine = mean(1.0 / 200.0);
     let order = (coarse / fine).log2() / 2.0;
     assert!(
         (1.6..2.6).contains(&order),
@@ -180,6 +187,10 @@ fn thread_count_does_not_change_the_trajectory() {
             ..base.clone()
         })
         .unwrap();
+        // The case that needs care: several particle blocks, with pairs
+        // crossing between them (their shares are summed last).
+        let nl = sim.neighbor_list();
+        assert!(nl.blocks.len() > 2 && nl.cross.len() > 100, "blocks {:?}, {} cross pairs", nl.blocks, nl.cross.len());
         sim.run(1500).unwrap();
         (
             state_hash(&sim),
