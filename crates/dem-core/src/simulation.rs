@@ -1139,6 +1139,22 @@ fn block_finish<const FR: bool>(
     (m2, m2.is_nan() || m2.is_infinite())
 }
 
+/// Blocks in the order 0, last, 1, last - 1, ...: the team hands items out
+/// from the front to the leader and from the back to the others, so with two
+/// threads the leader gets the first and the last block. The first block owns
+/// the pairs that wrap round the z faces (the most pairs) and the last block
+/// the fewest, so the two threads get about equal work (at N = 2000:
+/// 3983 and 3949 pairs, against 4306 and 3626 in plain order). Only who runs
+/// what changes, never a result.
+fn ends_first<T>(items: Vec<T>) -> Vec<T> {
+    let n = items.len();
+    let mut slots: Vec<Option<T>> = items.into_iter().map(Some).collect();
+    (0..n)
+        .map(|k| if k % 2 == 0 { k / 2 } else { n - 1 - k / 2 })
+        .map(|i| slots[i].take().expect("each index once"))
+        .collect()
+}
+
 /// The force pass and the closing kick, block by block (`block_forces`, then
 /// `block_finish`), each phase on the team when one is given. On observation
 /// steps (`OBS`, always serial) also the pair sums. With `next_bx`, a clean
@@ -1171,13 +1187,15 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
         let (pi, pj, cross, cs) = (&nl.pi, &nl.pj, &nl.cross, &nl.cross_start);
         let hists = if FR { split_by(&mut nl.history[..], &kb) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
         let torques = if FR { split_by(&mut p.torque[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
-        let tasks: Vec<_> = split_by(&mut p.f[..], blocks)
-            .into_iter()
-            .zip(torques)
-            .zip(hists)
-            .zip(split_by(&mut shares[..], &kb))
-            .enumerate()
-            .collect();
+        let tasks = ends_first(
+            split_by(&mut p.f[..], blocks)
+                .into_iter()
+                .zip(torques)
+                .zip(hists)
+                .zip(split_by(&mut shares[..], &kb))
+                .enumerate()
+                .collect(),
+        );
         let one = |(blk, (((f, t), h), sh)): (usize, (((&mut [Vector], &mut [Vector]), &mut [Vector]), &mut [Share])), sums: &mut PairSums| {
             let (k0, k1) = (kb[blk], kb[blk + 1]);
             let cr = &cross[cs[blk] as usize..cs[blk + 1] as usize];
@@ -1203,15 +1221,17 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     let dt = mat.dt;
     let torques = if FR { split_by(&mut p.torque[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
     let spins = if FR { split_by(&mut p.w[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
-    let chunks: Vec<_> = split_by(&mut p.f[..], blocks)
-        .into_iter()
-        .zip(torques)
-        .zip(split_by(&mut p.v[..], blocks))
-        .zip(spins)
-        .zip(split_by(&mut p.x[..], blocks))
-        .zip(split_by(&mut p.drift[..], blocks))
-        .enumerate()
-        .collect();
+    let chunks = ends_first(
+        split_by(&mut p.f[..], blocks)
+            .into_iter()
+            .zip(torques)
+            .zip(split_by(&mut p.v[..], blocks))
+            .zip(spins)
+            .zip(split_by(&mut p.x[..], blocks))
+            .zip(split_by(&mut p.drift[..], blocks))
+            .enumerate()
+            .collect(),
+    );
     let finish = |(blk, (((((f, t), v), w), x), u))| {
         block_finish::<FR>(blocks[blk], (f, t, v, w, x, u), (im, ii), cin, sh, dt, kick, next_bx)
     };
