@@ -881,25 +881,30 @@ fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
     }
 }
 
-/// `batch_forces` compiled for AVX2 (four f64 lanes per instruction).
+/// `block_forces` (sweep and contact kernel) compiled for AVX2: four f64
+/// lanes per instruction.
 /// SAFETY: the CPU must support AVX2 and FMA (`Kernel::best`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn batch_forces_avx2<S: Shape, const FR: bool, const MO: bool, E>(
+unsafe fn block_forces_avx2<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     mat: &Material,
     mono: &Mono,
     b: Bodies,
     bx: &ShearBox,
+    p0: usize,
+    f: &mut [Vector],
+    torque: &mut [Vector],
     pi: &[u32],
     pj: &[u32],
     hist: &mut [Vector],
-    touch: &[Touch],
-    emit: E,
-) where
-    E: FnMut(usize, usize, usize, &PairForce, &PairExtra, Vector),
-{
-    batch_forces::<S, FR, MO, E>(mat, mono, b, bx, pi, pj, hist, touch, emit)
+    shares: &mut [Share],
+    cross: &[u32],
+    k0: usize,
+    sums: &mut PairSums,
+    scratch: &mut Vec<Touch>,
+) -> Real {
+    block_forces::<S, FR, MO, OBS>(mat, mono, b, bx, p0, f, torque, pi, pj, hist, shares, cross, k0, sums, scratch)
 }
 
 /// Which build of the contact kernel runs. Every choice gives bitwise the
@@ -930,23 +935,23 @@ impl Kernel {
     }
 }
 
-/// Call `batch_forces` in the build `kernel` names (checked available by
+/// Call `block_forces` in the build `kernel` names (checked available by
 /// `set_kernel`/`best`).
-macro_rules! run_batch {
-    ($s:ty, $fr:expr, $mo:expr, $kernel:expr, $($arg:expr),* $(,)?) => {{
+macro_rules! run_block {
+    ($s:ty, $fr:expr, $mo:expr, $obs:expr, $kernel:expr, $($arg:expr),* $(,)?) => {{
         #[cfg(target_arch = "x86_64")]
         {
             if $kernel == Kernel::Avx2 {
                 // SAFETY: AVX2 and FMA were detected at run time.
-                unsafe { batch_forces_avx2::<$s, $fr, $mo, _>($($arg),*) }
+                unsafe { block_forces_avx2::<$s, $fr, $mo, $obs>($($arg),*) }
             } else {
-                batch_forces::<$s, $fr, $mo, _>($($arg),*)
+                block_forces::<$s, $fr, $mo, $obs>($($arg),*)
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
             let _ = $kernel;
-            batch_forces::<$s, $fr, $mo, _>($($arg),*)
+            block_forces::<$s, $fr, $mo, $obs>($($arg),*)
         }
     }};
 }
@@ -970,6 +975,7 @@ pub(crate) struct Share {
 /// added in phase 2): an association fixed by the blocks, which depend on
 /// the system only, so every thread count rounds the same way.
 /// Returns the largest delta - max_overlap (r_i + r_j) over touching pairs.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     mat: &Material,
@@ -987,7 +993,6 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     k0: usize,
     sums: &mut PairSums,
     scratch: &mut Vec<Touch>,
-    kernel: Kernel,
 ) -> Real {
     let p1 = p0 + f.len();
     // What the unchecked accesses below rely on (rows ascend in i).
@@ -1058,7 +1063,7 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             sums.lost_energy += extra.slip_loss;
         }
     };
-    run_batch!(S, FR, MO, kernel, mat, mono, b, bx, pi, pj, hist, &scratch[..m], emit);
+    batch_forces::<S, FR, MO, _>(mat, mono, b, bx, pi, pj, hist, &scratch[..m], emit);
     if row != usize::MAX {
         f[row - p0] += fi;
         if FR {
@@ -1200,7 +1205,7 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             let (k0, k1) = (kb[blk], kb[blk + 1]);
             let cr = &cross[cs[blk] as usize..cs[blk + 1] as usize];
             SCRATCH.with_borrow_mut(|scratch| {
-                block_forces::<S, FR, MO, OBS>(mat, mono, b, bx, blocks[blk], f, t, &pi[k0..k1], &pj[k0..k1], h, sh, cr, k0, sums, scratch, kernel)
+                run_block!(S, FR, MO, OBS, kernel, mat, mono, b, bx, blocks[blk], f, t, &pi[k0..k1], &pj[k0..k1], h, sh, cr, k0, sums, scratch)
             })
         };
         match team {
