@@ -13,7 +13,7 @@
 #![allow(unsafe_code)]
 
 use crate::config::{ContactModel, SimConfig};
-use crate::contact::{pair_force4, Body4, HertzShape, HookeShape, Material, Mono, PairExtra, PairForce, Shape};
+use crate::contact::{pair_force4, Body4, HertzShape, HookeShape, Material, Mono, Shape};
 use crate::lanes::{per_lane, F4, LANES, V4};
 use crate::error::{DemError, Result};
 use crate::lees_edwards::ShearBox;
@@ -825,9 +825,9 @@ struct Bodies<'a> {
 
 /// Forces of the touching pairs `touch` (indices into `pi`, `pj`, `hist`,
 /// ascending), `LANES` at a time through `pair_force4`; then
-/// `emit(k, i, j, force, extra, d)` for each pair in `touch` order. Lanes are
-/// independent, so how pairs fall into batches never changes a result: the
-/// serial and parallel passes may batch differently and still agree bitwise.
+/// `emit(k, i, j, &Emitted)` for each pair in `touch` order. Lanes are
+/// independent, so how pairs fall into batches never changes a result.
+/// Returns the largest delta - max_overlap (r_i + r_j).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
@@ -840,10 +840,14 @@ fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
     hist: &mut [Vector],
     touch: &[Touch],
     mut emit: E,
-) where
-    E: FnMut(usize, usize, usize, &PairForce, &PairExtra, Vector),
+) -> Real
+where
+    E: FnMut(usize, usize, usize, &Emitted),
 {
-    let Some(&last) = touch.last() else { return };
+    let Some(&last) = touch.last() else { return Real::NEG_INFINITY };
+    let thr = F4::splat(mat.max_overlap);
+    // Padded lanes repeat the last pair, which leaves a maximum unchanged.
+    let mut excess = F4::splat(Real::NEG_INFINITY);
     let xs = |a: &[Vector], i: &[usize; LANES]| -> V4 {
         // SAFETY: indices bounded by `assert_indexable`.
         let v: [Vector; LANES] = per_lane!(|l| unsafe { at(a, i[l]) });
@@ -870,15 +874,47 @@ fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
         let (d, dvx) = bx.separation4(bi.x, bj.x);
         let mut h = if FR { xs(hist, &k) } else { V4::default() };
         let out = pair_force4::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), &mut h);
+        // The torque factors c (r - delta/2) of both particles, and the
+        // overlap excess, in the lanes rather than per pair in the scatter
+        // (the same operations).
+        let (qi, qj) = if FR {
+            (out.c.scale(bi.r - out.half_delta), out.c.scale(bj.r - out.half_delta))
+        } else {
+            (V4::default(), V4::default())
+        };
+        excess = excess.max(out.delta - thr * (bi.r + bj.r));
         for l in 0..batch.len() {
             if FR {
                 // SAFETY: as above (hist has one entry per pair with friction).
                 unsafe { *at_mut(hist, k[l]) = h.lane(l) };
             }
-            let (pf, extra) = out.lane(l);
-            emit(k[l], i[l], j[l], &pf, &extra, d.lane(l));
+            let e = Emitted {
+                f: out.f.lane(l),
+                qi: qi.lane(l),
+                qj: qj.lane(l),
+                delta: out.delta.0[l],
+                dashpot_power: out.dashpot_power.0[l],
+                slip_loss: out.slip_loss.0[l],
+                d: d.lane(l),
+            };
+            emit(k[l], i[l], j[l], &e);
         }
     }
+    // f64::max ignores NaN in any order, as a running scalar max would.
+    excess.0.into_iter().fold(Real::NEG_INFINITY, Real::max)
+}
+
+/// What the scatter needs of one touching pair (i, j): the force on i, the
+/// torque factors q = c (r - delta/2) of i and j (torques -q_i, -q_j), the
+/// overlap, the dissipation terms and the separation r_i - r_j.
+struct Emitted {
+    f: Vector,
+    qi: Vector,
+    qj: Vector,
+    delta: Real,
+    dashpot_power: Real,
+    slip_loss: Real,
+    d: Vector,
 }
 
 /// `block_forces` (sweep and contact kernel) compiled for AVX2: four f64
@@ -1011,14 +1047,11 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     if OBS {
         sums.lost_energy += lost;
     }
-    let thr = mat.max_overlap;
-    let mut max_ov = Real::NEG_INFINITY;
     // Pairs come in row order (ascending i): particle i's own-row sum stays in
     // registers and is added once at the end of its row.
     let mut row = usize::MAX;
     let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
-    let emit = |o: usize, i: usize, j: usize, pf: &PairForce, extra: &PairExtra, d: Vector| {
-        let (ri, rj) = if MO { (mono.r, mono.r) } else { (b.radius[i], b.radius[j]) };
+    let emit = |o: usize, i: usize, j: usize, e: &Emitted| {
         // SAFETY: p0 <= i <= j (asserted above, pj > pi), in-block j < p1,
         // o < pi.len() == shares.len(); `row` is only used once set from an i.
         unsafe {
@@ -1033,37 +1066,33 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
                 fi = Vector::ZERO;
                 ti = Vector::ZERO;
             }
-            fi += pf.f;
-            let q = if FR {
-                ti -= pf.c * (ri - pf.half_delta);
-                pf.c * (rj - pf.half_delta)
-            } else {
-                Vector::ZERO
-            };
+            fi += e.f;
+            if FR {
+                ti -= e.qi;
+            }
             if j < p1 {
-                *at_mut(f, j - p0) -= pf.f;
+                *at_mut(f, j - p0) -= e.f;
                 if FR {
-                    *at_mut(torque, j - p0) -= q;
+                    *at_mut(torque, j - p0) -= e.qj;
                 }
             } else {
-                *at_mut(shares, o) = Share { f: pf.f, q };
+                *at_mut(shares, o) = Share { f: e.f, q: if FR { e.qj } else { Vector::ZERO } };
             }
         }
-        let radsum = ri + rj;
-        // Plain max: a NaN force (coincident centres) turns the velocities NaN,
-        // which the next integration step reports as Unstable.
-        max_ov = max_ov.max(extra.delta - thr * radsum);
         if OBS {
-            let ov = extra.delta / radsum;
-            sums.add_virial(d, pf.f);
+            let radsum = if MO { 2.0 * mono.r } else { b.radius[i] + b.radius[j] };
+            let ov = e.delta / radsum;
+            sums.add_virial(e.d, e.f);
             sums.n_contacts += 1;
             sums.sum_overlap += ov;
             sums.max_overlap = sums.max_overlap.max(ov);
-            sums.dashpot_power += extra.dashpot_power;
-            sums.lost_energy += extra.slip_loss;
+            sums.dashpot_power += e.dashpot_power;
+            sums.lost_energy += e.slip_loss;
         }
     };
-    batch_forces::<S, FR, MO, _>(mat, mono, b, bx, pi, pj, hist, &scratch[..m], emit);
+    // A NaN force (coincident centres) turns the velocities NaN, which the
+    // next integration step reports as Unstable.
+    let max_ov = batch_forces::<S, FR, MO, _>(mat, mono, b, bx, pi, pj, hist, &scratch[..m], emit);
     if row != usize::MAX {
         f[row - p0] += fi;
         if FR {
