@@ -1,14 +1,15 @@
 //! The team that runs a step's parallel phases.
 //!
-//! A step has three short parallel phases (integration, pair forces, gather),
-//! 5-70 us each at N = 2000. Rayon parks an idle worker after a few dozen
+//! A step has two short parallel phases (the pair forces of each particle
+//! block, then each block's cross-block shares, kicks and drift), tens of us
+//! each at N = 2000. Rayon parks an idle worker after a few dozen
 //! yields, and waking it on this 2-vCPU VM takes tens of us (example
 //! `wakeup_latency`), so the second thread often joined a phase late. A
 //! `Team` instead holds the rayon pool's workers for the length of one
 //! `Simulation::run` call; they poll an epoch counter between phases, so a
 //! phase starts in well under a microsecond.
 //!
-//! Within a phase, members claim chunks from the two ends of a shared range
+//! Within a phase, members claim items (particle blocks or chunks) from the two ends of a shared range
 //! (see `Team::map`), so the leader
 //! (the caller's thread) never waits for a member that the OS has not
 //! scheduled: it takes the remaining chunks itself, and waits only for chunks

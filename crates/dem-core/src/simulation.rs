@@ -2,12 +2,13 @@
 //! observation. State lives in `Particles`, `ShearBox` and `NeighborList`; the
 //! pipeline holds only scratch buffers and timers.
 //!
-//! Determinism: every particle sums its pair forces in ascending pair order,
-//! whether the pass is serial (scatter) or parallel (row sums and partner
-//! shares into buffers, then a gather in that same order), and no result
-//! depends on how the work is split, so 1, 2 or N threads give bitwise the
-//! same trajectory. Observation steps always take the serial pass, so their
-//! sums are in one fixed order too.
+//! Determinism: the force pass works on particle blocks fixed by the system
+//! (`neighbor::block_bounds`), never by the thread count. Within a block the
+//! pairs are summed in ascending pair order; forces from pairs that reach in
+//! from earlier blocks are added afterwards, also in pair order (see
+//! `block_forces`). Which thread runs which block never matters, so 1, 2 or N
+//! threads give bitwise the same trajectory. Observation steps run the blocks
+//! in order on one thread, so their sums are in one fixed order too.
 
 // Bounds-check-free pair loops; see `assert_indexable`.
 #![allow(unsafe_code)]
@@ -783,8 +784,8 @@ fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
         // m <= o; particle indices bounded by `assert_indexable`.
         unsafe {
             let (i, j) = (at(pi, o) as usize, at(pj, o) as usize);
-            let (d, _) = bx.separation(at(&p.x, i), at(&p.x, j));
-            let rs = if MO { 2.0 * mono.r } else { at(&p.radius, i) + at(&p.radius, j) };
+            let (d, _) = bx.separation(at(p.x, i), at(p.x, j));
+            let rs = if MO { 2.0 * mono.r } else { at(p.radius, i) + at(p.radius, j) };
             let touching = d.length_squared() < rs * rs;
             *at_mut(out, m) = o as u32;
             m += touching as usize;
@@ -922,25 +923,38 @@ struct Emitted {
 /// SAFETY: the CPU must support AVX2 and FMA (`Kernel::best`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
 unsafe fn block_forces_avx2<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
-    mat: &Material,
-    mono: &Mono,
-    b: Bodies,
-    bx: &ShearBox,
-    p0: usize,
-    f: &mut [Vector],
-    torque: &mut [Vector],
-    pi: &[u32],
-    pj: &[u32],
-    hist: &mut [Vector],
-    shares: &mut [Share],
-    cross: &[u32],
-    k0: usize,
+    inp: BlockIn,
+    out: BlockOut,
     sums: &mut PairSums,
     scratch: &mut Vec<Touch>,
 ) -> Real {
-    block_forces::<S, FR, MO, OBS>(mat, mono, b, bx, p0, f, torque, pi, pj, hist, shares, cross, k0, sums, scratch)
+    block_forces::<S, FR, MO, OBS>(inp, out, sums, scratch)
+}
+
+/// What one block's force pass reads: the material, the bodies and box, the
+/// block's first particle `p0`, its rows of pairs (which start at pair `k0`)
+/// and its cross pairs.
+#[derive(Clone, Copy)]
+struct BlockIn<'a> {
+    mat: &'a Material,
+    mono: &'a Mono,
+    b: Bodies<'a>,
+    bx: &'a ShearBox,
+    p0: usize,
+    pi: &'a [u32],
+    pj: &'a [u32],
+    cross: &'a [u32],
+    k0: usize,
+}
+
+/// What it writes: the block's forces and torques, and its pairs' histories
+/// and partner shares.
+struct BlockOut<'a> {
+    f: &'a mut [Vector],
+    torque: &'a mut [Vector],
+    hist: &'a mut [Vector],
+    shares: &'a mut [Share],
 }
 
 /// Which build of the contact kernel runs. Every choice gives bitwise the
@@ -1001,10 +1015,8 @@ pub(crate) struct Share {
     q: Vector,
 }
 
-/// Phase 1 of the force pass for the particle block starting at `p0` (`f`
-/// and `torque` are the block's slices; `pi`, `pj`, `hist`, `shares` its rows
-/// of pairs, which start at pair `k0`; `cross` its cross pairs): forces of
-/// the touching pairs in ascending pair order. A pair inside the block is
+/// Phase 1 of the force pass for one particle block (see `BlockIn`,
+/// `BlockOut`): forces of the touching pairs in ascending pair order. A pair inside the block is
 /// scattered to both particles; a cross pair leaves its partner's share.
 /// Particle j thus ends with f_j = (in-block incoming forces, then its own
 /// row's sum, in ascending pair order) + (cross-block incoming, ascending,
@@ -1012,24 +1024,14 @@ pub(crate) struct Share {
 /// the system only, so every thread count rounds the same way.
 /// Returns the largest delta - max_overlap (r_i + r_j) over touching pairs.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
-    mat: &Material,
-    mono: &Mono,
-    b: Bodies,
-    bx: &ShearBox,
-    p0: usize,
-    f: &mut [Vector],
-    torque: &mut [Vector],
-    pi: &[u32],
-    pj: &[u32],
-    hist: &mut [Vector],
-    shares: &mut [Share],
-    cross: &[u32],
-    k0: usize,
+    inp: BlockIn,
+    out: BlockOut,
     sums: &mut PairSums,
     scratch: &mut Vec<Touch>,
 ) -> Real {
+    let BlockIn { mat, mono, b, bx, p0, pi, pj, cross, k0 } = inp;
+    let BlockOut { f, torque, hist, shares } = out;
     let p1 = p0 + f.len();
     // What the unchecked accesses below rely on (rows ascend in i).
     assert!(pi.len() == pj.len() && shares.len() == pi.len() && (!FR || hist.len() == pi.len()));
@@ -1102,6 +1104,17 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     max_ov
 }
 
+/// A block's slices of the per-particle state that phase 2 updates: force,
+/// torque, velocity, spin, position, non-affine drift.
+struct BlockState<'a> {
+    f: &'a mut [Vector],
+    t: &'a mut [Vector],
+    v: &'a mut [Vector],
+    w: &'a mut [Vector],
+    x: &'a mut [Vector],
+    u: &'a mut [Vector],
+}
+
 /// Phase 2 for the block starting at `p0` (slices of its particles): each
 /// particle adds its cross-block shares, then (with `kick`) gets the closing half kick
 /// (the expression of `final_integrate`) and, with `next_bx`, the next
@@ -1110,7 +1123,7 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
 #[allow(clippy::too_many_arguments)]
 fn block_finish<const FR: bool>(
     p0: usize,
-    (f, t, v, w, x, u): (&mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector]),
+    BlockState { f, t, v, w, x, u }: BlockState,
     (im, ii): (&[Real], &[Real]),
     (cross_in, cross_in_start): (&[u32], &[u32]),
     shares: &[Share],
@@ -1227,15 +1240,15 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
                 .zip(torques)
                 .zip(hists)
                 .zip(split_by(&mut shares[..], &kb))
+                .map(|(((f, torque), hist), shares)| BlockOut { f, torque, hist, shares })
                 .enumerate()
                 .collect(),
         );
-        let one = |(blk, (((f, t), h), sh)): (usize, (((&mut [Vector], &mut [Vector]), &mut [Vector]), &mut [Share])), sums: &mut PairSums| {
+        let one = |(blk, out): (usize, BlockOut), sums: &mut PairSums| {
             let (k0, k1) = (kb[blk], kb[blk + 1]);
             let cr = &cross[cs[blk] as usize..cs[blk + 1] as usize];
-            SCRATCH.with_borrow_mut(|scratch| {
-                run_block!(S, FR, MO, OBS, kernel, mat, mono, b, bx, blocks[blk], f, t, &pi[k0..k1], &pj[k0..k1], h, sh, cr, k0, sums, scratch)
-            })
+            let inp = BlockIn { mat, mono, b, bx, p0: blocks[blk], pi: &pi[k0..k1], pj: &pj[k0..k1], cross: cr, k0 };
+            SCRATCH.with_borrow_mut(|scratch| run_block!(S, FR, MO, OBS, kernel, inp, out, sums, scratch))
         };
         match team {
             Some(team) => team
@@ -1263,12 +1276,11 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             .zip(spins)
             .zip(split_by(&mut p.x[..], blocks))
             .zip(split_by(&mut p.drift[..], blocks))
+            .map(|(((((f, t), v), w), x), u)| BlockState { f, t, v, w, x, u })
             .enumerate()
             .collect(),
     );
-    let finish = |(blk, (((((f, t), v), w), x), u))| {
-        block_finish::<FR>(blocks[blk], (f, t, v, w, x, u), (im, ii), cin, sh, dt, kick, next_bx)
-    };
+    let finish = |(blk, st)| block_finish::<FR>(blocks[blk], st, (im, ii), cin, sh, dt, kick, next_bx);
     let opened: Vec<(Real, bool)> = match team {
         Some(team) => team.map(chunks, finish),
         None => chunks.into_iter().map(finish).collect(),
