@@ -793,7 +793,9 @@ fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
                 // Cleared by a bit mask, not a branch: about a third of the
                 // pairs are open, in no pattern a predictor can learn.
                 let u = at_mut(hist, o);
-                let keep = if touching { u64::MAX } else { 0 };
+                // Opaque to the optimiser, which would otherwise turn the
+                // mask back into the branch (seen in the disassembly).
+                let keep = std::hint::black_box((touching as u64).wrapping_neg());
                 let open = Vector::new(mask(u.x, !keep), mask(u.y, !keep), mask(u.z, !keep));
                 if OBS {
                     // + 0.0 for a touching pair: lost >= 0, so exact.
