@@ -1208,7 +1208,8 @@ fn ends_first<T>(items: Vec<T>) -> Vec<T> {
 /// `block_finish`), each phase on the team when one is given. On observation
 /// steps (`OBS`, always serial) also the pair sums. With `next_bx`, a clean
 /// step (no overlap beyond the threshold) also opens the next step and
-/// returns its drift result. Returns the largest overlap excess too.
+/// returns its drift result. Returns the largest overlap excess too. With
+/// `kick` false, forces only (the state stays where it is).
 #[allow(clippy::too_many_arguments)]
 fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     team: Option<&Team>,
