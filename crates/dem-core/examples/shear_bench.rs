@@ -99,6 +99,11 @@ fn main() {
         sim.neighbor_list().blocks.len() - 1,
         sim.neighbor_list().cross.len()
     );
+    // Pairs per force block (the work each block is, for load balance).
+    let nl = sim.neighbor_list();
+    let per_block: Vec<String> =
+        nl.blocks.windows(2).map(|b| (nl.row_start[b[1]] - nl.row_start[b[0]]).to_string()).collect();
+    println!("block_pairs={}", per_block.join(","));
     println!(
         "stage_s: forces={:.3} neighbors={:.3} integrate={:.3} observe={:.3}",
         st.forces.as_secs_f64(),
@@ -122,29 +127,11 @@ fn main() {
     }
     // The bits of the final state: a change that claims to leave the
     // trajectory alone must leave this line alone.
-    println!("state_hash={:016x}", state_hash(&sim));
+    println!("state_hash={:016x}", sim.state_hash());
     println!(
         "particle_steps_per_s={:.0}",
         c.n as f64 * steps as f64 / wall
     );
-}
-
-/// FNV-1a over the bits of positions, velocities, spins and contact histories.
-fn state_hash(sim: &Simulation) -> u64 {
-    let p = sim.particles();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |a: f64| {
-        for b in a.to_bits().to_le_bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
-    for v in p.x.iter().chain(&p.v).chain(&p.w) {
-        v.to_array().into_iter().for_each(&mut eat);
-    }
-    for (_, _, u) in sim.neighbor_list().contact_histories() {
-        u.to_array().into_iter().for_each(&mut eat);
-    }
-    h
 }
 
 /// Resident set size from /proc (Linux); None elsewhere.

@@ -659,6 +659,32 @@ impl Simulation {
         out
     }
 
+    /// FNV-1a hash of the bits of every position, velocity and spin (particle
+    /// by particle) and of every nonzero tangential history: two runs are
+    /// bitwise the same exactly when their hashes agree (up to collisions),
+    /// which is how the tests and `shear_bench` compare thread counts, kernel
+    /// builds and checkpoint restarts.
+    pub fn state_hash(&self) -> u64 {
+        let p = &self.particles;
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |a: Vector| {
+            for x in a.to_array() {
+                for b in x.to_bits().to_le_bytes() {
+                    h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+        };
+        for i in 0..p.len() {
+            eat(p.x[i]);
+            eat(p.v[i]);
+            eat(p.w[i]);
+        }
+        for (_, _, u) in self.nlist.contact_histories() {
+            eat(u);
+        }
+        h
+    }
+
     /// Total linear momentum in the lab frame, for conservation checks.
     pub fn momentum(&self) -> Vector {
         let p = &self.particles;
@@ -756,10 +782,11 @@ thread_local! {
 /// pair of scratch instead of 40 keeps large systems out of memory bandwidth.
 type Touch = u32;
 
-/// First sweep over pairs `k0..k0 + hist.len()` (or `count` pairs when
-/// frictionless): distances only, touching pairs compacted into `out`
-/// without a data-dependent branch, histories of open pairs cleared.
-/// Returns the spring energy lost by contacts that opened (Hooke only).
+/// First sweep over the pairs `pi`, `pj` (a block's rows): distances only,
+/// the indices of touching pairs compacted into `out` without a
+/// data-dependent branch, histories of open pairs cleared. Returns their
+/// number and, with `OBS`, the spring energy lost by contacts that opened
+/// (Hooke only).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
@@ -1012,7 +1039,7 @@ macro_rules! run_block {
 /// `-f`, the torque `-q` (q = c (r_j - delta/2), as the scatter forms it).
 /// Open pairs hold zeros.
 #[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Share {
+struct Share {
     f: Vector,
     q: Vector,
 }
@@ -1133,7 +1160,6 @@ fn block_finish<const FR: bool>(
     kick: bool,
     next_bx: Option<&ShearBox>,
 ) -> (Real, bool) {
-    let half = 0.5 * dt;
     let (s0, s1) = (cross_in_start[p0] as usize, cross_in_start[p0 + f.len()] as usize);
     if s0 < s1 {
         for o in 0..f.len() {
@@ -1158,32 +1184,51 @@ fn block_finish<const FR: bool>(
         return (0.0, false);
     }
     let (im, ii) = (&im[p0..p0 + f.len()], &ii[p0..p0 + f.len()]);
-    // Zipped loops (no bounds checks); the same operations per particle as
-    // `final_integrate` + `initial_integrate` would do in two passes.
-    if FR {
-        let twice = next_bx.is_some();
-        for ((w, t), &ii) in w.iter_mut().zip(t.iter()).zip(ii) {
+    // The opening kick follows the closing one in the same pass.
+    kick_drift(FR, next_bx.is_some(), (x, v, u, w), (f, t, im, ii), dt, next_bx)
+}
+
+/// For each particle of a chunk: a half kick (v += f dt / 2m and, with
+/// friction, w += t dt / 2I), a second one if `twice`, then with `bx` the
+/// drift (`drift_one`). Returns (max |u|^2, non-finite seen) of the drift,
+/// (0, false) without one. Zipped loops, so no bounds checks.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn kick_drift(
+    friction: bool,
+    twice: bool,
+    (x, v, u, w): (&mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector]),
+    (f, t, im, ii): (&[Vector], &[Vector], &[Real], &[Real]),
+    dt: Real,
+    bx: Option<&ShearBox>,
+) -> (Real, bool) {
+    let half = 0.5 * dt;
+    if friction {
+        for ((w, t), &ii) in w.iter_mut().zip(t).zip(ii) {
             *w += *t * (half * ii);
             if twice {
                 *w += *t * (half * ii);
             }
         }
     }
+    let Some(bx) = bx else {
+        for ((v, f), &im) in v.iter_mut().zip(f).zip(im) {
+            *v += *f * (half * im);
+            if twice {
+                *v += *f * (half * im);
+            }
+        }
+        return (0.0, false);
+    };
     let mut m2: Real = 0.0;
-    match next_bx {
-        Some(bx) => {
-            for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f.iter()).zip(im) {
-                *v += *f * (half * im);
-                *v += *f * (half * im);
-                let d2 = drift_one(x, v, u, bx, dt);
-                m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
-            }
+    for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f).zip(im) {
+        *v += *f * (half * im);
+        if twice {
+            *v += *f * (half * im);
         }
-        None => {
-            for ((v, f), &im) in v.iter_mut().zip(f.iter()).zip(im) {
-                *v += *f * (half * im);
-            }
-        }
+        // NaN-propagating max: a non-finite x or v makes u non-finite.
+        let d2 = drift_one(x, v, u, bx, dt);
+        m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
     }
     (m2, m2.is_nan() || m2.is_infinite())
 }
@@ -1235,8 +1280,8 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     let max_ov = {
         let b = Bodies { x: &p.x, v: &p.v, w: &p.w, radius: &p.radius, mass: &p.mass };
         let (pi, pj, cross, cs) = (&nl.pi, &nl.pj, &nl.cross, &nl.cross_start);
-        let hists = if FR { split_by(&mut nl.history[..], &kb) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
-        let torques = if FR { split_by(&mut p.torque[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
+        let hists = split_by_or_empty(FR, &mut nl.history[..], &kb);
+        let torques = split_by_or_empty(FR, &mut p.torque[..], blocks);
         let tasks = ends_first(
             split_by(&mut p.f[..], blocks)
                 .into_iter()
@@ -1269,8 +1314,8 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     let cin = (&nl.cross_in[..], &nl.cross_in_start[..]);
     let sh: &[Share] = shares;
     let dt = mat.dt;
-    let torques = if FR { split_by(&mut p.torque[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
-    let spins = if FR { split_by(&mut p.w[..], blocks) } else { (1..kb.len()).map(|_| &mut [][..]).collect() };
+    let torques = split_by_or_empty(FR, &mut p.torque[..], blocks);
+    let spins = split_by_or_empty(FR, &mut p.w[..], blocks);
     let chunks = ends_first(
         split_by(&mut p.f[..], blocks)
             .into_iter()
@@ -1315,57 +1360,41 @@ fn drift_one(x: &mut Vector, v: &mut Vector, u: &mut Vector, bx: &ShearBox, dt: 
 /// drift since the last rebuild, any non-finite value seen). Only a `run`
 /// call's first step needs it: later steps open in `block_finish`.
 fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, team: Option<&Team>) -> (Real, bool) {
-    let half = 0.5 * dt;
-    // One chunk of particles; every array is sliced to the chunk and zipped,
-    // so the loop carries no bounds checks. The spin update runs as its own
-    // loop and only with friction.
-    let kernel = |x: &mut [Vector], v: &mut [Vector], u: &mut [Vector], f: &[Vector], im: &[Real]| -> (Real, bool) {
-        let mut m2: Real = 0.0;
-        for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f).zip(im) {
-            *v += *f * (half * im);
-            // NaN-propagating max: a non-finite x or v makes u non-finite.
-            let d2 = drift_one(x, v, u, bx, dt);
-            m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
-        }
-        (m2, m2.is_nan() || m2.is_infinite())
+    let (x, v, u, w) = (&mut p.x[..], &mut p.v[..], &mut p.drift[..], &mut p.w[..]);
+    let (f, im, torque, ii) = (&p.f[..], &p.inv_mass[..], &p.torque[..], &p.inv_inertia[..]);
+    let Some(team) = team else {
+        return kick_drift(friction, false, (x, v, u, w), (f, torque, im, ii), dt, Some(bx));
     };
-    let spin = |w: &mut [Vector], t: &[Vector], ii: &[Real]| {
-        for ((w, t), &ii) in w.iter_mut().zip(t).zip(ii) {
-            *w += *t * (half * ii);
-        }
-    };
-    let (x, v, u, w) = (&mut p.x, &mut p.v, &mut p.drift, &mut p.w);
-    let (f, im, torque, ii) = (&p.f, &p.inv_mass, &p.torque, &p.inv_inertia);
-    if let Some(team) = team {
-        // One phase: spins and translation of a chunk together.
-        let b = chunk_bounds(x.len(), PARTICLE_CHUNK);
-        let chunks: Vec<_> = split_by(x, &b)
-            .into_iter()
-            .zip(split_by(v, &b))
-            .zip(split_by(u, &b))
-            .zip(split_by_ref(f, &b))
-            .zip(split_by_ref(im, &b))
-            .zip(split_by(w, &b))
-            .zip(split_by_ref(torque, &b))
-            .zip(split_by_ref(ii, &b))
-            .collect();
-        team.map(chunks, |(((((((x, v), u), f), im), w), t), ii)| {
-            if friction {
-                spin(w, t, ii);
-            }
-            kernel(x, v, u, f, im)
-        })
+    // One phase: spins and translation of a chunk together.
+    let b = chunk_bounds(x.len(), PARTICLE_CHUNK);
+    let chunks: Vec<_> = split_by(x, &b)
         .into_iter()
-        .fold((0.0, false), merge_drift)
-    } else {
-        if friction {
-            spin(w, torque, ii);
-        }
-        kernel(x, v, u, f, im)
-    }
+        .zip(split_by(v, &b))
+        .zip(split_by(u, &b))
+        .zip(split_by(w, &b))
+        .zip(split_by_ref(f, &b))
+        .zip(split_by_ref(torque, &b))
+        .zip(split_by_ref(im, &b))
+        .zip(split_by_ref(ii, &b))
+        .collect();
+    team.map(chunks, |(((((((x, v), u), w), f), t), im), ii)| {
+        kick_drift(friction, false, (x, v, u, w), (f, t, im, ii), dt, Some(bx))
+    })
+    .into_iter()
+    .fold((0.0, false), merge_drift)
 }
 
 /// `s` cut at `bounds`, shared.
 fn split_by_ref<'a, T>(s: &'a [T], bounds: &[usize]) -> Vec<&'a [T]> {
     bounds.windows(2).map(|w| &s[w[0]..w[1]]).collect()
+}
+
+/// `split_by` when `on`, else one empty slice a part (arrays a frictionless
+/// pass never touches).
+fn split_by_or_empty<'a, T>(on: bool, s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    if on {
+        split_by(s, bounds)
+    } else {
+        (1..bounds.len()).map(|_| &mut [][..]).collect()
+    }
 }

@@ -48,22 +48,3 @@ pub fn angular_momentum(sim: &Simulation) -> Vector {
     })
 }
 
-/// Bitwise fingerprint of the dynamic state.
-pub fn state_hash(sim: &Simulation) -> u64 {
-    let p = sim.particles();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |x: f64| {
-        for b in x.to_bits().to_le_bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100_0000_01b3);
-        }
-    };
-    for i in 0..p.len() {
-        for a in [p.x[i], p.v[i], p.w[i]] {
-            eat(a.x);
-            eat(a.y);
-            eat(a.z);
-        }
-    }
-    h
-}

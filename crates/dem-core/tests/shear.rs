@@ -193,7 +193,7 @@ fn thread_count_does_not_change_the_trajectory() {
         assert!(nl.blocks.len() > 2 && nl.cross.len() > 100, "blocks {:?}, {} cross pairs", nl.blocks, nl.cross.len());
         sim.run(1500).unwrap();
         (
-            state_hash(&sim),
+            sim.state_hash(),
             sim.samples()
                 .iter()
                 .map(|s| s.p.to_bits())
@@ -229,7 +229,7 @@ fn kernel_build_does_not_change_the_trajectory() {
             let mut sim = Simulation::new(cfg.clone()).unwrap();
             sim.set_kernel(k).unwrap();
             sim.run(800).unwrap();
-            (state_hash(&sim), sim.samples().iter().map(|s| s.p.to_bits()).collect::<Vec<_>>())
+            (sim.state_hash(), sim.samples().iter().map(|s| s.p.to_bits()).collect::<Vec<_>>())
         };
         let portable = run(Kernel::Portable);
         if Kernel::Avx2.available() {
@@ -255,7 +255,7 @@ fn run_call_boundaries_do_not_change_the_trajectory() {
             pieces.run(chunk).unwrap();
         }
         assert_eq!(pieces.step_count(), 300);
-        assert_eq!(state_hash(&whole), state_hash(&pieces), "{threads} threads");
+        assert_eq!(whole.state_hash(), pieces.state_hash(), "{threads} threads");
         let bits = |s: &Simulation| s.samples().iter().map(|x| (x.p.to_bits(), x.tau.to_bits())).collect::<Vec<_>>();
         assert_eq!(bits(&whole), bits(&pieces));
     }
@@ -272,10 +272,10 @@ fn a_seed_fixes_the_run() {
     let mut b = Simulation::new(c.clone()).unwrap();
     a.run(500).unwrap();
     b.run(500).unwrap();
-    assert_eq!(state_hash(&a), state_hash(&b));
+    assert_eq!(a.state_hash(), b.state_hash());
     let mut other = Simulation::new(SimConfig { seed: 100, ..c }).unwrap();
     other.run(500).unwrap();
-    assert_ne!(state_hash(&a), state_hash(&other));
+    assert_ne!(a.state_hash(), other.state_hash());
 }
 
 #[test]
@@ -298,8 +298,8 @@ fn restart_continues_bitwise_identically() {
         let mut b = Simulation::from_checkpoint_bytes(&bytes).unwrap();
         b.run(2000).unwrap();
         assert_eq!(
-            state_hash(&a),
-            state_hash(&b),
+            a.state_hash(),
+            b.state_hash(),
             "{contact:?}: restarted run diverged"
         );
         assert_eq!(a.samples(), b.samples());
@@ -328,7 +328,7 @@ fn checkpoint_file_round_trip_and_refusals() {
     let path = dir.join("state.jrck");
     a.save_checkpoint(&path).unwrap();
     let b = Simulation::load_checkpoint(&path).unwrap();
-    assert_eq!(state_hash(&a), state_hash(&b));
+    assert_eq!(a.state_hash(), b.state_hash());
 
     let good = std::fs::read(&path).unwrap();
     let refused = |bytes: &[u8]| {
