@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jamrheo import model
-from jamrheo.collapse import (CollapseError, collapse_quality, eta_collapse_rms, eta_star, eta_star_model,
+from jamrheo.analysis import model
+from jamrheo.analysis.collapse import (CollapseError, collapse_quality, eta_collapse_rms, eta_star, eta_star_model,
                               fit_collapse, scaled)
-from jamrheo.model import ModelParams
-from jamrheo.table import StateTable
+from jamrheo.analysis.model import ModelParams
+from jamrheo.analysis.table import StateTable
 from jamrheo.testing import synthetic_table
 
 RATES = np.logspace(-6, 0, 10)
@@ -85,7 +85,7 @@ def test_eta_star_and_tensor_reduce_to_simple_shear() -> None:
             assert p == pytest.approx(model.pressure(phi, rate, params=P))
             assert tau == pytest.approx(model.shear_stress(phi, rate, params=P)) and tau > 0
             rows.append({"phi": phi, "rate": rate, "mu": 0.5, "p": p, "tau": tau})
-    from jamrheo.table import from_records
+    from jamrheo.analysis.table import from_records
 
     t = from_records(rows)
     I, es = eta_star(t, P)

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jamrheo.fitting import FitError, fit, fit_pressure, fit_stress_ratio
-from jamrheo.model import ModelParams
+from jamrheo.analysis.fitting import FitError, fit, fit_pressure, fit_stress_ratio
+from jamrheo.analysis.model import ModelParams
 from jamrheo.testing import DEFAULT_OFFSETS, synthetic_table
 
 KEYS = ("phi_c", "alpha_qs", "alpha_int", "alpha_inert", "eta_s", "I0", "alpha_1", "beta_1",

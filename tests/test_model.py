@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jamrheo import model
-from jamrheo.model import ModelDomainError, ModelParams
+from jamrheo.analysis import model
+from jamrheo.analysis.model import ModelDomainError, ModelParams
 from jamrheo.testing import model_params, state_points
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jamrheo import phic
-from jamrheo.model import ModelParams
+from jamrheo.analysis import phic
+from jamrheo.analysis.model import ModelParams
 from jamrheo.testing import DEFAULT_OFFSETS, synthetic_table
 
 PAPER = ModelParams.paper(0.5)

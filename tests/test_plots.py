@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from jamrheo import plots
-from jamrheo.model import ModelParams
+from jamrheo.analysis import plots
+from jamrheo.analysis.model import ModelParams
 from jamrheo.testing import synthetic_table
 
 SMALL = dict(phis=0.587 + np.array([-0.03, -0.008, 0.008, 0.03]), rates=np.logspace(-6, 0, 5))

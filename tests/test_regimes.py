@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jamrheo import model
-from jamrheo.model import ModelParams
-from jamrheo.regimes import UNDETERMINED, classify_slope, local_slopes, log_derivative, thresholds
-from jamrheo.table import StateTable
+from jamrheo.analysis import model
+from jamrheo.analysis.model import ModelParams
+from jamrheo.analysis.regimes import UNDETERMINED, classify_slope, local_slopes, log_derivative, thresholds
+from jamrheo.analysis.table import StateTable
 from jamrheo.testing import synthetic_table
 
 

@@ -7,7 +7,8 @@ import math
 import pytest
 
 import jamrheo
-from jamrheo import sweep, table
+from jamrheo import sweep
+from jamrheo.analysis import table
 
 FAST = {"n": 200, "max_strain": 1.0, "min_strain": 0.5, "rel_err": 0.5}
 

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from jamrheo.table import StateTable, TableError, from_records, load_csv, save_csv
+from jamrheo.analysis.table import StateTable, TableError, from_records, load_csv, save_csv
 from jamrheo.testing import synthetic_table
 
 

@@ -3,8 +3,10 @@
 The engine (``dem-core``, Rust) runs soft frictional spheres in a Lees-Edwards
 box as in Chialvo, Sun & Sundaresan, PRE 85, 021305 (2012); this package wraps
 it (:class:`Simulation`), drives one state point to a measured steady state
-(:func:`shear`) and analyses the results (``stats``, ``homogeneity``, ``model``,
-``fitting``, ...).
+(:func:`shear`; ``config``, ``run``, ``stats``, ``homogeneity``), runs grids of them
+into a CSV (``sweep``) and analyses such tables (:mod:`jamrheo.analysis`: ``table``,
+``model``, ``fitting``, ``phic``, ``regimes``, ``collapse``, ``plots``). The two halves
+meet only at the results table. The command line is :mod:`jamrheo.cli`.
 
 Exceptions (all raised by the engine are a :class:`JamrheoError`)::
 

@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
-from . import model
+from .analysis import model
 from ._json import json_safe
-from .table import StateTable, TableError, load_csv
+from .analysis.table import StateTable, TableError, load_csv
 
 __all__ = ["register"]
 
@@ -29,9 +29,9 @@ class _CliError(Exception):
 
 def _run(name: str, body: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
     def func(args: argparse.Namespace) -> int:
-        from .collapse import CollapseError
-        from .fitting import FitError
-        from .phic import PhicError
+        from .analysis.collapse import CollapseError
+        from .analysis.fitting import FitError
+        from .analysis.phic import PhicError
 
         try:
             return body(args)
@@ -84,7 +84,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 # -- fit --------------------------------------------------------------------------------
 def _cmd_fit(args: argparse.Namespace) -> int:
-    from .fitting import fit
+    from .analysis.fitting import fit
 
     t = _table(args.data)
     if args.mu is not None:
@@ -105,7 +105,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
 # -- regimes ----------------------------------------------------------------------------
 def _cmd_regimes(args: argparse.Namespace) -> int:
-    from .regimes import local_slopes
+    from .analysis.regimes import local_slopes
 
     t = _table(args.data)
     m_star = model.ModelParams.paper(0.5, args.contact).m_star
@@ -124,12 +124,12 @@ def _cmd_regimes(args: argparse.Namespace) -> int:
 
 # -- plot -------------------------------------------------------------------------------
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import plot_all
+    from .analysis.plots import plot_all
 
     t = _table(args.data)
     params = None
     if args.fit:
-        from .fitting import fit
+        from .analysis.fitting import fit
 
         params = fit(t.for_mu(None), contact=args.contact).model_params()
     for p in plot_all(t, args.out, params):
@@ -139,7 +139,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 # -- phic -------------------------------------------------------------------------------
 def _cmd_phic(args: argparse.Namespace) -> int:
-    from .phic import compare
+    from .analysis.phic import compare
 
     t = _table(args.data)
     if args.mu is not None:

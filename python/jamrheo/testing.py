@@ -18,9 +18,9 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import model
-from .model import ModelParams
-from .table import StateTable
+from .analysis import model
+from .analysis.model import ModelParams
+from .analysis.table import StateTable
 
 __all__ = [
     "DEFAULT_OFFSETS",

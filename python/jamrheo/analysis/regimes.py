@@ -8,14 +8,14 @@ relative errors ``p_err / p`` (independent points), otherwise it is NaN.
 
 Classification thresholds.  With the paper's w = +-1 blends the model's local slope is the
 contribution-weighted mean of the asymptotic slopes 0, m* and 2 (see
-``jamrheo.model.local_slope``); two contributions are equal exactly at the midpoints
+``jamrheo.analysis.model.local_slope``); two contributions are equal exactly at the midpoints
 ``m*/2`` and ``(m* + 2)/2``.  So we class
 
 * ``m <  m*/2``              quasi-static  (0.25 for Hookean m* = 1/2),
 * ``m*/2 <= m < (m*+2)/2``   intermediate,
 * ``m >= (m* + 2)/2``        inertial      (1.25 for Hookean),
 
-which for model data agrees with "which contribution dominates" (``jamrheo.model.regime``).
+which for model data agrees with "which contribution dominates" (``jamrheo.analysis.model.regime``).
 Pass ``m_star=0.75`` for Hertzian data.
 """
 from __future__ import annotations

@@ -378,7 +378,7 @@ def regime(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
     dominates: "inertial" if ``p_Inert < p_Int`` else "intermediate".  phi = phi_c is
     "intermediate".  For the w = +-1 blends this is the same as classifying the local
     slope (``local_slope``) by the midpoints m*/2 and (m* + 2)/2, which is what
-    ``jamrheo.regimes`` does with data.
+    ``jamrheo.analysis.regimes`` does with data.
     """
     P = _params(mu, params, contact)
     p_qs, p_int, p_inert = contributions(phi, rate, params=P)

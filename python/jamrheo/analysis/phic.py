@@ -17,7 +17,7 @@
     isochores; the error combines the slope errors (propagated from ``p_err``) with
     ``bracket / sqrt(12)`` for the unknown shape of m(phi) inside the bracket.  Several
     crossings (noise) give their median, with half their spread added in quadrature.
-(c) ``joint_fit``: phi_c from the model fit of ``jamrheo.fitting.fit_pressure``.
+(c) ``joint_fit``: phi_c from the model fit of ``jamrheo.analysis.fitting.fit_pressure``.
 """
 from __future__ import annotations
 
@@ -167,7 +167,7 @@ def separatrix(table: StateTable, *, m_star: float = 0.5, n_rates: int = 2) -> P
 
 
 def joint_fit(table: StateTable, **kwargs: object) -> PhicEstimate:
-    """(c) phi_c of the joint pressure-model fit (``jamrheo.fitting.fit_pressure``)."""
+    """(c) phi_c of the joint pressure-model fit (``jamrheo.analysis.fitting.fit_pressure``)."""
     try:
         r = fit_pressure(table, **kwargs)  # type: ignore[arg-type]
     except FitError as exc:
