@@ -101,8 +101,11 @@ fn main() {
     );
     // Pairs per force block (the work each block is, for load balance).
     let nl = sim.neighbor_list();
-    let per_block: Vec<String> =
-        nl.blocks.windows(2).map(|b| (nl.row_start[b[1]] - nl.row_start[b[0]]).to_string()).collect();
+    let per_block: Vec<String> = nl
+        .blocks
+        .windows(2)
+        .map(|b| (nl.row_start[b[1]] - nl.row_start[b[0]]).to_string())
+        .collect();
     println!("block_pairs={}", per_block.join(","));
     println!(
         "stage_s: forces={:.3} neighbors={:.3} integrate={:.3} observe={:.3}",

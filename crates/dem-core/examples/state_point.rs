@@ -31,17 +31,24 @@ fn main() {
             "--strain" => strain = num(v),
             "--discard" => discard = num(v),
             "--blocks" => blocks = num(v) as usize,
-            "--contact" => c.contact = ContactModel::from_name(v).unwrap_or_else(|e| die(&e.to_string())),
+            "--contact" => {
+                c.contact = ContactModel::from_name(v).unwrap_or_else(|e| die(&e.to_string()))
+            }
             o => die(&format!("unknown option {o}")),
         }
     }
     let mut sim = Simulation::new(c.clone()).unwrap_or_else(|e| die(&e.to_string()));
     let t0 = Instant::now();
-    let warm = sim.steps_for_strain(discard).unwrap_or_else(|e| die(&e.to_string()));
-    let total = sim.steps_for_strain(strain).unwrap_or_else(|e| die(&e.to_string()));
+    let warm = sim
+        .steps_for_strain(discard)
+        .unwrap_or_else(|e| die(&e.to_string()));
+    let total = sim
+        .steps_for_strain(strain)
+        .unwrap_or_else(|e| die(&e.to_string()));
     sim.run(warm).unwrap_or_else(|e| die(&e.to_string()));
     sim.take_samples();
-    sim.run(total.saturating_sub(warm)).unwrap_or_else(|e| die(&e.to_string()));
+    sim.run(total.saturating_sub(warm))
+        .unwrap_or_else(|e| die(&e.to_string()));
     let wall = t0.elapsed().as_secs_f64();
     let s = sim.samples();
     let stat = |f: &dyn Fn(&dem_core::Sample) -> f64| {
@@ -50,9 +57,13 @@ fn main() {
         let mean = x.iter().sum::<f64>() / n;
         let std = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
         let b = x.len() / blocks;
-        let bm: Vec<f64> = (0..blocks).map(|k| x[k * b..(k + 1) * b].iter().sum::<f64>() / b as f64).collect();
+        let bm: Vec<f64> = (0..blocks)
+            .map(|k| x[k * b..(k + 1) * b].iter().sum::<f64>() / b as f64)
+            .collect();
         let bmean = bm.iter().sum::<f64>() / blocks as f64;
-        let se = (bm.iter().map(|v| (v - bmean).powi(2)).sum::<f64>() / (blocks * (blocks - 1)) as f64).sqrt();
+        let se = (bm.iter().map(|v| (v - bmean).powi(2)).sum::<f64>()
+            / (blocks * (blocks - 1)) as f64)
+            .sqrt();
         format!("{{\"mean\": {mean:e}, \"se\": {se:e}, \"std\": {std:e}}}")
     };
     println!("{{");

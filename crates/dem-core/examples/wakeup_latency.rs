@@ -12,7 +12,10 @@ fn spin_us(us: f64) {
 }
 
 fn main() {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("pool");
     pool.install(|| {
         for gap in [0.0, 5.0, 20.0, 100.0] {
             let reps = 3000;
@@ -25,7 +28,10 @@ fn main() {
                 });
                 total += t.elapsed().as_secs_f64();
             }
-            println!("idle gap {gap:>5} us before the region: empty 2-thread broadcast {:.2} us", total / reps as f64 * 1e6);
+            println!(
+                "idle gap {gap:>5} us before the region: empty 2-thread broadcast {:.2} us",
+                total / reps as f64 * 1e6
+            );
         }
     });
 }

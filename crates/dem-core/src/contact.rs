@@ -366,7 +366,11 @@ impl PairForce4 {
     #[inline(always)]
     pub fn lane(&self, l: usize) -> (PairForce, PairExtra) {
         (
-            PairForce { f: self.f.lane(l), c: self.c.lane(l), half_delta: self.half_delta.0[l] },
+            PairForce {
+                f: self.f.lane(l),
+                c: self.c.lane(l),
+                half_delta: self.half_delta.0[l],
+            },
             PairExtra {
                 delta: self.delta.0[l],
                 dashpot_power: self.dashpot_power.0[l],
@@ -451,9 +455,15 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
             ok.select_v(g, V4::default())
         };
         let inc = vt.scale(dt);
-        let loss = F4::splat(0.5) * kt * f * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(zero);
+        let loss = F4::splat(0.5)
+            * kt
+            * f
+            * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(zero);
         out.slip_loss = slide.select(loss, zero);
-        out.dashpot_power = slide.select(out.dashpot_power, out.dashpot_power + f * gt * meff * vt.length_squared());
+        out.dashpot_power = slide.select(
+            out.dashpot_power,
+            out.dashpot_power + f * gt * meff * vt.length_squared(),
+        );
         let ft = slide.select_v(ftc, ft);
         *hist = slide.select_v(unew, u);
         out.f = out.f + ft;
@@ -502,19 +512,33 @@ mod lane_tests {
                                 ..SimConfig::default()
                             };
                             let mat = Material::from_config(&cfg).unwrap();
-                            let mono = Mono { meff: 0.25 * std::f64::consts::PI / 6.0 * 2.0, reff: 0.25, r: 0.5, m: std::f64::consts::PI / 6.0 };
+                            let mono = Mono {
+                                meff: 0.25 * std::f64::consts::PI / 6.0 * 2.0,
+                                reff: 0.25,
+                                r: 0.5,
+                                m: std::f64::consts::PI / 6.0,
+                            };
                             for _ in 0..200 {
-                                let mut bi = [Body { x: Vector::ZERO, v: Vector::ZERO, w: Vector::ZERO, r: 0.0, m: 0.0 }; LANES];
+                                let mut bi = [Body {
+                                    x: Vector::ZERO,
+                                    v: Vector::ZERO,
+                                    w: Vector::ZERO,
+                                    r: 0.0,
+                                    m: 0.0,
+                                }; LANES];
                                 let mut bj = bi;
                                 let mut hist = [Vector::ZERO; LANES];
                                 for l in 0..LANES {
                                     bi[l] = random_body(&mut g, (!poly).then_some(&mono));
                                     bj[l] = random_body(&mut g, (!poly).then_some(&mono));
                                     // Place j touching i with an overlap up to 5 % of the pair size.
-                                    let dir = Vector::new(g.normal(), g.normal(), g.normal()).normalize();
+                                    let dir =
+                                        Vector::new(g.normal(), g.normal(), g.normal()).normalize();
                                     let ov = 0.05 * g.uniform() * (bi[l].r + bj[l].r);
                                     bj[l].x = bi[l].x - dir * (bi[l].r + bj[l].r - ov);
-                                    hist[l] = Vector::new(g.normal(), g.normal(), g.normal()) * 0.02 * g.uniform();
+                                    hist[l] = Vector::new(g.normal(), g.normal(), g.normal())
+                                        * 0.02
+                                        * g.uniform();
                                 }
                                 let pack = |b: &[Body; LANES]| Body4 {
                                     x: V4::from_lanes(std::array::from_fn(|l| b[l].x)),
@@ -530,22 +554,53 @@ mod lane_tests {
                                 let fr = mu > 0.0;
                                 macro_rules! both {
                                     ($s:ty, $mo:literal) => {{
-                                        if fr { both!($s, $mo, true) } else { both!($s, $mo, false) }
+                                        if fr {
+                                            both!($s, $mo, true)
+                                        } else {
+                                            both!($s, $mo, false)
+                                        }
                                     }};
                                     ($s:ty, $mo:literal, $fr:literal) => {{
-                                        let out = pair_force4::<$s, $fr, $mo>(&mat, &mono, &pack(&bi), &pack(&bj), d4, dvx, d4.length_squared(), &mut h4);
+                                        let out = pair_force4::<$s, $fr, $mo>(
+                                            &mat,
+                                            &mono,
+                                            &pack(&bi),
+                                            &pack(&bj),
+                                            d4,
+                                            dvx,
+                                            d4.length_squared(),
+                                            &mut h4,
+                                        );
                                         for l in 0..LANES {
                                             let mut h = hist[l];
-                                            let (pf, ex) = pair_force::<$s, $fr, $mo>(&mat, &mono, &bi[l], &bj[l], d[l], dvx.0[l], d[l].length_squared(), &mut h);
+                                            let (pf, ex) = pair_force::<$s, $fr, $mo>(
+                                                &mat,
+                                                &mono,
+                                                &bi[l],
+                                                &bj[l],
+                                                d[l],
+                                                dvx.0[l],
+                                                d[l].length_squared(),
+                                                &mut h,
+                                            );
                                             let (pf4, ex4) = out.lane(l);
                                             let bits = |v: Vector| v.to_array().map(Real::to_bits);
                                             assert_eq!(bits(pf.f), bits(pf4.f));
                                             assert_eq!(bits(pf.c), bits(pf4.c));
                                             assert_eq!(bits(h), bits(h4.lane(l)));
-                                            assert_eq!(pf.half_delta.to_bits(), pf4.half_delta.to_bits());
+                                            assert_eq!(
+                                                pf.half_delta.to_bits(),
+                                                pf4.half_delta.to_bits()
+                                            );
                                             assert_eq!(ex.delta.to_bits(), ex4.delta.to_bits());
-                                            assert_eq!(ex.dashpot_power.to_bits(), ex4.dashpot_power.to_bits());
-                                            assert_eq!(ex.slip_loss.to_bits(), ex4.slip_loss.to_bits());
+                                            assert_eq!(
+                                                ex.dashpot_power.to_bits(),
+                                                ex4.dashpot_power.to_bits()
+                                            );
+                                            assert_eq!(
+                                                ex.slip_loss.to_bits(),
+                                                ex4.slip_loss.to_bits()
+                                            );
                                             checked[(ex.slip_loss > 0.0) as usize] += 1;
                                         }
                                     }};

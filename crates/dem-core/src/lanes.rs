@@ -109,7 +109,9 @@ impl M4 {
     /// `a` where the mask is set, else `b`, bit for bit.
     #[inline(always)]
     pub fn select(self, a: F4, b: F4) -> F4 {
-        lanes!(|l| Real::from_bits((a.0[l].to_bits() & self.0[l]) | (b.0[l].to_bits() & !self.0[l])))
+        lanes!(|l| Real::from_bits(
+            (a.0[l].to_bits() & self.0[l]) | (b.0[l].to_bits() & !self.0[l])
+        ))
     }
     #[inline(always)]
     pub fn select_v(self, a: V4, b: V4) -> V4 {
@@ -149,7 +151,11 @@ impl V4 {
     /// Vector times a per-lane scalar (glam's `v * s`).
     #[inline(always)]
     pub fn scale(self, s: F4) -> V4 {
-        V4 { x: self.x * s, y: self.y * s, z: self.z * s }
+        V4 {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
     }
     #[inline(always)]
     pub fn dot(self, o: V4) -> F4 {
@@ -173,7 +179,11 @@ impl Add for V4 {
     type Output = V4;
     #[inline(always)]
     fn add(self, o: V4) -> V4 {
-        V4 { x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
+        V4 {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
     }
 }
 
@@ -181,7 +191,11 @@ impl Sub for V4 {
     type Output = V4;
     #[inline(always)]
     fn sub(self, o: V4) -> V4 {
-        V4 { x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
+        V4 {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
     }
 }
 
@@ -189,7 +203,11 @@ impl Neg for V4 {
     type Output = V4;
     #[inline(always)]
     fn neg(self) -> V4 {
-        V4 { x: -self.x, y: -self.y, z: -self.z }
+        V4 {
+            x: -self.x,
+            y: -self.y,
+            z: -self.z,
+        }
     }
 }
 

@@ -71,7 +71,11 @@ impl ShearBox {
     #[inline(always)]
     pub fn separation4(&self, xi: V4, xj: V4) -> (V4, F4) {
         let mut d = xi - xj;
-        let (lx, ly, lz) = (F4::splat(self.l.x), F4::splat(self.l.y), F4::splat(self.l.z));
+        let (lx, ly, lz) = (
+            F4::splat(self.l.x),
+            F4::splat(self.l.y),
+            F4::splat(self.l.z),
+        );
         let hz = F4::splat(0.5 * self.l.z);
         let (off, jump) = (F4::splat(self.offset), F4::splat(self.jump()));
         let up = d.z.gt(hz);
@@ -167,14 +171,23 @@ mod tests {
         for t in 0..2000 {
             bx.offset = 7.0 * g.uniform();
             let pt = |g: &mut Rng, s: Real| {
-                Vector::new(s * 7.0 * (2.0 * g.uniform() - 1.0), s * 5.5 * (2.0 * g.uniform() - 1.0), 6.25 * g.uniform())
+                Vector::new(
+                    s * 7.0 * (2.0 * g.uniform() - 1.0),
+                    s * 5.5 * (2.0 * g.uniform() - 1.0),
+                    6.25 * g.uniform(),
+                )
             };
-            let xi: [Vector; LANES] = std::array::from_fn(|_| pt(&mut g, if t % 2 == 0 { 0.5 } else { 1.0 }));
-            let xj: [Vector; LANES] = std::array::from_fn(|_| pt(&mut g, if t % 2 == 0 { 0.5 } else { 1.0 }));
+            let xi: [Vector; LANES] =
+                std::array::from_fn(|_| pt(&mut g, if t % 2 == 0 { 0.5 } else { 1.0 }));
+            let xj: [Vector; LANES] =
+                std::array::from_fn(|_| pt(&mut g, if t % 2 == 0 { 0.5 } else { 1.0 }));
             let (d4, v4) = bx.separation4(V4::from_lanes(xi), V4::from_lanes(xj));
             for l in 0..LANES {
                 let (d, v) = bx.separation(xi[l], xj[l]);
-                assert_eq!(d.to_array().map(Real::to_bits), d4.lane(l).to_array().map(Real::to_bits));
+                assert_eq!(
+                    d.to_array().map(Real::to_bits),
+                    d4.lane(l).to_array().map(Real::to_bits)
+                );
                 assert_eq!(v.to_bits(), v4.0[l].to_bits());
             }
         }

@@ -220,7 +220,14 @@ impl NeighborList {
     /// `rebuild`, with the rows built by `team` when given (during a run the
     /// pool's workers belong to the team; see `parallel`). The list is the
     /// same either way.
-    pub fn rebuild_with(&mut self, p: &mut Particles, bx: &ShearBox, time: Real, friction: bool, team: Option<&Team>) {
+    pub fn rebuild_with(
+        &mut self,
+        p: &mut Particles,
+        bx: &ShearBox,
+        time: Real,
+        friction: bool,
+        team: Option<&Team>,
+    ) {
         let n = p.len();
         let reach = Self::reach(p, self.skin);
         let grid = CellGrid::build(p, bx, reach);

@@ -95,15 +95,24 @@ impl Team {
     /// members than cores would only take turns. Nothing else may run
     /// on the pool meanwhile; parallel work inside `body` goes through the team.
     pub fn with<R: Send>(pool: &rayon::ThreadPool, body: impl FnOnce(&Team) -> R + Send) -> R {
-        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let cores = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
         let size = pool.current_num_threads().min(cores).max(1);
         // JAMRHEO_FORKJOIN=1: rayon's own fork-join for the phases (same
         // results; for machines where polling threads hurt other jobs).
         if std::env::var_os("JAMRHEO_FORKJOIN").is_some() {
-            let team = Team { size: pool.current_num_threads(), forkjoin: true, ..Team::solo() };
+            let team = Team {
+                size: pool.current_num_threads(),
+                forkjoin: true,
+                ..Team::solo()
+            };
             return pool.install(|| body(&team));
         }
-        let team = Team { size, ..Team::solo() };
+        let team = Team {
+            size,
+            ..Team::solo()
+        };
         if size == 1 {
             return body(&team);
         }
@@ -217,7 +226,11 @@ impl Team {
             &|member| {
                 while let Some(c) = range.claim(member == 0) {
                     // Each slot is claimed exactly once: the locks never contend.
-                    let it = slots[c].lock().unwrap_or_else(|e| e.into_inner()).take().expect("claimed once");
+                    let it = slots[c]
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .take()
+                        .expect("claimed once");
                     *results[c].lock().unwrap_or_else(|e| e.into_inner()) = Some(f(it));
                     completed.fetch_add(1, SeqCst);
                 }
@@ -226,7 +239,11 @@ impl Team {
         );
         results
             .into_iter()
-            .map(|r| r.into_inner().unwrap_or_else(|e| e.into_inner()).expect("every chunk ran"))
+            .map(|r| {
+                r.into_inner()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .expect("every chunk ran")
+            })
             .collect()
     }
 }
@@ -249,7 +266,11 @@ impl Claims {
             if lo >= hi {
                 return None;
             }
-            let (next, item) = if front { ((lo + 1) << 32 | hi, lo) } else { (lo << 32 | (hi - 1), hi - 1) };
+            let (next, item) = if front {
+                ((lo + 1) << 32 | hi, lo)
+            } else {
+                (lo << 32 | (hi - 1), hi - 1)
+            };
             match self.0.compare_exchange_weak(cur, next, SeqCst, SeqCst) {
                 Ok(_) => return Some(item as usize),
                 Err(now) => cur = now,
@@ -284,8 +305,13 @@ mod tests {
     #[test]
     fn results_come_back_in_item_order_on_any_pool() {
         for threads in [1, 2, 3, 5] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let cores = std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1);
             Team::with(&pool, |team| {
                 assert_eq!(team.size(), threads.min(cores));
                 for round in 0..200u64 {
@@ -299,7 +325,14 @@ mod tests {
     #[test]
     fn claims_from_both_ends_hand_out_each_item_once() {
         let c = Claims::new(5);
-        let got = [c.claim(true), c.claim(false), c.claim(true), c.claim(false), c.claim(true), c.claim(false)];
+        let got = [
+            c.claim(true),
+            c.claim(false),
+            c.claim(true),
+            c.claim(false),
+            c.claim(true),
+            c.claim(false),
+        ];
         assert_eq!(got, [Some(0), Some(4), Some(1), Some(3), Some(2), None]);
         // Concurrently, from many threads.
         let c = Claims::new(100_000);
@@ -324,16 +357,25 @@ mod tests {
         assert_eq!(chunk_bounds(0, 256), vec![0]);
         let mut v: Vec<u32> = (0..600).collect();
         let parts = split_by(&mut v, &chunk_bounds(600, 256));
-        assert_eq!(parts.iter().map(|p| p.len()).collect::<Vec<_>>(), vec![256, 256, 88]);
+        assert_eq!(
+            parts.iter().map(|p| p.len()).collect::<Vec<_>>(),
+            vec![256, 256, 88]
+        );
         assert_eq!(parts[2][0], 512);
     }
 
     #[test]
     fn a_panicking_phase_reaches_the_caller_and_the_team_stops() {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         let r = std::panic::catch_unwind(AssertUnwindSafe(|| {
             Team::with(&pool, |team| {
-                team.map((0..4).collect(), |c: usize| if c == 3 { panic!("boom") } else { c })
+                team.map(
+                    (0..4).collect(),
+                    |c: usize| if c == 3 { panic!("boom") } else { c },
+                )
             })
         }));
         assert!(r.is_err());

@@ -70,7 +70,12 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
             *r = r0 * scale;
         }
         let last = s == stages;
-        relax(&mut p, &bx, if last { 1000 } else { 200 }, if last { 0.01 } else { 0.02 });
+        relax(
+            &mut p,
+            &bx,
+            if last { 1000 } else { 200 },
+            if last { 0.01 } else { 0.02 },
+        );
     }
     p.radius = full_radius;
     sort_by_cell(&mut p, &bx);
@@ -117,7 +122,7 @@ fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) {
         // Stalled above jamming: the packing cannot lose its overlaps.
         if it % 50 == 49 {
             if energy > 0.999 * prev_energy {
-                    break;
+                break;
             }
             prev_energy = energy;
         }

@@ -15,8 +15,8 @@
 
 use crate::config::{ContactModel, SimConfig};
 use crate::contact::{pair_force4, Body4, HertzShape, HookeShape, Material, Mono, Shape};
-use crate::lanes::{per_lane, F4, LANES, V4};
 use crate::error::{DemError, Result};
+use crate::lanes::{per_lane, F4, LANES, V4};
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
 use crate::neighbor::{NeighborList, PARTICLE_CHUNK};
@@ -104,7 +104,13 @@ impl std::fmt::Debug for Simulation {
 /// What a checkpoint restores besides particles and box: forces and torques
 /// of the last step, nonzero pair histories (i, j, u), the Lees-Edwards
 /// offset, and the samples.
-pub(crate) type Restored = (Vec<Vector>, Vec<Vector>, Vec<(u32, u32, Vector)>, Real, Vec<Sample>);
+pub(crate) type Restored = (
+    Vec<Vector>,
+    Vec<Vector>,
+    Vec<(u32, u32, Vector)>,
+    Real,
+    Vec<Sample>,
+);
 
 /// Cells per direction needed for an unambiguous Lees-Edwards minimum image and
 /// duplicate-free cell stencils.
@@ -120,7 +126,13 @@ impl Simulation {
         let prep_pool = rayon::ThreadPoolBuilder::new()
             .num_threads(config.threads)
             .build()
-            .map_err(|e| DemError::param("threads", config.threads, format!("cannot start thread pool: {e}")))?;
+            .map_err(|e| {
+                DemError::param(
+                    "threads",
+                    config.threads,
+                    format!("cannot start thread pool: {e}"),
+                )
+            })?;
         let (particles, bx) = prep_pool.install(|| prepare::random_packing(&config))?;
         drop(prep_pool);
         Self::assemble(config, material, particles, bx, 0, 0.0, 0.0, None)
@@ -282,8 +294,17 @@ impl Simulation {
                 sim.check_overlap(max_ov)?;
                 // Coincident centres give a NaN force that the overlap check
                 // cannot see; refuse such a state before anything runs.
-                if sim.particles.f.iter().chain(&sim.particles.torque).any(|f| !f.is_finite()) {
-                    return Err(DemError::Unstable { step: 0, cause: "non-finite initial force (coincident particles?)".into() });
+                if sim
+                    .particles
+                    .f
+                    .iter()
+                    .chain(&sim.particles.torque)
+                    .any(|f| !f.is_finite())
+                {
+                    return Err(DemError::Unstable {
+                        step: 0,
+                        cause: "non-finite initial force (coincident particles?)".into(),
+                    });
                 }
             }
         }
@@ -295,10 +316,19 @@ impl Simulation {
         let friction = self.config.frictional();
         match self.pool.take() {
             Some(pool) => {
-                pool.install(|| self.nlist.rebuild(&mut self.particles, &self.bx, self.time, friction));
+                pool.install(|| {
+                    self.nlist
+                        .rebuild(&mut self.particles, &self.bx, self.time, friction)
+                });
                 self.pool = Some(pool);
             }
-            None => self.nlist.rebuild_with(&mut self.particles, &self.bx, self.time, friction, Some(&Team::solo())),
+            None => self.nlist.rebuild_with(
+                &mut self.particles,
+                &self.bx,
+                self.time,
+                friction,
+                Some(&Team::solo()),
+            ),
         }
     }
 
@@ -348,7 +378,11 @@ impl Simulation {
     /// speed only, never the trajectory.
     pub fn set_kernel(&mut self, k: Kernel) -> Result<()> {
         if !k.available() {
-            return Err(DemError::param("kernel", format!("{k:?}"), "not supported by this CPU"));
+            return Err(DemError::param(
+                "kernel",
+                format!("{k:?}"),
+                "not supported by this CPU",
+            ));
         }
         self.kernel = k;
         Ok(())
@@ -424,7 +458,12 @@ impl Simulation {
     /// same order as two passes, so the same bits, with one pass (and, in
     /// parallel, one phase) fewer. Never across `run` calls, so the state
     /// between calls is always at a step's end.
-    fn one_step(&mut self, team: &Team, opened: Option<(Real, bool)>, open_next: bool) -> Result<Option<(Real, bool)>> {
+    fn one_step(
+        &mut self,
+        team: &Team,
+        opened: Option<(Real, bool)>,
+        open_next: bool,
+    ) -> Result<Option<(Real, bool)>> {
         let dt = self.material.dt;
         let observe = (self.step + 1).is_multiple_of(self.config.sample_interval);
         // The rebuild takes the team of any size (one thread means one);
@@ -454,7 +493,13 @@ impl Simulation {
             .nlist
             .needs_rebuild(max_drift2.sqrt(), self.bx.rate, self.reach, self.time + dt)
         {
-            self.nlist.rebuild_with(&mut self.particles, &self.bx, self.time + dt, friction, rebuild_team);
+            self.nlist.rebuild_with(
+                &mut self.particles,
+                &self.bx,
+                self.time + dt,
+                friction,
+                rebuild_team,
+            );
         }
         let t2 = Instant::now();
         self.timers.add(Stage::Neighbors, t2 - t1);
@@ -536,12 +581,20 @@ impl Simulation {
         next_bx: Option<&ShearBox>,
         kick: bool,
     ) -> (Real, Option<(Real, bool)>) {
-        let (m, p, b, nl, sh) = (&self.material, &mut self.particles, &self.bx, &mut self.nlist, &mut self.shares);
+        let (m, p, b, nl, sh) = (
+            &self.material,
+            &mut self.particles,
+            &self.bx,
+            &mut self.nlist,
+            &mut self.shares,
+        );
         let mono = self.mono.unwrap_or_default();
         let kernel = self.kernel;
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_blocks::<$s, $fr, $mo, OBS>(team, m, &mono, p, b, nl, sh, sums, next_bx, kick, kernel)
+                forces_blocks::<$s, $fr, $mo, OBS>(
+                    team, m, &mono, p, b, nl, sh, sums, next_bx, kick, kernel,
+                )
             };
         }
         with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
@@ -812,7 +865,11 @@ fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
         unsafe {
             let (i, j) = (at(pi, o) as usize, at(pj, o) as usize);
             let (d, _) = bx.separation(at(p.x, i), at(p.x, j));
-            let rs = if MO { 2.0 * mono.r } else { at(p.radius, i) + at(p.radius, j) };
+            let rs = if MO {
+                2.0 * mono.r
+            } else {
+                at(p.radius, i) + at(p.radius, j)
+            };
             let touching = d.length_squared() < rs * rs;
             *at_mut(out, m) = o as u32;
             m += touching as usize;
@@ -852,7 +909,6 @@ struct Bodies<'a> {
     mass: &'a [Real],
 }
 
-
 /// Forces of the touching pairs `touch` (indices into `pi`, `pj`, `hist`,
 /// ascending), `LANES` at a time through `pair_force4`; then
 /// `emit(k, i, j, &Emitted)` for each pair in `touch` order. Lanes are
@@ -874,7 +930,9 @@ fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
 where
     E: FnMut(usize, usize, usize, &Emitted),
 {
-    let Some(&last) = touch.last() else { return Real::NEG_INFINITY };
+    let Some(&last) = touch.last() else {
+        return Real::NEG_INFINITY;
+    };
     let thr = F4::splat(mat.max_overlap);
     // Padded lanes repeat the last pair, which leaves a maximum unchanged.
     let mut excess = F4::splat(Real::NEG_INFINITY);
@@ -885,7 +943,11 @@ where
     };
     let sc = |a: &[Real], i: &[usize; LANES], c: Real| -> F4 {
         // SAFETY: as above.
-        if MO { F4::splat(c) } else { F4(per_lane!(|l| unsafe { at(a, i[l]) })) }
+        if MO {
+            F4::splat(c)
+        } else {
+            F4(per_lane!(|l| unsafe { at(a, i[l]) }))
+        }
     };
     for batch in touch.chunks(LANES) {
         // Short last batch: pad with copies of the last pair, results dropped.
@@ -908,7 +970,10 @@ where
         // overlap excess, in the lanes rather than per pair in the scatter
         // (the same operations).
         let (qi, qj) = if FR {
-            (out.c.scale(bi.r - out.half_delta), out.c.scale(bj.r - out.half_delta))
+            (
+                out.c.scale(bi.r - out.half_delta),
+                out.c.scale(bj.r - out.half_delta),
+            )
         } else {
             (V4::default(), V4::default())
         };
@@ -1059,13 +1124,31 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     sums: &mut PairSums,
     scratch: &mut Vec<Touch>,
 ) -> Real {
-    let BlockIn { mat, mono, b, bx, p0, pi, pj, cross, k0 } = inp;
-    let BlockOut { f, torque, hist, shares } = out;
+    let BlockIn {
+        mat,
+        mono,
+        b,
+        bx,
+        p0,
+        pi,
+        pj,
+        cross,
+        k0,
+    } = inp;
+    let BlockOut {
+        f,
+        torque,
+        hist,
+        shares,
+    } = out;
     let p1 = p0 + f.len();
     // What the unchecked accesses below rely on (rows ascend in i).
     assert!(pi.len() == pj.len() && shares.len() == pi.len() && (!FR || hist.len() == pi.len()));
     assert!(!FR || torque.len() == f.len());
-    assert!(pi.first().is_none_or(|&i| i as usize >= p0) && pi.last().is_none_or(|&i| (i as usize) < p1));
+    assert!(
+        pi.first().is_none_or(|&i| i as usize >= p0)
+            && pi.last().is_none_or(|&i| (i as usize) < p1)
+    );
     f.fill(Vector::ZERO);
     if FR {
         torque.fill(Vector::ZERO);
@@ -1073,7 +1156,11 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     for &k in cross {
         shares[k as usize - k0] = Share::default();
     }
-    let kt_lost = if mat.model == ContactModel::Hooke { mat.kt } else { 0.0 };
+    let kt_lost = if mat.model == ContactModel::Hooke {
+        mat.kt
+    } else {
+        0.0
+    };
     let (m, lost) = sweep::<FR, MO, OBS>(&b, mono, bx, pi, pj, hist, kt_lost, scratch);
     if OBS {
         sums.lost_energy += lost;
@@ -1107,11 +1194,18 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
                     *at_mut(torque, j - p0) -= e.qj;
                 }
             } else {
-                *at_mut(shares, o) = Share { f: e.f, q: if FR { e.qj } else { Vector::ZERO } };
+                *at_mut(shares, o) = Share {
+                    f: e.f,
+                    q: if FR { e.qj } else { Vector::ZERO },
+                };
             }
         }
         if OBS {
-            let radsum = if MO { 2.0 * mono.r } else { b.radius[i] + b.radius[j] };
+            let radsum = if MO {
+                2.0 * mono.r
+            } else {
+                b.radius[i] + b.radius[j]
+            };
             let ov = e.delta / radsum;
             sums.add_virial(e.d, e.f);
             sums.n_contacts += 1;
@@ -1160,10 +1254,16 @@ fn block_finish<const FR: bool>(
     kick: bool,
     next_bx: Option<&ShearBox>,
 ) -> (Real, bool) {
-    let (s0, s1) = (cross_in_start[p0] as usize, cross_in_start[p0 + f.len()] as usize);
+    let (s0, s1) = (
+        cross_in_start[p0] as usize,
+        cross_in_start[p0 + f.len()] as usize,
+    );
     if s0 < s1 {
         for o in 0..f.len() {
-            let (s, e) = (cross_in_start[p0 + o] as usize, cross_in_start[p0 + o + 1] as usize);
+            let (s, e) = (
+                cross_in_start[p0 + o] as usize,
+                cross_in_start[p0 + o + 1] as usize,
+            );
             if s < e {
                 let (mut fc, mut tc) = (Vector::ZERO, Vector::ZERO);
                 for &k in &cross_in[s..e] {
@@ -1185,7 +1285,14 @@ fn block_finish<const FR: bool>(
     }
     let (im, ii) = (&im[p0..p0 + f.len()], &ii[p0..p0 + f.len()]);
     // The opening kick follows the closing one in the same pass.
-    kick_drift(FR, next_bx.is_some(), (x, v, u, w), (f, t, im, ii), dt, next_bx)
+    kick_drift(
+        FR,
+        next_bx.is_some(),
+        (x, v, u, w),
+        (f, t, im, ii),
+        dt,
+        next_bx,
+    )
 }
 
 /// For each particle of a chunk: a half kick (v += f dt / 2m and, with
@@ -1221,7 +1328,13 @@ fn kick_drift(
         return (0.0, false);
     };
     let mut m2: Real = 0.0;
-    for ((((x, v), u), f), &im) in x.iter_mut().zip(v.iter_mut()).zip(u.iter_mut()).zip(f).zip(im) {
+    for ((((x, v), u), f), &im) in x
+        .iter_mut()
+        .zip(v.iter_mut())
+        .zip(u.iter_mut())
+        .zip(f)
+        .zip(im)
+    {
         *v += *f * (half * im);
         if twice {
             *v += *f * (half * im);
@@ -1273,12 +1386,27 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     let team = team.filter(|_| !OBS);
     shares.resize(nl.pj.len(), Share::default());
     let blocks = &nl.blocks;
-    assert!(blocks.first() == Some(&0) && blocks.last() == Some(&p.len()), "neighbour list blocks out of step");
+    assert!(
+        blocks.first() == Some(&0) && blocks.last() == Some(&p.len()),
+        "neighbour list blocks out of step"
+    );
     let kb: Vec<usize> = blocks.iter().map(|&i| nl.row_start[i] as usize).collect();
-    let nan_max = |a: Real, b: Real| if a.is_nan() || b.is_nan() { Real::NAN } else { a.max(b) };
+    let nan_max = |a: Real, b: Real| {
+        if a.is_nan() || b.is_nan() {
+            Real::NAN
+        } else {
+            a.max(b)
+        }
+    };
 
     let max_ov = {
-        let b = Bodies { x: &p.x, v: &p.v, w: &p.w, radius: &p.radius, mass: &p.mass };
+        let b = Bodies {
+            x: &p.x,
+            v: &p.v,
+            w: &p.w,
+            radius: &p.radius,
+            mass: &p.mass,
+        };
         let (pi, pj, cross, cs) = (&nl.pi, &nl.pj, &nl.cross, &nl.cross_start);
         let hists = split_by_or_empty(FR, &mut nl.history[..], &kb);
         let torques = split_by_or_empty(FR, &mut p.torque[..], blocks);
@@ -1288,22 +1416,42 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
                 .zip(torques)
                 .zip(hists)
                 .zip(split_by(&mut shares[..], &kb))
-                .map(|(((f, torque), hist), shares)| BlockOut { f, torque, hist, shares })
+                .map(|(((f, torque), hist), shares)| BlockOut {
+                    f,
+                    torque,
+                    hist,
+                    shares,
+                })
                 .enumerate()
                 .collect(),
         );
         let one = |(blk, out): (usize, BlockOut), sums: &mut PairSums| {
             let (k0, k1) = (kb[blk], kb[blk + 1]);
             let cr = &cross[cs[blk] as usize..cs[blk + 1] as usize];
-            let inp = BlockIn { mat, mono, b, bx, p0: blocks[blk], pi: &pi[k0..k1], pj: &pj[k0..k1], cross: cr, k0 };
-            SCRATCH.with_borrow_mut(|scratch| run_block!(S, FR, MO, OBS, kernel, inp, out, sums, scratch))
+            let inp = BlockIn {
+                mat,
+                mono,
+                b,
+                bx,
+                p0: blocks[blk],
+                pi: &pi[k0..k1],
+                pj: &pj[k0..k1],
+                cross: cr,
+                k0,
+            };
+            SCRATCH.with_borrow_mut(|scratch| {
+                run_block!(S, FR, MO, OBS, kernel, inp, out, sums, scratch)
+            })
         };
         match team {
             Some(team) => team
                 .map(tasks, |task| one(task, &mut PairSums::default()))
                 .into_iter()
                 .fold(Real::NEG_INFINITY, nan_max),
-            None => tasks.into_iter().map(|task| one(task, sums)).fold(Real::NEG_INFINITY, nan_max),
+            None => tasks
+                .into_iter()
+                .map(|task| one(task, sums))
+                .fold(Real::NEG_INFINITY, nan_max),
         }
     };
 
@@ -1328,12 +1476,16 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
             .enumerate()
             .collect(),
     );
-    let finish = |(blk, st)| block_finish::<FR>(blocks[blk], st, (im, ii), cin, sh, dt, kick, next_bx);
+    let finish =
+        |(blk, st)| block_finish::<FR>(blocks[blk], st, (im, ii), cin, sh, dt, kick, next_bx);
     let opened: Vec<(Real, bool)> = match team {
         Some(team) => team.map(chunks, finish),
         None => chunks.into_iter().map(finish).collect(),
     };
-    (max_ov, next_bx.map(|_| opened.into_iter().fold((0.0, false), merge_drift)))
+    (
+        max_ov,
+        next_bx.map(|_| opened.into_iter().fold((0.0, false), merge_drift)),
+    )
 }
 
 /// Combine (max drift^2, non-finite seen) of two chunks; NaN wins.
@@ -1359,11 +1511,24 @@ fn drift_one(x: &mut Vector, v: &mut Vector, u: &mut Vector, bx: &ShearBox, dt: 
 /// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
 /// drift since the last rebuild, any non-finite value seen). Only a `run`
 /// call's first step needs it: later steps open in `block_finish`.
-fn initial_integrate(p: &mut Particles, bx: &ShearBox, dt: Real, friction: bool, team: Option<&Team>) -> (Real, bool) {
+fn initial_integrate(
+    p: &mut Particles,
+    bx: &ShearBox,
+    dt: Real,
+    friction: bool,
+    team: Option<&Team>,
+) -> (Real, bool) {
     let (x, v, u, w) = (&mut p.x[..], &mut p.v[..], &mut p.drift[..], &mut p.w[..]);
     let (f, im, torque, ii) = (&p.f[..], &p.inv_mass[..], &p.torque[..], &p.inv_inertia[..]);
     let Some(team) = team else {
-        return kick_drift(friction, false, (x, v, u, w), (f, torque, im, ii), dt, Some(bx));
+        return kick_drift(
+            friction,
+            false,
+            (x, v, u, w),
+            (f, torque, im, ii),
+            dt,
+            Some(bx),
+        );
     };
     // One phase: spins and translation of a chunk together.
     let b = chunk_bounds(x.len(), PARTICLE_CHUNK);

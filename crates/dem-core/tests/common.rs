@@ -47,4 +47,3 @@ pub fn angular_momentum(sim: &Simulation) -> Vector {
         acc + p.x[i].cross(p.v[i]) * p.mass[i] + p.w[i] / p.inv_inertia[i]
     })
 }
-

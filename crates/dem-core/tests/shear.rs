@@ -58,7 +58,10 @@ fn energy_is_conserved_at_e_1_and_the_error_scales_as_dt_squared() {
     let mean = |frac: f64| {
         let errs: Vec<f64> = seeds.iter().map(|&s| run(frac, s)).collect();
         for e in &errs {
-            assert!(*e < 1e-3, "energy error {e} at dt = t_c * {frac} over 400 collision times");
+            assert!(
+                *e < 1e-3,
+                "energy error {e} at dt = t_c * {frac} over 400 collision times"
+            );
         }
         errs.iter().sum::<f64>() / errs.len() as f64
     };
@@ -190,7 +193,12 @@ fn thread_count_does_not_change_the_trajectory() {
         // The case that needs care: several particle blocks, with pairs
         // crossing between them (their shares are summed last).
         let nl = sim.neighbor_list();
-        assert!(nl.blocks.len() > 2 && nl.cross.len() > 100, "blocks {:?}, {} cross pairs", nl.blocks, nl.cross.len());
+        assert!(
+            nl.blocks.len() > 2 && nl.cross.len() > 100,
+            "blocks {:?}, {} cross pairs",
+            nl.blocks,
+            nl.cross.len()
+        );
         sim.run(1500).unwrap();
         (
             sim.state_hash(),
@@ -229,14 +237,27 @@ fn kernel_build_does_not_change_the_trajectory() {
             let mut sim = Simulation::new(cfg.clone()).unwrap();
             sim.set_kernel(k).unwrap();
             sim.run(800).unwrap();
-            (sim.state_hash(), sim.samples().iter().map(|s| s.p.to_bits()).collect::<Vec<_>>())
+            (
+                sim.state_hash(),
+                sim.samples()
+                    .iter()
+                    .map(|s| s.p.to_bits())
+                    .collect::<Vec<_>>(),
+            )
         };
         let portable = run(Kernel::Portable);
         if Kernel::Avx2.available() {
-            assert_eq!(portable, run(Kernel::Avx2), "AVX2 kernel differs (mu {mu}, poly {poly})");
+            assert_eq!(
+                portable,
+                run(Kernel::Avx2),
+                "AVX2 kernel differs (mu {mu}, poly {poly})"
+            );
         } else {
             let mut sim = Simulation::new(cfg.clone()).unwrap();
-            assert!(sim.set_kernel(Kernel::Avx2).is_err(), "AVX2 accepted on a CPU without it");
+            assert!(
+                sim.set_kernel(Kernel::Avx2).is_err(),
+                "AVX2 accepted on a CPU without it"
+            );
         }
     }
 }
@@ -247,7 +268,15 @@ fn run_call_boundaries_do_not_change_the_trajectory() {
     // and the next step's opening; run(1) repeatedly never does. Both must
     // give the same bits, with and without threads, with samples between.
     for threads in [1, 2] {
-        let cfg = SimConfig { n: 1500, phi: 0.62, shear_rate: 5e-3, sample_interval: 7, seed: 21, threads, ..SimConfig::default() };
+        let cfg = SimConfig {
+            n: 1500,
+            phi: 0.62,
+            shear_rate: 5e-3,
+            sample_interval: 7,
+            seed: 21,
+            threads,
+            ..SimConfig::default()
+        };
         let mut whole = Simulation::new(cfg.clone()).unwrap();
         whole.run(300).unwrap();
         let mut pieces = Simulation::new(cfg).unwrap();
@@ -256,7 +285,12 @@ fn run_call_boundaries_do_not_change_the_trajectory() {
         }
         assert_eq!(pieces.step_count(), 300);
         assert_eq!(whole.state_hash(), pieces.state_hash(), "{threads} threads");
-        let bits = |s: &Simulation| s.samples().iter().map(|x| (x.p.to_bits(), x.tau.to_bits())).collect::<Vec<_>>();
+        let bits = |s: &Simulation| {
+            s.samples()
+                .iter()
+                .map(|x| (x.p.to_bits(), x.tau.to_bits()))
+                .collect::<Vec<_>>()
+        };
         assert_eq!(bits(&whole), bits(&pieces));
     }
 }
@@ -514,7 +548,10 @@ fn bad_parameters_are_refused_by_name() {
     }
     // The box check is also available without building anything.
     let small = SimConfig { n: 20, ..d.clone() };
-    assert!(matches!(small.check_random_box(), Err(DemError::InvalidParameter { name: "n", .. })));
+    assert!(matches!(
+        small.check_random_box(),
+        Err(DemError::InvalidParameter { name: "n", .. })
+    ));
     assert!(d.check_random_box().is_ok());
 }
 
@@ -561,8 +598,18 @@ fn blow_ups_stop_with_the_step_and_the_cause() {
     );
     // Coincident centres (a NaN force) are refused before anything runs.
     let same = [Vector::new(4.0, 5.0, 5.0); 2];
-    let r = Simulation::from_state(cfg.clone(), Vector::splat(10.0), &same, &[Vector::ZERO; 2], &[Vector::ZERO; 2], &[1.0, 1.0]);
-    assert!(matches!(r, Err(DemError::Unstable { step: 0, .. })), "{r:?}");
+    let r = Simulation::from_state(
+        cfg.clone(),
+        Vector::splat(10.0),
+        &same,
+        &[Vector::ZERO; 2],
+        &[Vector::ZERO; 2],
+        &[1.0, 1.0],
+    );
+    assert!(
+        matches!(r, Err(DemError::Unstable { step: 0, .. })),
+        "{r:?}"
+    );
     // Non-finite input is refused by name.
     let r = Simulation::from_state(
         cfg,

@@ -36,16 +36,27 @@ pub const KEYS: [&str; 21] = [
 ];
 
 fn type_error(name: &str, want: &str, v: &Bound<'_, PyAny>) -> Error {
-    let got = v.get_type().name().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
-    Error::Py(PyTypeError::new_err(format!("parameter `{name}`: expected {want}, got {got}")))
+    let got = v
+        .get_type()
+        .name()
+        .map(|s| s.to_string())
+        .unwrap_or_else(|_| "?".into());
+    Error::Py(PyTypeError::new_err(format!(
+        "parameter `{name}`: expected {want}, got {got}"
+    )))
 }
 
 fn real(name: &'static str, v: &Bound<'_, PyAny>) -> Result<f64> {
     // bool is an int subclass; `phi=True` is a mistake, not 1.0.
-    if v.is_instance_of::<PyBool>() || !(v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>() || v.hasattr("__float__")?) {
+    if v.is_instance_of::<PyBool>()
+        || !(v.is_instance_of::<PyFloat>()
+            || v.is_instance_of::<PyInt>()
+            || v.hasattr("__float__")?)
+    {
         return Err(type_error(name, "a real number", v));
     }
-    v.extract::<f64>().map_err(|_| type_error(name, "a real number", v))
+    v.extract::<f64>()
+        .map_err(|_| type_error(name, "a real number", v))
 }
 
 fn count(name: &'static str, v: &Bound<'_, PyAny>) -> Result<u64> {
@@ -85,13 +96,18 @@ pub fn from_kwargs(kwargs: Option<&Bound<'_, PyDict>>) -> Result<SimConfig> {
                 continue;
             }
             match name {
-                "n" => c.n = usize::try_from(count(name, &v)?).map_err(|_| invalid_parameter(name, &v, "too large"))?,
+                "n" => {
+                    c.n = usize::try_from(count(name, &v)?)
+                        .map_err(|_| invalid_parameter(name, &v, "too large"))?
+                }
                 "phi" => c.phi = real(name, &v)?,
                 "polydispersity" => c.polydispersity = real(name, &v)?,
                 "diameter" => c.diameter = real(name, &v)?,
                 "density" => c.density = real(name, &v)?,
                 "contact" => {
-                    let s: String = v.extract().map_err(|_| type_error(name, "'hooke' or 'hertz'", &v))?;
+                    let s: String = v
+                        .extract()
+                        .map_err(|_| type_error(name, "'hooke' or 'hertz'", &v))?;
                     c.contact = ContactModel::from_name(&s.to_ascii_lowercase())?;
                 }
                 "kn" => c.kn = real(name, &v)?,
@@ -108,7 +124,8 @@ pub fn from_kwargs(kwargs: Option<&Bound<'_, PyDict>>) -> Result<SimConfig> {
                 "max_overlap" => c.max_overlap = real(name, &v)?,
                 "seed" => c.seed = count(name, &v)?,
                 "threads" => {
-                    c.threads = usize::try_from(count(name, &v)?).map_err(|_| invalid_parameter(name, &v, "too large"))?
+                    c.threads = usize::try_from(count(name, &v)?)
+                        .map_err(|_| invalid_parameter(name, &v, "too large"))?
                 }
                 "clamp_normal_force" => c.clamp_normal_force = flag(name, &v)?,
                 _ => unreachable!("every key of KEYS is handled"),
@@ -117,7 +134,11 @@ pub fn from_kwargs(kwargs: Option<&Bound<'_, PyDict>>) -> Result<SimConfig> {
     }
     c.damping = match (restitution, gamma_n) {
         (Some(e), Some(g)) => {
-            return Err(invalid_parameter("gamma_n", g, format!("give either restitution (here {e}) or gamma_n, not both")))
+            return Err(invalid_parameter(
+                "gamma_n",
+                g,
+                format!("give either restitution (here {e}) or gamma_n, not both"),
+            ))
         }
         (_, Some(g)) => Damping::GammaN(g),
         (Some(e), None) => Damping::Restitution(e),

@@ -128,7 +128,11 @@ impl From<PyErr> for Error {
 }
 
 /// Build an exception instance of `ty` with message `msg` and attributes.
-fn instance<'py>(ty: Bound<'py, PyType>, msg: String, attrs: &[(&str, Bound<'py, PyAny>)]) -> PyResult<PyErr> {
+fn instance<'py>(
+    ty: Bound<'py, PyType>,
+    msg: String,
+    attrs: &[(&str, Bound<'py, PyAny>)],
+) -> PyResult<PyErr> {
     let exc = ty.call1((msg,))?;
     for (k, v) in attrs {
         exc.setattr(*k, v)?;
@@ -138,20 +142,34 @@ fn instance<'py>(ty: Bound<'py, PyType>, msg: String, attrs: &[(&str, Bound<'py,
 
 fn to_pyerr(py: Python<'_>, e: DemError) -> PyResult<PyErr> {
     let msg = e.to_string();
-    let s = |v: &str| -> Bound<'_, PyAny> { v.into_pyobject(py).expect("str conversion").into_any() };
+    let s =
+        |v: &str| -> Bound<'_, PyAny> { v.into_pyobject(py).expect("str conversion").into_any() };
     match e {
-        DemError::InvalidParameter { name, value, reason } => instance(
+        DemError::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => instance(
             INVALID_PARAMETER.get(py)?,
             msg,
-            &[("parameter", s(name)), ("value", s(&value)), ("reason", s(&reason))],
+            &[
+                ("parameter", s(name)),
+                ("value", s(&value)),
+                ("reason", s(&reason)),
+            ],
         ),
-        DemError::InvalidState { name, reason } => {
-            instance(INVALID_STATE.get(py)?, msg, &[("parameter", s(name)), ("reason", s(&reason))])
-        }
+        DemError::InvalidState { name, reason } => instance(
+            INVALID_STATE.get(py)?,
+            msg,
+            &[("parameter", s(name)), ("reason", s(&reason))],
+        ),
         DemError::Unstable { step, cause } => instance(
             py.get_type::<SimulationError>(),
             msg,
-            &[("step", step.into_pyobject(py)?.into_any()), ("cause", s(&cause))],
+            &[
+                ("step", step.into_pyobject(py)?.into_any()),
+                ("cause", s(&cause)),
+            ],
         ),
         DemError::Checkpoint(_) => Ok(PyErr::from_type(py.get_type::<CheckpointError>(), (msg,))),
         DemError::Io(_) => instance(IO_ERROR.get(py)?, msg, &[]),
@@ -185,6 +203,14 @@ pub fn panic_message(payload: Box<dyn std::any::Any + Send>) -> String {
 
 /// A parameter error raised by the bindings themselves (type and sign checks
 /// of keyword arguments), worded exactly like the engine's.
-pub fn invalid_parameter(name: &'static str, value: impl std::fmt::Display, reason: impl Into<String>) -> Error {
-    Error::Dem(DemError::InvalidParameter { name, value: value.to_string(), reason: reason.into() })
+pub fn invalid_parameter(
+    name: &'static str,
+    value: impl std::fmt::Display,
+    reason: impl Into<String>,
+) -> Error {
+    Error::Dem(DemError::InvalidParameter {
+        name,
+        value: value.to_string(),
+        reason: reason.into(),
+    })
 }

@@ -30,16 +30,25 @@ fn flat(v: &[Vector]) -> Vec<Real> {
 }
 
 fn vec3_array<'py>(py: Python<'py>, v: &[Vector]) -> Bound<'py, PyArray2<Real>> {
-    Array2::from_shape_vec((v.len(), 3), flat(v)).expect("n x 3 elements").into_pyarray(py)
+    Array2::from_shape_vec((v.len(), 3), flat(v))
+        .expect("n x 3 elements")
+        .into_pyarray(py)
 }
 
 /// Copy an (N, 3) float array into engine-owned vectors.
 fn read_vec3(name: &str, a: &PyReadonlyArray2<'_, Real>) -> Result<Vec<Vector>> {
     let view = a.as_array();
     if view.ncols() != 3 {
-        return Err(Error::Py(PyValueError::new_err(format!("{name}: expected shape (N, 3), got {:?}", view.shape()))));
+        return Err(Error::Py(PyValueError::new_err(format!(
+            "{name}: expected shape (N, 3), got {:?}",
+            view.shape()
+        ))));
     }
-    Ok(view.rows().into_iter().map(|r| Vector::new(r[0], r[1], r[2])).collect())
+    Ok(view
+        .rows()
+        .into_iter()
+        .map(|r| Vector::new(r[0], r[1], r[2]))
+        .collect())
 }
 
 /// A sheared box of soft frictional spheres (Lees-Edwards, flow x, gradient z).
@@ -52,7 +61,10 @@ pub struct PySimulation {
 
 impl PySimulation {
     fn wrap(inner: dem_core::Simulation) -> Self {
-        PySimulation { inner, poisoned: None }
+        PySimulation {
+            inner,
+            poisoned: None,
+        }
     }
 
     fn usable(&self) -> Result<()> {
@@ -92,18 +104,37 @@ impl PySimulation {
 fn samples_dict<'py>(py: Python<'py>, s: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let m = s.len();
-    let col = |f: fn(&Sample) -> Real| -> Bound<'py, PyArray1<Real>> { s.iter().map(f).collect::<Array1<_>>().into_pyarray(py) };
-    let tensor = |f: fn(&Sample) -> &dem_core::Tensor| {
-        let flat: Vec<Real> = s.iter().flat_map(|x| f(x).iter().flatten().copied().collect::<Vec<_>>()).collect();
-        Array3::from_shape_vec((m, 3, 3), flat).expect("m x 3 x 3 elements").into_pyarray(py)
+    let col = |f: fn(&Sample) -> Real| -> Bound<'py, PyArray1<Real>> {
+        s.iter().map(f).collect::<Array1<_>>().into_pyarray(py)
     };
-    d.set_item("step", s.iter().map(|x| x.step).collect::<Array1<u64>>().into_pyarray(py))?;
+    let tensor = |f: fn(&Sample) -> &dem_core::Tensor| {
+        let flat: Vec<Real> = s
+            .iter()
+            .flat_map(|x| f(x).iter().flatten().copied().collect::<Vec<_>>())
+            .collect();
+        Array3::from_shape_vec((m, 3, 3), flat)
+            .expect("m x 3 x 3 elements")
+            .into_pyarray(py)
+    };
+    d.set_item(
+        "step",
+        s.iter()
+            .map(|x| x.step)
+            .collect::<Array1<u64>>()
+            .into_pyarray(py),
+    )?;
     d.set_item("time", col(|x| x.time))?;
     d.set_item("strain", col(|x| x.strain))?;
     d.set_item("p", col(|x| x.p))?;
     d.set_item("tau", col(|x| x.tau))?;
     d.set_item("z", col(|x| x.z))?;
-    d.set_item("n_contacts", s.iter().map(|x| x.n_contacts).collect::<Array1<u64>>().into_pyarray(py))?;
+    d.set_item(
+        "n_contacts",
+        s.iter()
+            .map(|x| x.n_contacts)
+            .collect::<Array1<u64>>()
+            .into_pyarray(py),
+    )?;
     d.set_item("mean_overlap", col(|x| x.mean_overlap))?;
     d.set_item("max_overlap", col(|x| x.max_overlap))?;
     d.set_item("ke_fluct", col(|x| x.ke_fluct))?;
@@ -123,7 +154,9 @@ impl PySimulation {
     #[pyo3(signature = (**config))]
     fn new(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> Result<Self> {
         let c = config::from_kwargs(config)?;
-        Ok(Self::wrap(detached(py, move || dem_core::Simulation::new(c))?))
+        Ok(Self::wrap(detached(py, move || {
+            dem_core::Simulation::new(c)
+        })?))
     }
 
     /// A state given by the caller. `box` is (Lx, Ly, Lz); positions,
@@ -141,10 +174,16 @@ impl PySimulation {
         config: Option<&Bound<'_, PyDict>>,
     ) -> Result<Self> {
         let mut c: SimConfig = config::from_kwargs(config)?;
-        let explicit_n = config.map(|d| d.contains("n")).transpose()?.unwrap_or(false);
+        let explicit_n = config
+            .map(|d| d.contains("n"))
+            .transpose()?
+            .unwrap_or(false);
         let b = r#box.as_array();
         if b.len() != 3 {
-            return Err(Error::Py(PyValueError::new_err(format!("box: expected 3 lengths, got {}", b.len()))));
+            return Err(Error::Py(PyValueError::new_err(format!(
+                "box: expected 3 lengths, got {}",
+                b.len()
+            ))));
         }
         let l = Vector::new(b[0], b[1], b[2]);
         let x = read_vec3("positions", &positions)?;
@@ -154,7 +193,9 @@ impl PySimulation {
         if !explicit_n {
             c.n = x.len();
         }
-        Ok(Self::wrap(detached(py, move || dem_core::Simulation::from_state(c, l, &x, &v, &w, &d))?))
+        Ok(Self::wrap(detached(py, move || {
+            dem_core::Simulation::from_state(c, l, &x, &v, &w, &d)
+        })?))
     }
 
     /// Advance `steps` time steps (GIL released; Ctrl-C raises
@@ -162,7 +203,8 @@ impl PySimulation {
     fn run(&mut self, py: Python<'_>, steps: i64) -> Result<()> {
         // Take a signed integer so that a negative count gets a named error,
         // not pyo3's bare OverflowError.
-        let steps = u64::try_from(steps).map_err(|_| crate::errors::invalid_parameter("steps", steps, "must be >= 0"))?;
+        let steps = u64::try_from(steps)
+            .map_err(|_| crate::errors::invalid_parameter("steps", steps, "must be >= 0"))?;
         self.run_chunked(py, steps)
     }
 
@@ -229,7 +271,13 @@ impl PySimulation {
     /// (N,) diameters.
     #[getter]
     fn diameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<Real>> {
-        self.inner.particles().radius.iter().map(|r| 2.0 * r).collect::<Array1<_>>().into_pyarray(py)
+        self.inner
+            .particles()
+            .radius
+            .iter()
+            .map(|r| 2.0 * r)
+            .collect::<Array1<_>>()
+            .into_pyarray(py)
     }
     /// (N,) masses.
     #[getter]
@@ -243,11 +291,35 @@ impl PySimulation {
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = self.inner.contacts();
         let d = PyDict::new(py);
-        d.set_item("i", c.iter().map(|t| t.0).collect::<Array1<u32>>().into_pyarray(py))?;
-        d.set_item("j", c.iter().map(|t| t.1).collect::<Array1<u32>>().into_pyarray(py))?;
-        d.set_item("delta", c.iter().map(|t| t.2).collect::<Array1<Real>>().into_pyarray(py))?;
-        d.set_item("normal", vec3_array(py, &c.iter().map(|t| t.3).collect::<Vec<_>>()))?;
-        d.set_item("history", vec3_array(py, &c.iter().map(|t| t.4).collect::<Vec<_>>()))?;
+        d.set_item(
+            "i",
+            c.iter()
+                .map(|t| t.0)
+                .collect::<Array1<u32>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "j",
+            c.iter()
+                .map(|t| t.1)
+                .collect::<Array1<u32>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "delta",
+            c.iter()
+                .map(|t| t.2)
+                .collect::<Array1<Real>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "normal",
+            vec3_array(py, &c.iter().map(|t| t.3).collect::<Vec<_>>()),
+        )?;
+        d.set_item(
+            "history",
+            vec3_array(py, &c.iter().map(|t| t.4).collect::<Vec<_>>()),
+        )?;
         Ok(d)
     }
 
@@ -272,7 +344,12 @@ impl PySimulation {
     /// (3,) box lengths (Lx, Ly, Lz).
     #[getter(r#box)]
     fn box_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<Real>> {
-        self.inner.shear_box().l.to_array().to_vec().into_pyarray(py)
+        self.inner
+            .shear_box()
+            .l
+            .to_array()
+            .to_vec()
+            .into_pyarray(py)
     }
     /// x displacement of the Lees-Edwards image above the box, in [0, Lx).
     #[getter]
@@ -348,7 +425,9 @@ impl PySimulation {
     #[staticmethod]
     fn from_checkpoint_bytes(py: Python<'_>, data: &[u8]) -> Result<Self> {
         let owned = data.to_vec();
-        Ok(Self::wrap(detached(py, move || dem_core::Simulation::from_checkpoint_bytes(&owned))?))
+        Ok(Self::wrap(detached(py, move || {
+            dem_core::Simulation::from_checkpoint_bytes(&owned)
+        })?))
     }
 
     /// Write a checkpoint (atomically: a temporary file, then a rename).
@@ -360,12 +439,15 @@ impl PySimulation {
     #[classmethod]
     fn load_checkpoint(_cls: &Bound<'_, PyType>, py: Python<'_>, path: PathBuf) -> Result<Self> {
         let p = path.clone();
-        let sim = detached(py, move || dem_core::Simulation::load_checkpoint(&p)).map_err(|e| with_path(e, &path))?;
+        let sim = detached(py, move || dem_core::Simulation::load_checkpoint(&p))
+            .map_err(|e| with_path(e, &path))?;
         Ok(Self::wrap(sim))
     }
 
     /// Pickle support through the checkpoint format.
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let ctor = slf.get_type().getattr("from_checkpoint_bytes")?;
         Ok((ctor, (slf.borrow().checkpoint_bytes(slf.py()),)))
     }
@@ -388,7 +470,10 @@ impl PySimulation {
 /// The core's i/o errors do not name the file; add it.
 fn with_path(e: Error, path: &std::path::Path) -> Error {
     match e {
-        Error::Dem(dem_core::DemError::Io(msg)) => Error::Dem(dem_core::DemError::Io(format!("{msg}: '{}'", path.display()))),
+        Error::Dem(dem_core::DemError::Io(msg)) => Error::Dem(dem_core::DemError::Io(format!(
+            "{msg}: '{}'",
+            path.display()
+        ))),
         other => other,
     }
 }
@@ -398,7 +483,10 @@ fn with_path(e: Error, path: &std::path::Path) -> Error {
 /// is checked on construction) and return the derived constants.
 #[pyfunction]
 #[pyo3(signature = (**config))]
-pub fn validate_config<'py>(py: Python<'py>, config: Option<&Bound<'py, PyDict>>) -> Result<Bound<'py, PyDict>> {
+pub fn validate_config<'py>(
+    py: Python<'py>,
+    config: Option<&Bound<'py, PyDict>>,
+) -> Result<Bound<'py, PyDict>> {
     let c = config::from_kwargs(config)?;
     let m = dem_core::Material::from_config(&c)?;
     // The state points validated here are prepared at random: check the box too.
