@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jamrheo.analysis import model
-from jamrheo.analysis_cli import register
+from jamrheo.cli.analysis import register
 from jamrheo.analysis.table import save_csv
 from jamrheo.testing import DEFAULT_OFFSETS, synthetic_table
 

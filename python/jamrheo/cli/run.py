@@ -1,17 +1,4 @@
-"""The ``jamrheo`` command line.
-
-``jamrheo run``       shear one state point to steady state (:func:`jamrheo.shear`)
-``jamrheo sweep``     a grid of state points into a resumable CSV (:mod:`jamrheo.sweep`)
-``jamrheo version``   package and engine versions
-``jamrheo model|fit|regimes|plot|phic``   analysis subcommands (:mod:`jamrheo.analysis_cli`)
-
-Exit codes: 0 success; 1 the run failed (blew up, engine error); 2 bad
-arguments (argparse's own message, or one line ``error: invalid parameter
-`phi` = 0.9: must lie in (0, 0.74)`` naming the parameter); 130 interrupted.
-Progress goes to stderr, only when stderr is a terminal or with
-``--progress``; warnings are printed to stderr as ``warning: ...`` lines and
-listed under ``"warnings"`` in the JSON output.
-"""
+"""``jamrheo run``: shear one state point to steady state (:func:`jamrheo.shear`) and print the measurement."""
 from __future__ import annotations
 
 import argparse
@@ -19,19 +6,16 @@ import json
 import math
 import sys
 import warnings
-from typing import Any, Sequence, TextIO
+from typing import Any, TextIO
 
-from ._json import json_safe
+from .._json import json_safe
+from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, print_json
 
-__all__ = ["main", "build_parser"]
-
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
+__all__ = ["register"]
 
 
-def _add_run(sub: Any) -> None:
+def register(sub: Any) -> None:
+    """Add ``run`` to an ``argparse`` subparsers object."""
     p = sub.add_parser("run", help="shear one state point to steady state and measure it",
                        description="Shear one state point until p and tau are known to --rel-err "
                                    "(or --strain is reached) and print the measurement.")
@@ -130,7 +114,7 @@ def _summary_text(res: Any) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from . import InvalidParameterError, JamrheoError, JamrheoWarning, ShearConfig, SimulationError, shear
+    from .. import InvalidParameterError, JamrheoError, JamrheoWarning, ShearConfig, shear
 
     overrides = {k: getattr(args, k) for k in _CONFIG_ARGS if getattr(args, k) is not None}
     show = args.progress if args.progress is not None else sys.stderr.isatty()
@@ -148,10 +132,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except InvalidParameterError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except SimulationError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    except (JamrheoError, OSError) as exc:
+    except (JamrheoError, OSError) as exc:  # SimulationError (a blow-up) included
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
@@ -170,109 +151,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = res.summary()
         if args.series:
             out["series"] = {k: v.tolist() for k, v in res.series.items()}
-        print(json.dumps(json_safe(out), indent=2, allow_nan=False))
+        print_json(out)
     else:
         print(_summary_text(res))
     return EXIT_OK
-
-
-def _floats(name: str, text: str) -> list[float]:
-    try:
-        vals = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise ValueError(f"invalid parameter `{name}` = {text!r}: expected comma-separated numbers") from None
-    if not vals:
-        raise ValueError(f"invalid parameter `{name}` = {text!r}: no values")
-    return vals
-
-
-def _add_sweep(sub: Any) -> None:
-    p = sub.add_parser("sweep", help="run a grid of state points into a CSV (resumable)",
-                       description="Run jamrheo.shear at every (phi, rate, mu, e, contact) of the grid; "
-                                   "each finished point is appended to --out at once, and points already "
-                                   "in --out are skipped, so an interrupted sweep resumes where it stopped.")
-    p.add_argument("--phi", required=True, help="volume fractions, comma-separated")
-    p.add_argument("--rate", required=True, help="shear rates, comma-separated")
-    p.add_argument("--mu", default="0.5", help="friction coefficients (default 0.5)")
-    p.add_argument("--e", default="0.7", help="restitution coefficients (default 0.7)")
-    p.add_argument("--contact", default="hooke", help="contact laws, comma-separated: hooke,hertz")
-    p.add_argument("--n", type=int, default=2000, help="spheres per run (default 2000)")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--rel-err", dest="rel_err", type=float, default=0.02, help="target relative error of p and tau")
-    p.add_argument("--strain", type=float, help="strain cap per point (default: shear()'s)")
-    p.add_argument("--workers", type=int, default=1, help="points run in parallel, one process each")
-    p.add_argument("--out", required=True, help="CSV file (appended to)")
-    p.set_defaults(func=_cmd_sweep)
-
-
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    from . import sweep
-    from ._core import JamrheoError
-
-    try:
-        pts = sweep.grid(_floats("phi", args.phi), _floats("rate", args.rate), mu=_floats("mu", args.mu),
-                         e=_floats("e", args.e), contact=[c.strip() for c in args.contact.split(",")],
-                         n=args.n, seed=args.seed)
-        kw: dict[str, Any] = {"rel_err": args.rel_err}
-        if args.strain is not None:
-            kw["max_strain"] = args.strain
-        done = [0]
-
-        def report(row: dict[str, Any]) -> None:
-            done[0] += 1
-            print(f"[{done[0]}] phi={row['phi']} rate={row['rate']} mu={row['mu']}: p={row['p']:.4g} "
-                  f"tau={row['tau']:.4g} strain={row['strain']:.3g} {row['wall_s']:.1f}s", file=sys.stderr)
-
-        rows = sweep.run_sweep(pts, args.out, workers=args.workers, on_row=report, **kw)
-    except (ValueError, JamrheoError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("interrupted; finished points are in the CSV, rerun to resume", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    print(f"{len(rows)} points written to {args.out}", file=sys.stderr)
-    return EXIT_OK
-
-
-def _cmd_version(args: argparse.Namespace) -> int:
-    from . import __version__, engine_version
-
-    if args.json:
-        print(json.dumps({"jamrheo": __version__, "dem_core": engine_version()}))
-    else:
-        print(f"jamrheo {__version__} (dem-core {engine_version()})")
-    return EXIT_OK
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-    from .analysis_cli import register
-
-    parser = argparse.ArgumentParser(prog="jamrheo", description="DEM rheology of sheared soft frictional spheres "
-                                     "(Chialvo, Sun & Sundaresan, PRE 85, 021305, 2012).")
-    parser.add_argument("--version", action="version", version=f"jamrheo {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="command")
-    _add_run(sub)
-    _add_sweep(sub)
-    v = sub.add_parser("version", help="package and engine versions")
-    v.add_argument("--json", action="store_true")
-    v.set_defaults(func=_cmd_version)
-    register(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``jamrheo`` script; returns the exit code."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
-        return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
-    if getattr(args, "func", None) is None:
-        parser.print_help(sys.stderr)
-        return EXIT_USAGE
-    return int(args.func(args))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -1,25 +1,22 @@
-"""Analysis subcommands for the ``jamrheo`` command line.
+"""``jamrheo model|fit|regimes|plot|phic``: the analysis subcommands (:mod:`jamrheo.analysis`).
 
 ``register(subparsers)`` adds ``model``, ``fit``, ``regimes``, ``plot`` and ``phic`` to a parser
 built elsewhere; each sets ``func(args) -> int``.  Bad arguments or data print one line
-``jamrheo <command>: <parameter>: <reason>`` to stderr and return exit code 2.
+``jamrheo <command>: <parameter>: <reason>`` to stderr and return ``EXIT_USAGE`` (2).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 from typing import Any, Callable
 
-from .analysis import model
-from ._json import json_safe
-from .analysis.table import StateTable, TableError, load_csv
+from ..analysis import model
+from ..analysis.table import StateTable, TableError, load_csv
+from .common import EXIT_OK, EXIT_USAGE, print_json
 
 __all__ = ["register"]
-
-EXIT_USAGE = 2
 
 
 class _CliError(Exception):
@@ -29,9 +26,9 @@ class _CliError(Exception):
 
 def _run(name: str, body: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
     def func(args: argparse.Namespace) -> int:
-        from .analysis.collapse import CollapseError
-        from .analysis.fitting import FitError
-        from .analysis.phic import PhicError
+        from ..analysis.collapse import CollapseError
+        from ..analysis.fitting import FitError
+        from ..analysis.phic import PhicError
 
         try:
             return body(args)
@@ -61,10 +58,6 @@ def _table(path: str) -> StateTable:
     return load_csv(p)
 
 
-def _print_json(obj: Any) -> None:
-    print(json.dumps(json_safe(obj), indent=2, allow_nan=False))
-
-
 # -- model ------------------------------------------------------------------------------
 def _cmd_model(args: argparse.Namespace) -> int:
     phi, mu, rate = _number(args, "phi"), _number(args, "mu"), _number(args, "rate")
@@ -74,17 +67,17 @@ def _cmd_model(args: argparse.Namespace) -> int:
            "eta": pt.eta, "inertial_number": pt.inertial_number, "regime": pt.regime,
            "local_slope": pt.local_slope}
     if args.json:
-        _print_json(out)
+        print_json(out)
     else:
         for k in ("p", "tau", "eta", "inertial_number"):
             print(f"{k:16s} {out[k]:.6g}")
         print(f"{'regime':16s} {pt.regime}")
-    return 0
+    return EXIT_OK
 
 
 # -- fit --------------------------------------------------------------------------------
 def _cmd_fit(args: argparse.Namespace) -> int:
-    from .analysis.fitting import fit
+    from ..analysis.fitting import fit
 
     t = _table(args.data)
     if args.mu is not None:
@@ -92,7 +85,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     res = fit(t, free_exponents=args.free_exponents, contact=args.contact)
     d = res.to_dict()
     if args.json:
-        _print_json(d)
+        print_json(d)
     else:
         print(f"mu = {res.mu:g}")
         keys = [k for k in d if not k.endswith("_err") and k + "_err" in d]
@@ -100,12 +93,12 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             print(f"{k:12s} {d[k]:.6g} +- {d[k + '_err']:.2g}")
         print(f"{'chi2_red':12s} {d['chi2_red']:.4g}  (pressure {d['chi2_red_pressure']:.4g}, "
               f"stress ratio {d['chi2_red_stress_ratio']:.4g})")
-    return 0
+    return EXIT_OK
 
 
 # -- regimes ----------------------------------------------------------------------------
 def _cmd_regimes(args: argparse.Namespace) -> int:
-    from .analysis.regimes import local_slopes
+    from ..analysis.regimes import local_slopes
 
     t = _table(args.data)
     m_star = model.ModelParams.paper(0.5, args.contact).m_star
@@ -114,39 +107,39 @@ def _cmd_regimes(args: argparse.Namespace) -> int:
              "slope": float(res.slope[i]), "slope_err": float(res.slope_err[i]), "regime": str(res.regime[i])}
             for i in range(len(t))]
     if args.json:
-        _print_json(rows)
+        print_json(rows)
     else:
         print(f"{'phi':>8s} {'rate':>10s} {'mu':>5s} {'p':>11s} {'slope':>7s}  regime")
         for r in rows:
             print(f"{r['phi']:8.4f} {r['rate']:10.3g} {r['mu']:5.2g} {r['p']:11.4g} {r['slope']:7.3f}  {r['regime']}")
-    return 0
+    return EXIT_OK
 
 
 # -- plot -------------------------------------------------------------------------------
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .analysis.plots import plot_all
+    from ..analysis.plots import plot_all
 
     t = _table(args.data)
     params = None
     if args.fit:
-        from .analysis.fitting import fit
+        from ..analysis.fitting import fit
 
         params = fit(t.for_mu(None), contact=args.contact).model_params()
     for p in plot_all(t, args.out, params):
         print(p)
-    return 0
+    return EXIT_OK
 
 
 # -- phic -------------------------------------------------------------------------------
 def _cmd_phic(args: argparse.Namespace) -> int:
-    from .analysis.phic import compare
+    from ..analysis.phic import compare
 
     t = _table(args.data)
     if args.mu is not None:
         t = t.for_mu(_number(args, "mu"))
     cmp = compare(t, m_star=model.ModelParams.paper(0.5, args.contact).m_star)
     if args.json:
-        _print_json(cmp.to_dict())
+        print_json(cmp.to_dict())
     else:
         print(f"mu = {cmp.mu:g}")
         for e in cmp.estimates:
@@ -154,7 +147,7 @@ def _cmd_phic(args: argparse.Namespace) -> int:
                 print(f"{e.method:18s} {e.value:.5f} +- {e.err:.5f}   {e.note}")
             else:
                 print(f"{e.method:18s} {'n/a':>7s}              {e.note}")
-    return 0
+    return EXIT_OK
 
 
 def register(subparsers: Any) -> None:

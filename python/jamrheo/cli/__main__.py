@@ -1,0 +1,8 @@
+"""``python -m jamrheo.cli``: the same as ``python -m jamrheo``."""
+from __future__ import annotations
+
+import sys
+
+from . import main
+
+sys.exit(main())
