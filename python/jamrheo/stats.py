@@ -86,7 +86,10 @@ def _as_series(x, name: str = "x") -> np.ndarray:
 
 
 def _is_constant(a: np.ndarray) -> bool:
-    return bool(a[0] == a[-1] and np.ptp(a) == 0.0)
+    # Also a series whose variance underflows to 0 (a spread below ~1e-154, e.g.
+    # [0, 1e-182]): no fluctuation is measurable in double precision, and the
+    # estimators below would divide by that zero.
+    return bool((a[0] == a[-1] and np.ptp(a) == 0.0) or a.var() == 0.0)
 
 
 def relative_error(mean: float, se: float) -> float:
