@@ -23,13 +23,15 @@ Procedure
 
 Cost and default caps
 ---------------------
-At rate 1e-3 one unit of strain is ~31 000 steps; N = 2000 at phi = 0.6 runs
-~4 000 steps/s on one thread, i.e. ~8 s per unit strain.  The paper's default
-point (phi = 0.60, mu = 0.5, rate = 1e-3) meets 2 % after a strain of about 8
-(~75 s).  The default cap :data:`DEFAULT_MAX_STRAIN` = 20 bounds a default run
-at ~3 minutes; lower rates cost proportionally more per unit strain, so pass a
-smaller ``max_strain`` (or ``max_wall_s``) there.  :data:`DEFAULT_MIN_STRAIN`
-= 2 keeps the sequential stopping rule from accepting an early lucky stretch.
+A unit of strain is 1 / (rate dt) steps (~31 000 at rate 1e-3 with the default
+dt = t_c/50) and a step costs in proportion to N, so a run costs ~ N / rate per
+unit strain.  The stopping rule, not the cap, normally ends a run: the paper's
+default point (phi = 0.60, mu = 0.5, rate = 1e-3) meets 2 % after a strain of
+about 8, and the default cap :data:`DEFAULT_MAX_STRAIN` = 20 is the backstop
+for a point that never settles.  Lower rates cost proportionally more per unit
+strain, so pass a smaller ``max_strain`` (or ``max_wall_s``) there.
+:data:`DEFAULT_MIN_STRAIN` = 2 keeps the sequential stopping rule from
+accepting an early lucky stretch.
 
 Warnings
 --------
