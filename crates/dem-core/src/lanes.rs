@@ -4,7 +4,7 @@
 //! same association as glam's `DVec3`, so a lane computes exactly the bits the
 //! scalar kernel (`contact::pair_force`) computes. LLVM turns the lane loops
 //! into vector instructions: SSE2 pairs by default, four-wide when the caller
-//! is compiled for AVX2 (see `simulation::batch_forces`). Rust never fuses a
+//! is compiled for AVX2 (see `forces::pairs::batch_forces`). Rust never fuses a
 //! multiply and an add on its own, so enabling FMA changes no result.
 
 use crate::math::{Real, Vector};

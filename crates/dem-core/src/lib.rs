@@ -9,7 +9,10 @@
 pub mod checkpoint;
 pub mod config;
 pub mod contact;
+pub mod diagnostics;
 pub mod error;
+pub mod forces;
+mod integrate;
 pub mod lanes;
 pub mod lees_edwards;
 pub mod math;
@@ -24,10 +27,11 @@ pub mod simulation;
 pub use config::{ContactModel, Damping, SimConfig};
 pub use contact::Material;
 pub use error::{DemError, Result};
+pub use forces::Kernel;
 pub use lees_edwards::ShearBox;
 pub use math::{Real, Tensor, Vector};
 pub use observe::Sample;
 pub use particles::Particles;
-pub use simulation::{Kernel, Simulation, Stage, StageTimes};
+pub use simulation::{Simulation, Stage, StageTimes};
 
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -134,7 +134,7 @@ fn bucket(keys: &[u32], nbins: usize) -> (Vec<u32>, Vec<u32>) {
 /// two, at most 64). The preparation orders particles z-major, so a block is
 /// about a slab and few pairs cross from one block to another. Depends on the
 /// system only, never on the thread count: the blocks fix how force sums
-/// associate (see `simulation::block_forces`).
+/// associate (see `forces::block_forces`).
 pub fn block_bounds(n: usize, lz: Real, reach: Real) -> Vec<usize> {
     let slabs = (lz / (2.0 * reach)).floor().clamp(1.0, 64.0) as usize;
     let nb = (1usize << slabs.ilog2()).min(n.max(1));

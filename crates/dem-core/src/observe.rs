@@ -7,7 +7,9 @@
 //! off-diagonal components differ instantaneously by the contact torques and
 //! agree on average.
 
+use crate::config::ContactModel;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
+use crate::simulation::Simulation;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sample {
@@ -142,5 +144,97 @@ impl Sample {
             dissipation: r[29],
             power_input: r[30],
         })
+    }
+}
+
+impl Simulation {
+    /// Kinetic stress sum_i m v' v' (not divided by V) and the kinetic energies.
+    pub fn kinetic_sums(&self) -> (Tensor, Real, Real) {
+        let p = &self.particles;
+        let mut k = ZERO_TENSOR;
+        let (mut ke, mut kr) = (0.0, 0.0);
+        for i in 0..p.len() {
+            let mut v = p.v[i];
+            v.x -= self.bx.streaming_vx(p.x[i].z);
+            let va = v.to_array();
+            for a in 0..3 {
+                for b in 0..3 {
+                    k[a][b] += p.mass[i] * va[a] * va[b];
+                }
+            }
+            ke += 0.5 * p.mass[i] * v.length_squared();
+            kr += 0.5 * p.w[i].length_squared() / p.inv_inertia[i];
+        }
+        (k, ke, kr)
+    }
+
+    pub(crate) fn observe(&self, sums: &PairSums) -> Sample {
+        let vol = self.bx.volume();
+        let n = self.particles.len() as Real;
+        let (kin, ke, kr) = self.kinetic_sums();
+        let mut stress = ZERO_TENSOR;
+        let mut kinetic = ZERO_TENSOR;
+        for a in 0..3 {
+            for b in 0..3 {
+                kinetic[a][b] = kin[a][b] / vol;
+                stress[a][b] = (sums.virial[a][b] + kin[a][b]) / vol;
+            }
+        }
+        let p = (stress[0][0] + stress[1][1] + stress[2][2]) / 3.0;
+        let tau = -0.5 * (stress[0][2] + stress[2][0]);
+        let nc = sums.n_contacts;
+        Sample {
+            step: self.step,
+            time: self.time,
+            strain: self.strain,
+            stress,
+            kinetic_stress: kinetic,
+            p,
+            tau,
+            z: 2.0 * nc as Real / n,
+            n_contacts: nc,
+            mean_overlap: if nc > 0 {
+                sums.sum_overlap / nc as Real
+            } else {
+                0.0
+            },
+            max_overlap: sums.max_overlap,
+            ke_fluct: ke / n,
+            ke_rot: kr / n,
+            dissipation: sums.dashpot_power + sums.lost_energy / self.material.dt,
+            power_input: tau * self.bx.rate * vol,
+        }
+    }
+
+    /// Total linear momentum in the lab frame, for conservation checks.
+    pub fn momentum(&self) -> Vector {
+        let p = &self.particles;
+        (0..p.len()).fold(Vector::ZERO, |acc, i| acc + p.v[i] * p.mass[i])
+    }
+
+    /// Kinetic (translational + rotational) plus elastic energy of the normal
+    /// springs, lab frame. Exact for frictionless Hooke and Hertz contacts.
+    pub fn total_energy(&self) -> Real {
+        let p = &self.particles;
+        let mut e = 0.0;
+        for i in 0..p.len() {
+            e += 0.5 * p.mass[i] * p.v[i].length_squared()
+                + 0.5 * p.w[i].length_squared() / p.inv_inertia[i];
+        }
+        for (i, j, delta, _, u) in self.contacts() {
+            let (ri, rj) = (p.radius[i as usize], p.radius[j as usize]);
+            let dij = 4.0 * ri * rj / (ri + rj);
+            e += match self.material.model {
+                ContactModel::Hooke => {
+                    0.5 * self.material.kn * delta * delta
+                        + 0.5 * self.material.kt * u.length_squared()
+                }
+                ContactModel::Hertz => {
+                    0.4 * self.material.kn * delta.powf(2.5) / dij.sqrt()
+                        + 0.5 * self.material.kt * (delta / dij).sqrt() * u.length_squared()
+                }
+            };
+        }
+        e
     }
 }

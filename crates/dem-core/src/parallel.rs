@@ -298,6 +298,37 @@ pub fn split_by<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]>
     out
 }
 
+/// `s` cut at `bounds`, shared.
+pub fn split_by_ref<'a, T>(s: &'a [T], bounds: &[usize]) -> Vec<&'a [T]> {
+    bounds.windows(2).map(|w| &s[w[0]..w[1]]).collect()
+}
+
+/// `split_by` when `on`, else one empty slice a part (arrays a frictionless
+/// pass never touches).
+pub fn split_by_or_empty<'a, T>(on: bool, s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    if on {
+        split_by(s, bounds)
+    } else {
+        (1..bounds.len()).map(|_| &mut [][..]).collect()
+    }
+}
+
+/// Blocks in the order 0, last, 1, last - 1, ...: the team hands items out
+/// from the front to the leader and from the back to the others, so with two
+/// threads the leader gets the first and the last block. The first block owns
+/// the pairs that wrap round the z faces (the most pairs) and the last block
+/// the fewest, so the two threads get about equal work (at N = 2000:
+/// 3983 and 3949 pairs, against 4306 and 3626 in plain order). Only who runs
+/// what changes, never a result.
+pub fn ends_first<T>(items: Vec<T>) -> Vec<T> {
+    let n = items.len();
+    let mut slots: Vec<Option<T>> = items.into_iter().map(Some).collect();
+    (0..n)
+        .map(|k| if k % 2 == 0 { k / 2 } else { n - 1 - k / 2 })
+        .map(|i| slots[i].take().expect("each index once"))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,431 @@
+//! The force pass: contact forces of every touching pair, block by block.
+//!
+//! Determinism: the pass works on particle blocks fixed by the system
+//! (`neighbor::block_bounds`), never by the thread count. Within a block the
+//! pairs are summed in ascending pair order; forces from pairs that reach in
+//! from earlier blocks are added afterwards, also in pair order (see
+//! `block_forces`). Which thread runs which block never matters, so 1, 2 or N
+//! threads give bitwise the same trajectory. Observation steps run the blocks
+//! in order on one thread, so their sums are in one fixed order too.
+//!
+//! The pass has two phases. Phase 1 (`block_forces`, here) computes each
+//! block's pair forces; phase 2 (`integrate::finish_blocks`) adds the
+//! cross-block shares and, fused into the same sweep over the particles, does
+//! the closing half kick and, inside one `run` call, the next step's opening
+//! half kick and drift.
+
+// Unchecked indexing in the scatter and the AVX2 build; see the SAFETY notes.
+#![allow(unsafe_code)]
+
+mod pairs;
+
+use crate::config::ContactModel;
+use crate::contact::{HertzShape, HookeShape, Material, Mono, Shape};
+use crate::integrate::finish_blocks;
+use crate::lees_edwards::ShearBox;
+use crate::math::{Real, Vector};
+use crate::neighbor::NeighborList;
+use crate::observe::PairSums;
+use crate::parallel::{ends_first, split_by, split_by_or_empty, Team};
+use crate::particles::Particles;
+use crate::simulation::Simulation;
+use pairs::{at_mut, batch_forces, sweep, Bodies, Emitted, Touch, SCRATCH};
+
+/// Pick the monomorphised kernel once per call: contact shape x friction x
+/// monodispersity, so the pair loop itself never branches on the model.
+macro_rules! with_law {
+    ($model:expr, $friction:expr, $mono:expr, $go:ident) => {
+        match ($model, $friction, $mono) {
+            (ContactModel::Hooke, true, true) => $go!(HookeShape, true, true),
+            (ContactModel::Hooke, true, false) => $go!(HookeShape, true, false),
+            (ContactModel::Hooke, false, true) => $go!(HookeShape, false, true),
+            (ContactModel::Hooke, false, false) => $go!(HookeShape, false, false),
+            (ContactModel::Hertz, true, true) => $go!(HertzShape, true, true),
+            (ContactModel::Hertz, true, false) => $go!(HertzShape, true, false),
+            (ContactModel::Hertz, false, true) => $go!(HertzShape, false, true),
+            (ContactModel::Hertz, false, false) => $go!(HertzShape, false, false),
+        }
+    };
+}
+
+/// Which build of the contact kernel runs. Every choice gives bitwise the
+/// same trajectory (the lanes do the scalar IEEE operations); they differ in
+/// speed only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// Baseline x86-64 / any target: two-wide SSE2 or scalar.
+    Portable,
+    /// Four-wide AVX2 (x86-64 with AVX2 and FMA, detected at run time).
+    Avx2,
+}
+
+impl Kernel {
+    /// The widest kernel this CPU runs.
+    pub fn best() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Portable
+    }
+
+    pub fn available(self) -> bool {
+        self == Kernel::Portable || Kernel::best() == Kernel::Avx2
+    }
+}
+
+/// Call `block_forces` in the build `kernel` names (checked available by
+/// `set_kernel`/`best`).
+macro_rules! run_block {
+    ($s:ty, $fr:expr, $mo:expr, $obs:expr, $kernel:expr, $($arg:expr),* $(,)?) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if $kernel == Kernel::Avx2 {
+                // SAFETY: AVX2 and FMA were detected at run time.
+                unsafe { block_forces_avx2::<$s, $fr, $mo, $obs>($($arg),*) }
+            } else {
+                block_forces::<$s, $fr, $mo, $obs>($($arg),*)
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = $kernel;
+            block_forces::<$s, $fr, $mo, $obs>($($arg),*)
+        }
+    }};
+}
+
+impl Simulation {
+    /// The force pass with the closing kick (and, with `next_bx`, the next
+    /// step's opening): see `forces_blocks`.
+    pub(crate) fn dispatch<const OBS: bool>(
+        &mut self,
+        team: Option<&Team>,
+        sums: &mut PairSums,
+        next_bx: Option<&ShearBox>,
+        kick: bool,
+    ) -> (Real, Option<(Real, bool)>) {
+        let (m, p, b, nl, sh) = (
+            &self.material,
+            &mut self.particles,
+            &self.bx,
+            &mut self.nlist,
+            &mut self.shares,
+        );
+        let mono = self.mono.unwrap_or_default();
+        let kernel = self.kernel;
+        macro_rules! go {
+            ($s:ty, $fr:literal, $mo:literal) => {
+                forces_blocks::<$s, $fr, $mo, OBS>(
+                    team, m, &mono, p, b, nl, sh, sums, next_bx, kick, kernel,
+                )
+            };
+        }
+        with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
+    }
+}
+
+/// The force pass and the closing kick, block by block (`block_forces`, then
+/// `integrate::finish_blocks`), each phase on the team when one is given. On observation
+/// steps (`OBS`, always serial) also the pair sums. With `next_bx`, a clean
+/// step (no overlap beyond the threshold) also opens the next step and
+/// returns its drift result. Returns the largest overlap excess too. With
+/// `kick` false, forces only (the state stays where it is).
+#[allow(clippy::too_many_arguments)]
+fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+    team: Option<&Team>,
+    mat: &Material,
+    mono: &Mono,
+    p: &mut Particles,
+    bx: &ShearBox,
+    nl: &mut NeighborList,
+    shares: &mut Vec<Share>,
+    sums: &mut PairSums,
+    next_bx: Option<&ShearBox>,
+    kick: bool,
+    kernel: Kernel,
+) -> (Real, Option<(Real, bool)>) {
+    assert_indexable(p, nl);
+    let team = team.filter(|_| !OBS);
+    shares.resize(nl.pj.len(), Share::default());
+    let blocks = &nl.blocks;
+    assert!(
+        blocks.first() == Some(&0) && blocks.last() == Some(&p.len()),
+        "neighbour list blocks out of step"
+    );
+    let kb: Vec<usize> = blocks.iter().map(|&i| nl.row_start[i] as usize).collect();
+    let nan_max = |a: Real, b: Real| {
+        if a.is_nan() || b.is_nan() {
+            Real::NAN
+        } else {
+            a.max(b)
+        }
+    };
+
+    let max_ov = {
+        let b = Bodies {
+            x: &p.x,
+            v: &p.v,
+            w: &p.w,
+            radius: &p.radius,
+            mass: &p.mass,
+        };
+        let (pi, pj, cross, cs) = (&nl.pi, &nl.pj, &nl.cross, &nl.cross_start);
+        let hists = split_by_or_empty(FR, &mut nl.history[..], &kb);
+        let torques = split_by_or_empty(FR, &mut p.torque[..], blocks);
+        let tasks = ends_first(
+            split_by(&mut p.f[..], blocks)
+                .into_iter()
+                .zip(torques)
+                .zip(hists)
+                .zip(split_by(&mut shares[..], &kb))
+                .map(|(((f, torque), hist), shares)| BlockOut {
+                    f,
+                    torque,
+                    hist,
+                    shares,
+                })
+                .enumerate()
+                .collect(),
+        );
+        let one = |(blk, out): (usize, BlockOut), sums: &mut PairSums| {
+            let (k0, k1) = (kb[blk], kb[blk + 1]);
+            let cr = &cross[cs[blk] as usize..cs[blk + 1] as usize];
+            let inp = BlockIn {
+                mat,
+                mono,
+                b,
+                bx,
+                p0: blocks[blk],
+                pi: &pi[k0..k1],
+                pj: &pj[k0..k1],
+                cross: cr,
+                k0,
+            };
+            SCRATCH.with_borrow_mut(|scratch| {
+                run_block!(S, FR, MO, OBS, kernel, inp, out, sums, scratch)
+            })
+        };
+        match team {
+            Some(team) => team
+                .map(tasks, |task| one(task, &mut PairSums::default()))
+                .into_iter()
+                .fold(Real::NEG_INFINITY, nan_max),
+            None => tasks
+                .into_iter()
+                .map(|task| one(task, sums))
+                .fold(Real::NEG_INFINITY, nan_max),
+        }
+    };
+
+    // Open the next step only after a clean one (an overlap error must leave
+    // the state at this step's end).
+    let next_bx = next_bx.filter(|_| kick && !(max_ov.is_nan() || max_ov > 0.0));
+    let opened = finish_blocks::<FR>(team, p, nl, shares, mat.dt, kick, next_bx);
+    (max_ov, opened)
+}
+
+/// What a cross pair (i, j) leaves for particle j's block: the force on j is
+/// `-f`, the torque `-q` (q = c (r_j - delta/2), as the scatter forms it).
+/// Open pairs hold zeros.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Share {
+    pub(crate) f: Vector,
+    pub(crate) q: Vector,
+}
+
+/// Phase 1 of the force pass for one particle block (see `BlockIn`,
+/// `BlockOut`): forces of the touching pairs in ascending pair order. A pair inside the block is
+/// scattered to both particles; a cross pair leaves its partner's share.
+/// Particle j thus ends with f_j = (in-block incoming forces, then its own
+/// row's sum, in ascending pair order) + (cross-block incoming, ascending,
+/// added in phase 2): an association fixed by the blocks, which depend on
+/// the system only, so every thread count rounds the same way.
+/// Returns the largest delta - max_overlap (r_i + r_j) over touching pairs.
+#[inline(always)]
+fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+    inp: BlockIn,
+    out: BlockOut,
+    sums: &mut PairSums,
+    scratch: &mut Vec<Touch>,
+) -> Real {
+    let BlockIn {
+        mat,
+        mono,
+        b,
+        bx,
+        p0,
+        pi,
+        pj,
+        cross,
+        k0,
+    } = inp;
+    let BlockOut {
+        f,
+        torque,
+        hist,
+        shares,
+    } = out;
+    let p1 = p0 + f.len();
+    // What the unchecked accesses below rely on (rows ascend in i).
+    assert!(pi.len() == pj.len() && shares.len() == pi.len() && (!FR || hist.len() == pi.len()));
+    assert!(!FR || torque.len() == f.len());
+    assert!(
+        pi.first().is_none_or(|&i| i as usize >= p0)
+            && pi.last().is_none_or(|&i| (i as usize) < p1)
+    );
+    f.fill(Vector::ZERO);
+    if FR {
+        torque.fill(Vector::ZERO);
+    }
+    for &k in cross {
+        shares[k as usize - k0] = Share::default();
+    }
+    let kt_lost = if mat.model == ContactModel::Hooke {
+        mat.kt
+    } else {
+        0.0
+    };
+    let (m, lost) = sweep::<FR, MO, OBS>(&b, mono, bx, pi, pj, hist, kt_lost, scratch);
+    if OBS {
+        sums.lost_energy += lost;
+    }
+    // Pairs come in row order (ascending i): particle i's own-row sum stays in
+    // registers and is added once at the end of its row.
+    let mut row = usize::MAX;
+    let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
+    let emit = |o: usize, i: usize, j: usize, e: &Emitted| {
+        // SAFETY: p0 <= i <= j (asserted above, pj > pi), in-block j < p1,
+        // o < pi.len() == shares.len(); `row` is only used once set from an i.
+        unsafe {
+            if i != row {
+                if row != usize::MAX {
+                    *at_mut(f, row - p0) += fi;
+                    if FR {
+                        *at_mut(torque, row - p0) += ti;
+                    }
+                }
+                row = i;
+                fi = Vector::ZERO;
+                ti = Vector::ZERO;
+            }
+            fi += e.f;
+            if FR {
+                ti -= e.qi;
+            }
+            if j < p1 {
+                *at_mut(f, j - p0) -= e.f;
+                if FR {
+                    *at_mut(torque, j - p0) -= e.qj;
+                }
+            } else {
+                *at_mut(shares, o) = Share {
+                    f: e.f,
+                    q: if FR { e.qj } else { Vector::ZERO },
+                };
+            }
+        }
+        if OBS {
+            let radsum = if MO {
+                2.0 * mono.r
+            } else {
+                b.radius[i] + b.radius[j]
+            };
+            let ov = e.delta / radsum;
+            sums.add_virial(e.d, e.f);
+            sums.n_contacts += 1;
+            sums.sum_overlap += ov;
+            sums.max_overlap = sums.max_overlap.max(ov);
+            sums.dashpot_power += e.dashpot_power;
+            sums.lost_energy += e.slip_loss;
+        }
+    };
+    // A NaN force (coincident centres) turns the velocities NaN, which the
+    // next integration step reports as Unstable.
+    let max_ov = batch_forces::<S, FR, MO, _>(mat, mono, b, bx, pi, pj, hist, &scratch[..m], emit);
+    if row != usize::MAX {
+        f[row - p0] += fi;
+        if FR {
+            torque[row - p0] += ti;
+        }
+    }
+    max_ov
+}
+
+/// `block_forces` (sweep and contact kernel) compiled for AVX2: four f64
+/// lanes per instruction.
+/// SAFETY: the CPU must support AVX2 and FMA (`Kernel::best`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn block_forces_avx2<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+    inp: BlockIn,
+    out: BlockOut,
+    sums: &mut PairSums,
+    scratch: &mut Vec<Touch>,
+) -> Real {
+    block_forces::<S, FR, MO, OBS>(inp, out, sums, scratch)
+}
+
+/// What one block's force pass reads: the material, the bodies and box, the
+/// block's first particle `p0`, its rows of pairs (which start at pair `k0`)
+/// and its cross pairs.
+#[derive(Clone, Copy)]
+struct BlockIn<'a> {
+    mat: &'a Material,
+    mono: &'a Mono,
+    b: Bodies<'a>,
+    bx: &'a ShearBox,
+    p0: usize,
+    pi: &'a [u32],
+    pj: &'a [u32],
+    cross: &'a [u32],
+    k0: usize,
+}
+
+/// What it writes: the block's forces and torques, and its pairs' histories
+/// and partner shares.
+struct BlockOut<'a> {
+    f: &'a mut [Vector],
+    torque: &'a mut [Vector],
+    hist: &'a mut [Vector],
+    shares: &'a mut [Share],
+}
+
+/// Reduced mass and radius when every sphere is the same.
+pub(crate) fn mono_of(p: &Particles) -> Option<Mono> {
+    let (r0, m0) = (*p.radius.first()?, *p.mass.first()?);
+    let same = p.radius.iter().all(|&r| r == r0) && p.mass.iter().all(|&m| m == m0);
+    // Same expressions as the general path, so the two agree to the last bit.
+    let (msum, radsum) = (m0 + m0, r0 + r0);
+    let inv = 1.0 / (msum * radsum);
+    same.then_some(Mono {
+        meff: m0 * m0 * radsum * inv,
+        reff: r0 * r0 * msum * inv,
+        r: r0,
+        m: m0,
+    })
+}
+
+/// Checks once per pass what the unchecked reads below rely on: every
+/// per-particle array has length n and every pair index is below n.
+fn assert_indexable(p: &Particles, nl: &NeighborList) {
+    let n = p.len();
+    assert!(
+        p.v.len() == n
+            && p.w.len() == n
+            && p.radius.len() == n
+            && p.mass.len() == n
+            && p.f.len() == n
+            && p.torque.len() == n,
+        "particle arrays out of step"
+    );
+    assert!(
+        nl.pi.len() == nl.pj.len() && (nl.history.is_empty() || nl.history.len() == nl.pj.len())
+    );
+    assert!(
+        nl.max_index() < n || nl.pj.is_empty(),
+        "neighbour list refers to a particle that does not exist"
+    );
+}
