@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from jamrheo.analysis import model
-from jamrheo.cli.analysis import register
 from jamrheo.analysis.table import save_csv
+from jamrheo.cli.analysis import register
 from jamrheo.testing import DEFAULT_OFFSETS, synthetic_table
 
 KEYS = ("phi_c", "alpha_qs", "alpha_int", "alpha_inert", "eta_s", "I0", "alpha_1", "beta_1",

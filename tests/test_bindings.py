@@ -11,9 +11,17 @@ import numpy as np
 import pytest
 
 import jamrheo
-from jamrheo import _core
-from jamrheo import (CheckpointError, EnginePanicError, InvalidParameterError, InvalidStateError,
-                     JamrheoError, JamrheoIOError, Simulation, SimulationError)
+from jamrheo import (
+    CheckpointError,
+    EnginePanicError,
+    InvalidParameterError,
+    InvalidStateError,
+    JamrheoError,
+    JamrheoIOError,
+    Simulation,
+    SimulationError,
+    _core,
+)
 
 
 def test_versions() -> None:

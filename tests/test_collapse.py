@@ -5,8 +5,15 @@ import numpy as np
 import pytest
 
 from jamrheo.analysis import model
-from jamrheo.analysis.collapse import (CollapseError, collapse_quality, eta_collapse_rms, eta_star, eta_star_model,
-                              fit_collapse, scaled)
+from jamrheo.analysis.collapse import (
+    CollapseError,
+    collapse_quality,
+    eta_collapse_rms,
+    eta_star,
+    eta_star_model,
+    fit_collapse,
+    scaled,
+)
 from jamrheo.analysis.model import ModelParams
 from jamrheo.analysis.table import StateTable
 from jamrheo.testing import synthetic_table

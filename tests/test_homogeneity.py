@@ -137,7 +137,7 @@ def test_neighbour_pairs_match_brute_force(seed):
     off = rng.uniform(-10, 10)
     i, j, d = neighbour_pairs(pos, box, off, 1.2)
     ref = _brute_pairs(pos, box, off, 1.2)
-    got = {(a, b): v for a, b, v in zip(i.tolist(), j.tolist(), d)}
+    got = {(a, b): v for a, b, v in zip(i.tolist(), j.tolist(), d, strict=True)}
     assert len(got) == i.size  # no duplicates
     assert got.keys() == ref.keys()
     for key, v in ref.items():

@@ -11,8 +11,16 @@ import numpy as np
 import pytest
 
 import jamrheo
-from jamrheo import (InhomogeneousWarning, InvalidParameterError, NotSteadyWarning, OverlapWarning, ShearConfig,
-                     ShearResult, Simulation, shear)
+from jamrheo import (
+    InhomogeneousWarning,
+    InvalidParameterError,
+    NotSteadyWarning,
+    OverlapWarning,
+    ShearConfig,
+    ShearResult,
+    Simulation,
+    shear,
+)
 from jamrheo import run as run_mod
 
 #: A cheap inertial state point: 300 spheres at phi = 0.5, rate 1e-2 (~1.5k steps per unit strain).

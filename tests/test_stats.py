@@ -143,7 +143,7 @@ def _stress_pair(rng, m, n):
 def test_ratio_error_matches_monte_carlo():
     m, n = 400, 4096
     p, tau = _stress_pair(np.random.default_rng(9), m, n)
-    est = [ratio_estimate(ti, pi) for ti, pi in zip(tau, p)]
+    est = [ratio_estimate(ti, pi) for ti, pi in zip(tau, p, strict=True)]
     r = np.array([e.mean for e in est])
     se = np.array([e.se for e in est])
     assert r.mean() == pytest.approx(0.4, abs=3 * r.std() / math.sqrt(m))
@@ -157,7 +157,7 @@ def test_ratio_error_matches_monte_carlo():
     se_indep = np.array([
         ei.mean * math.hypot(block_standard_error(ti).se / ti.mean(),
                              block_standard_error(pi).se / pi.mean())
-        for ei, ti, pi in zip(est[:50], tau[:50], p[:50])])
+        for ei, ti, pi in zip(est[:50], tau[:50], p[:50], strict=True)])
     assert np.median(se_indep / se[:50]) > 3.0
 
 

@@ -29,8 +29,9 @@ crystallisation        steinhardt_q6           > Q6_WARN = 0.2
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree

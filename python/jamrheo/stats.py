@@ -34,8 +34,9 @@ K. P. White, Simulation 69, 323 (1997); White, Cobb & Spratt (2000) (MSER-5).
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 from scipy import stats as _sps

@@ -13,7 +13,8 @@ Noise model of ``synthetic_table`` (stated so tests can reason about it):
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike

@@ -37,8 +37,8 @@ weight in the null direction is named).
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -136,7 +136,7 @@ class _PModel:
 
     def unpack(self, x: Array) -> dict[str, float]:
         v = dict(self.fixed)
-        for name, xi in zip(self.free, x):
+        for name, xi in zip(self.free, x, strict=True):
             v[name] = xi
         return v
 
@@ -310,7 +310,7 @@ def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend:
     cov = _covariance(J, scale, free)
     sig = np.sqrt(np.diag(cov))
     errs = {k: 0.0 for k in PRESSURE_KEYS}
-    for k, s in zip(free, sig):
+    for k, s in zip(free, sig, strict=True):
         if k == "phi_c" or k in ("a", "b"):
             errs[k] = float(s)
         elif k.startswith("ln_alpha"):
@@ -413,7 +413,7 @@ def fit_stress_ratio(table: StateTable, *, fixed: Mapping[str, float] | None = N
 
     def natural(x: Array) -> dict[str, float]:
         v = dict(fixed)
-        for k, xi in zip(free, x):
+        for k, xi in zip(free, x, strict=True):
             v[k] = float(np.exp(xi)) if k in _LOG_S else float(xi)
         return v
 
@@ -465,7 +465,7 @@ def fit_stress_ratio(table: StateTable, *, fixed: Mapping[str, float] | None = N
     cov = _covariance(best.jac, _scale(chi2_red, errors_given), free)
     sig = np.sqrt(np.diag(cov))
     errs = {k: 0.0 for k in STRESS_KEYS}
-    for k, sk in zip(free, sig):
+    for k, sk in zip(free, sig, strict=True):
         errs[k] = float(v[k] * sk) if k in _LOG_S else float(sk)
     return StressRatioFit(values={k: float(v[k]) for k in STRESS_KEYS}, errors=errs, chi2_red=float(chi2_red),
                           n=n, dof=dof, errors_given=errors_given, free=tuple(free))

@@ -199,14 +199,14 @@ class ModelParams:
         """True when ``a == b * m_star``, the condition for a phi-free intermediate asymptote."""
         return bool(np.isclose(self.a, self.b * self.m_star, rtol=1e-9, atol=1e-12))
 
-    def replace(self, **changes: float) -> "ModelParams":
+    def replace(self, **changes: float) -> ModelParams:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
 
     @classmethod
-    def paper(cls, mu: float, contact: Contact = "hooke", *, extrapolate: bool = False) -> "ModelParams":
+    def paper(cls, mu: float, contact: Contact = "hooke", *, extrapolate: bool = False) -> ModelParams:
         """Tables I and II at friction ``mu`` (piecewise-linear in mu between entries).
 
         ``contact="hertz"`` swaps in the Hertzian exponents a = 1, m* = 3/4, b = 4/3

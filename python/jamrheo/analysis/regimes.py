@@ -87,7 +87,7 @@ class SlopeResult:
 
     def counts(self) -> dict[str, int]:
         names, n = np.unique(self.regime, return_counts=True)
-        return {str(k): int(v) for k, v in zip(names, n)}
+        return {str(k): int(v) for k, v in zip(names, n, strict=True)}
 
 
 def local_slopes(table: StateTable, *, m_star: float = 0.5) -> SlopeResult:

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -133,21 +134,21 @@ class StateTable:
         return np.abs(self.eta) * np.hypot(self.p_err / self.p, self.tau_err / np.abs(np.where(self.tau == 0, np.nan, self.tau)))
 
     # -- selection ----------------------------------------------------------------------
-    def select(self, mask: ArrayLike) -> "StateTable":
+    def select(self, mask: ArrayLike) -> StateTable:
         """Rows where boolean ``mask`` is True (or the given integer indices)."""
         idx = np.asarray(mask)
         kw = {name: (None if getattr(self, name) is None else getattr(self, name)[idx])
               for name in REQUIRED + OPTIONAL}
         return StateTable(**kw)
 
-    def sorted(self) -> "StateTable":
+    def sorted(self) -> StateTable:
         """Rows ordered by (mu, phi, rate)."""
         return self.select(np.lexsort((self.rate, self.phi, self.mu)))
 
     def mus(self) -> Array:
         return np.unique(self.mu)
 
-    def for_mu(self, mu: float | None = None, *, atol: float = 1e-9) -> "StateTable":
+    def for_mu(self, mu: float | None = None, *, atol: float = 1e-9) -> StateTable:
         """Rows at friction ``mu``; with ``mu=None`` the table must hold a single mu."""
         mus = self.mus()
         if mu is None:
@@ -164,7 +165,7 @@ class StateTable:
         key_mu = np.round(self.mu, decimals)
         key_phi = np.round(self.phi, decimals)
         out = []
-        for m, f in sorted(set(zip(key_mu.tolist(), key_phi.tolist()))):
+        for m, f in sorted(set(zip(key_mu.tolist(), key_phi.tolist(), strict=True))):
             idx = np.flatnonzero((key_mu == m) & (key_phi == f))
             idx = idx[np.argsort(self.rate[idx], kind="stable")]
             out.append((float(self.mu[idx[0]]), float(self.phi[idx[0]]), idx))
@@ -177,7 +178,7 @@ class StateTable:
     def to_dict(self) -> dict[str, Array]:
         return {c: getattr(self, c) for c in self.columns}
 
-    def replace(self, **changes: Any) -> "StateTable":
+    def replace(self, **changes: Any) -> StateTable:
         return dataclasses.replace(self, **changes)
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from . import analysis, run, sweep
 from .common import EXIT_OK, EXIT_USAGE
