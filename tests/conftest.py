@@ -1,4 +1,5 @@
 """Shared fixtures for the engine, driver and CLI tests."""
+
 from __future__ import annotations
 
 from collections.abc import Callable

@@ -1,4 +1,5 @@
 """The analysis subcommands through a test-only parser."""
+
 from __future__ import annotations
 
 import argparse
@@ -13,8 +14,19 @@ from jamrheo.analysis.table import save_csv
 from jamrheo.cli.analysis import register
 from jamrheo.testing import DEFAULT_OFFSETS, synthetic_table
 
-KEYS = ("phi_c", "alpha_qs", "alpha_int", "alpha_inert", "eta_s", "I0", "alpha_1", "beta_1",
-        "gamma_0", "alpha_2", "beta_2")
+KEYS = (
+    "phi_c",
+    "alpha_qs",
+    "alpha_int",
+    "alpha_inert",
+    "eta_s",
+    "I0",
+    "alpha_1",
+    "beta_1",
+    "gamma_0",
+    "alpha_2",
+    "beta_2",
+)
 
 
 def run(argv: list[str]) -> int:
@@ -42,8 +54,7 @@ def test_model_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["p"] == pt.p and out["tau"] == pt.tau and out["eta"] == pt.eta
     assert out["inertial_number"] == pt.inertial_number and out["regime"] == "quasi-static"
     assert run(["model", "--phi", "0.6", "--mu", "0.5", "--rate", "1e-3", "--contact", "hertz", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["p"] == pytest.approx(
-        model.pressure(0.6, 1e-3, 0.5, contact="hertz"))
+    assert json.loads(capsys.readouterr().out)["p"] == pytest.approx(model.pressure(0.6, 1e-3, 0.5, contact="hertz"))
 
 
 def test_model_text(capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,4 +1,5 @@
 """The native bindings: arrays out, configs in, checkpoints, errors, threads, signals."""
+
 from __future__ import annotations
 
 import _thread
@@ -31,8 +32,14 @@ def test_versions() -> None:
 
 
 def test_exception_tree() -> None:
-    for cls in (InvalidParameterError, InvalidStateError, SimulationError, CheckpointError, JamrheoIOError,
-                EnginePanicError):
+    for cls in (
+        InvalidParameterError,
+        InvalidStateError,
+        SimulationError,
+        CheckpointError,
+        JamrheoIOError,
+        EnginePanicError,
+    ):
         assert issubclass(cls, JamrheoError)
     assert issubclass(JamrheoError, Exception)
     assert issubclass(InvalidParameterError, ValueError) and issubclass(InvalidStateError, ValueError)
@@ -67,8 +74,19 @@ def test_arrays_shapes_and_dtypes(make_sim) -> None:
 
     s = sim.samples
     assert sim.n_samples == 6
-    for k in ("strain", "time", "p", "tau", "z", "mean_overlap", "max_overlap", "ke_fluct", "ke_rot",
-              "dissipation", "power_input"):
+    for k in (
+        "strain",
+        "time",
+        "p",
+        "tau",
+        "z",
+        "mean_overlap",
+        "max_overlap",
+        "ke_fluct",
+        "ke_rot",
+        "dissipation",
+        "power_input",
+    ):
         assert s[k].shape == (6,) and s[k].dtype == np.float64, k
     assert s["step"].tolist() == [50, 100, 150, 200, 250, 300]
     assert s["stress"].shape == (6, 3, 3) and s["kinetic_stress"].shape == (6, 3, 3)
@@ -96,7 +114,13 @@ def test_config_and_material(make_sim) -> None:
     assert _core.validate_config(**c) == m
     d = _core.default_config()
     assert (d["n"], d["phi"], d["mu"], d["shear_rate"], d["restitution"], d["contact"]) == (
-        2000, 0.6, 0.5, 1e-3, 0.7, "hooke")
+        2000,
+        0.6,
+        0.5,
+        1e-3,
+        0.7,
+        "hooke",
+    )
     g = make_sim(gamma_n=0.3).config
     assert g["gamma_n"] == 0.3 and g["restitution"] is None
 
@@ -146,21 +170,24 @@ def test_checkpoint_continuation_is_bitwise(make_sim, tmp_path: Path) -> None:
         _assert_same_state(a, b)
 
 
-@pytest.mark.parametrize(("kwargs", "parameter"), [
-    ({"phi": 0.9}, "phi"),
-    ({"mu": -1.0}, "mu"),
-    ({"restitution": 0.0}, "restitution"),
-    ({"restitution": 1.5}, "restitution"),
-    ({"kn": 0.0}, "kn"),
-    ({"density": -1.0}, "density"),
-    ({"n": 10}, "n"),
-    ({"dt_over_tc": 0.5}, "dt_over_tc"),
-    ({"shear_rate": float("nan")}, "shear_rate"),
-    ({"contact": "rubber"}, "contact"),
-    ({"n": -5}, "n"),
-    ({"restitution": 0.5, "gamma_n": 0.1}, "gamma_n"),
-    ({"gamma_n": 10.0}, "gamma_n"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "parameter"),
+    [
+        ({"phi": 0.9}, "phi"),
+        ({"mu": -1.0}, "mu"),
+        ({"restitution": 0.0}, "restitution"),
+        ({"restitution": 1.5}, "restitution"),
+        ({"kn": 0.0}, "kn"),
+        ({"density": -1.0}, "density"),
+        ({"n": 10}, "n"),
+        ({"dt_over_tc": 0.5}, "dt_over_tc"),
+        ({"shear_rate": float("nan")}, "shear_rate"),
+        ({"contact": "rubber"}, "contact"),
+        ({"n": -5}, "n"),
+        ({"restitution": 0.5, "gamma_n": 0.1}, "gamma_n"),
+        ({"gamma_n": 10.0}, "gamma_n"),
+    ],
+)
 def test_invalid_parameters(kwargs: dict, parameter: str) -> None:
     with pytest.raises(InvalidParameterError) as e:
         Simulation(**{"n": 200, **kwargs})

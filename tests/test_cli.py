@@ -1,4 +1,5 @@
 """The ``jamrheo`` command line: run, version, exit codes, and the analysis subcommands."""
+
 from __future__ import annotations
 
 import json
@@ -12,8 +13,25 @@ from jamrheo import ShearResult
 from jamrheo.cli import main
 
 QUICK = ["--n", "300", "--phi", "0.5", "--rate", "1e-2", "--seed", "2"]
-JSON_KEYS = ("phi", "mu", "rate", "n", "contact", "p", "p_err", "tau", "tau_err", "eta", "z", "inertial_number",
-             "mean_overlap", "strain", "steps", "wall_s", "particle_steps_per_s")
+JSON_KEYS = (
+    "phi",
+    "mu",
+    "rate",
+    "n",
+    "contact",
+    "p",
+    "p_err",
+    "tau",
+    "tau_err",
+    "eta",
+    "z",
+    "inertial_number",
+    "mean_overlap",
+    "strain",
+    "steps",
+    "wall_s",
+    "particle_steps_per_s",
+)
 
 
 def test_run_json(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -47,23 +65,34 @@ def test_progress_on_request(capsys: pytest.CaptureFixture[str]) -> None:
     assert err.count("strain ") >= 2 and "/1" in err
 
 
-@pytest.mark.parametrize(("args", "word"), [
-    (["--phi", "0.9"], "`phi` = 0.9: must lie in (0, 0.74)"),
-    (["--mu", "-1"], "`mu`"),
-    (["--e", "1.5"], "`e`"),
-    (["--n", "10"], "`n` = 10: box too small"),
-    (["--dt-over-tc", "0.5"], "`dt_over_tc`"),
-    (["--rate", "nan"], "`rate`"),
-    (["--rel-err", "0"], "`rel_err`"),
-])
+@pytest.mark.parametrize(
+    ("args", "word"),
+    [
+        (["--phi", "0.9"], "`phi` = 0.9: must lie in (0, 0.74)"),
+        (["--mu", "-1"], "`mu`"),
+        (["--e", "1.5"], "`e`"),
+        (["--n", "10"], "`n` = 10: box too small"),
+        (["--dt-over-tc", "0.5"], "`dt_over_tc`"),
+        (["--rate", "nan"], "`rate`"),
+        (["--rel-err", "0"], "`rel_err`"),
+    ],
+)
 def test_bad_parameters_exit_2_with_one_line(capsys: pytest.CaptureFixture[str], args: list[str], word: str) -> None:
     assert main(["run", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: invalid parameter") and word in err[0], err
 
 
-@pytest.mark.parametrize("args", [["run", "--contact", "rubber"], ["run", "--phi", "dense"], ["run", "--bogus"],
-                                  ["run", "--e", "0.5", "--gamma-n", "0.1"], []])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "--contact", "rubber"],
+        ["run", "--phi", "dense"],
+        ["run", "--bogus"],
+        ["run", "--e", "0.5", "--gamma-n", "0.1"],
+        [],
+    ],
+)
 def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str], args: list[str]) -> None:
     assert main(args) == 2
     assert capsys.readouterr().err
@@ -87,8 +116,9 @@ def test_analysis_subcommands_are_registered(capsys: pytest.CaptureFixture[str])
 
 
 def test_python_dash_m() -> None:
-    done = subprocess.run([sys.executable, "-m", "jamrheo", "run", "--phi", "0.9"], capture_output=True, text=True,
-                          timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "jamrheo", "run", "--phi", "0.9"], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 2 and "`phi`" in done.stderr and done.stdout == ""
     done = subprocess.run([sys.executable, "-m", "jamrheo", "version"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.startswith("jamrheo ")

@@ -1,4 +1,5 @@
 """Pressure and stress-ratio collapses."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -50,7 +51,9 @@ def test_quality_is_worse_away_from_the_true_exponents() -> None:
         assert collapse_quality(t, P.phi_c, P.a + da, P.b + db) > 2 * s0
     # Separately per branch as well.
     for br in ("above", "below"):
-        assert collapse_quality(t, P.phi_c, P.a + 0.1, P.b, branch=br) > collapse_quality(t, P.phi_c, P.a, P.b, branch=br)
+        assert collapse_quality(t, P.phi_c, P.a + 0.1, P.b, branch=br) > collapse_quality(
+            t, P.phi_c, P.a, P.b, branch=br
+        )
 
 
 def test_scaled_variables_and_rows_at_phic_dropped() -> None:

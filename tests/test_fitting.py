@@ -1,4 +1,5 @@
 """Fits recover known constants within their reported errors, and refuse what data cannot determine."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -8,11 +9,33 @@ from jamrheo.analysis.fitting import FitError, fit, fit_pressure, fit_stress_rat
 from jamrheo.analysis.model import ModelParams
 from jamrheo.testing import DEFAULT_OFFSETS, synthetic_table
 
-KEYS = ("phi_c", "alpha_qs", "alpha_int", "alpha_inert", "eta_s", "I0", "alpha_1", "beta_1",
-        "gamma_0", "alpha_2", "beta_2")
+KEYS = (
+    "phi_c",
+    "alpha_qs",
+    "alpha_int",
+    "alpha_inert",
+    "eta_s",
+    "I0",
+    "alpha_1",
+    "beta_1",
+    "gamma_0",
+    "alpha_2",
+    "beta_2",
+)
 PAPER = ModelParams.paper(0.5)
-OTHER = ModelParams(phi_c=0.62, alpha_qs=0.35, alpha_int=0.07, alpha_inert=0.04, eta_s=0.3, I0=0.2,
-                    alpha_1=0.5, beta_1=1.2, gamma_0=0.05, alpha_2=0.1, beta_2=1.3)
+OTHER = ModelParams(
+    phi_c=0.62,
+    alpha_qs=0.35,
+    alpha_int=0.07,
+    alpha_inert=0.04,
+    eta_s=0.3,
+    I0=0.2,
+    alpha_1=0.5,
+    beta_1=1.2,
+    gamma_0=0.05,
+    alpha_2=0.1,
+    beta_2=1.3,
+)
 
 
 def _pulls(d: dict[str, float], truth: ModelParams, keys: tuple[str, ...] = KEYS) -> dict[str, float]:
@@ -38,11 +61,12 @@ def test_pressure_errors_cover_the_truth_over_seeds() -> None:
     pulls = []
     for seed in range(6):
         r = fit_pressure(synthetic_table(OTHER, seed=100 + seed, rates=np.logspace(-6, 0, 7)))
-        pulls.append([(r.values[k] - getattr(OTHER, k)) / r.errors[k]
-                      for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert")])
+        pulls.append(
+            [(r.values[k] - getattr(OTHER, k)) / r.errors[k] for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert")]
+        )
     z = np.array(pulls)
     assert np.all(np.abs(z) < 3.5)
-    assert 0.4 < np.sqrt(np.mean(z ** 2)) < 1.6
+    assert 0.4 < np.sqrt(np.mean(z**2)) < 1.6
 
 
 def test_without_errors_uncertainties_come_from_the_scatter() -> None:
@@ -50,7 +74,7 @@ def test_without_errors_uncertainties_come_from_the_scatter() -> None:
     r = fit_pressure(synthetic_table(PAPER, seed=5, noise=noise, with_errors=False))
     assert not r.errors_given
     # chi2_red is then the residual variance of ln p.
-    assert r.chi2_red == pytest.approx(noise ** 2, rel=0.3)
+    assert r.chi2_red == pytest.approx(noise**2, rel=0.3)
     for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert"):
         assert abs(r.values[k] - getattr(PAPER, k)) < 3 * r.errors[k]
 
@@ -132,8 +156,9 @@ def test_stress_ratio_refusals() -> None:
     with pytest.raises(FitError) as info:
         fit_stress_ratio(low)
     assert info.value.parameter in {"gamma_0", "alpha_2", "beta_2"}
-    qs_only = synthetic_table(PAPER, seed=1, phis=PAPER.phi_c + np.array([0.03, 0.05, 0.08]),
-                              rates=np.logspace(-7, -5, 4))
+    qs_only = synthetic_table(
+        PAPER, seed=1, phis=PAPER.phi_c + np.array([0.03, 0.05, 0.08]), rates=np.logspace(-7, -5, 4)
+    )
     with pytest.raises(FitError):
         fit_stress_ratio(qs_only)
     neg = synthetic_table(PAPER, seed=1)

@@ -1,5 +1,6 @@
 """Tests of jamrheo.homogeneity: lattices with known Q6, Lees-Edwards images,
 synthetic velocity and density profiles."""
+
 from __future__ import annotations
 
 import math
@@ -46,8 +47,7 @@ def hcp(nx: int, ny: int, nz: int) -> tuple[np.ndarray, np.ndarray]:
     c = math.sqrt(8.0 / 3.0)
     cell = np.array([1.0, math.sqrt(3.0), c])
     basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 1 / 6, 0.5], [0, 2 / 3, 0.5]])
-    cells = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"),
-                     -1).reshape(-1, 3)
+    cells = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"), -1).reshape(-1, 3)
     pos = ((cells[:, None, :] + basis[None]) * cell).reshape(-1, 3) + 0.05
     return pos, cell * [nx, ny, nz]
 
@@ -235,8 +235,7 @@ def test_density_profile_conserves_volume():
 def test_clustering_index_normalisation_ideal_gas():
     # Independent uniform centres: the index is 1 on average by construction.
     rng = np.random.default_rng(6)
-    vals = [clustering_index(rng.uniform(0, 12.0, 500), rng.uniform(0.8, 1.2, 500), 12.0, 6)
-            for _ in range(200)]
+    vals = [clustering_index(rng.uniform(0, 12.0, 500), rng.uniform(0.8, 1.2, 500), 12.0, 6) for _ in range(200)]
     assert np.mean(vals) == pytest.approx(1.0, abs=0.15)
     assert np.max(vals) < CLUSTERING_WARN
 

@@ -1,4 +1,5 @@
 """The blended model against hand-worked values and its own structural properties."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -87,7 +88,7 @@ def test_domain_errors_name_the_parameter(call, parameter) -> None:  # type: ign
 def test_continuous_at_phic_and_equal_to_p_int() -> None:
     P = ModelParams.paper(0.3)
     for rate in (1e-6, 1e-3, 1e-1):
-        p_int = P.alpha_int * rate ** P.m_star
+        p_int = P.alpha_int * rate**P.m_star
         assert model.pressure(P.phi_c, rate, params=P) == pytest.approx(p_int, rel=1e-12)
         for eps in (1e-12, -1e-12):  # p_QS ~ eps^(2/3) vanishes slowly
             assert model.pressure(P.phi_c + eps, rate, params=P) == pytest.approx(p_int, rel=1e-4)
@@ -98,7 +99,7 @@ def test_low_and_high_rate_asymptotes() -> None:
     # Above phi_c, rate -> 0: p -> alpha_QS dphi^(2/3), rate independent.
     assert model.pressure(0.6, 1e-12, params=P) == pytest.approx(0.2 * 0.013 ** (2 / 3), rel=1e-3)
     # Below, rate -> 0: Bagnold p = alpha_Inert rate^2 / dphi^2.
-    assert model.pressure(0.55, 1e-9, params=P) == pytest.approx(0.021 * 1e-18 / 0.037 ** 2, rel=1e-4)
+    assert model.pressure(0.55, 1e-9, params=P) == pytest.approx(0.021 * 1e-18 / 0.037**2, rel=1e-4)
     # Local slopes in the three limits.
     assert model.local_slope(0.6, 1e-12, params=P) == pytest.approx(0.0, abs=1e-3)
     assert model.local_slope(0.55, 1e-12, params=P) == pytest.approx(2.0, abs=1e-3)
@@ -116,8 +117,8 @@ def test_collapse_eq5_holds_exactly_for_the_model(contact: model.Contact) -> Non
         curves = []
         for d in (0.003, 0.01, 0.05):
             phi = P.phi_c + sign * d
-            rate = gstar * d ** P.b
-            curves.append(np.asarray(model.pressure(phi, rate, params=P)) / d ** P.a)
+            rate = gstar * d**P.b
+            curves.append(np.asarray(model.pressure(phi, rate, params=P)) / d**P.a)
         np.testing.assert_allclose(curves[0], curves[1], rtol=1e-12)
         np.testing.assert_allclose(curves[0], curves[2], rtol=1e-12)
 
@@ -129,8 +130,8 @@ def test_hertzian_contributions_scale_as_derived() -> None:
     q1, i1, n1 = model.contributions(P.phi_c - 0.01, 1e-4, params=P)
     q2, i2, n2 = model.contributions(P.phi_c - 0.02, 1e-2, params=P)
     assert q2 / q1 == pytest.approx(2.0)
-    assert i2 / i1 == pytest.approx(100.0 ** 0.75)
-    assert n2 / n1 == pytest.approx(100.0 ** 2 * 2.0 ** (-5.0 / 3.0))
+    assert i2 / i1 == pytest.approx(100.0**0.75)
+    assert n2 / n1 == pytest.approx(100.0**2 * 2.0 ** (-5.0 / 3.0))
 
 
 @settings(max_examples=60, deadline=None)
@@ -156,11 +157,13 @@ def test_phi_from_pressure_inverts_pressure(pt) -> None:  # type: ignore[no-unty
 @settings(max_examples=60, deadline=None)
 @given(model_params(), st.floats(-0.05, 0.05), st.floats(-7, 0))
 def test_local_slope_matches_finite_difference_and_regime(P, dphi, lg) -> None:  # type: ignore[no-untyped-def]
-    phi, rate = P.phi_c + dphi, 10.0 ** lg
+    phi, rate = P.phi_c + dphi, 10.0**lg
     m = model.local_slope(phi, rate, params=P)
     h = 1e-5
-    fd = (np.log(model.pressure(phi, rate * np.exp(h), params=P))
-          - np.log(model.pressure(phi, rate * np.exp(-h), params=P))) / (2 * h)
+    fd = (
+        np.log(model.pressure(phi, rate * np.exp(h), params=P))
+        - np.log(model.pressure(phi, rate * np.exp(-h), params=P))
+    ) / (2 * h)
     assert m == pytest.approx(fd, abs=1e-6)
     # The dominant-contribution regime equals classifying the slope at the midpoints m*/2, (m*+2)/2
     # (away from a tie, where rounding could go either way).
@@ -219,8 +222,9 @@ def test_stress_tensor_is_objective_and_deviatoric_part_follows_S() -> None:
     D = _simple_shear(rate)
     th = 0.7
     R = np.array([[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]])
-    np.testing.assert_allclose(model.stress_tensor(R @ D @ R.T, phi, mu),
-                               R @ model.stress_tensor(D, phi, mu) @ R.T, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(
+        model.stress_tensor(R @ D @ R.T, phi, mu), R @ model.stress_tensor(D, phi, mu) @ R.T, rtol=1e-12, atol=1e-18
+    )
     # Planar extension D = diag(e, -e, 0): |D| = e, gamma_hat = 2e, S_hat = diag(1, -1, 0).
     e = 3e-3
     sig = model.stress_tensor(np.diag([e, -e, 0.0]), phi, mu)

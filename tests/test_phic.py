@@ -1,4 +1,5 @@
 """phi_c three ways on synthetic data with known phi_c."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -47,8 +48,13 @@ def test_separatrix_brackets_phic(truth: ModelParams) -> None:
 
 def test_separatrix_exact_on_model_when_an_isochore_sits_at_phic() -> None:
     # For the model m = m* exactly at phi_c, so an isochore there is the crossing itself.
-    t = synthetic_table(PAPER, phis=PAPER.phi_c + np.array([-0.01, -0.004, 0.0, 0.004, 0.01]),
-                        noise=0.0, with_errors=False, with_fluctuations=False)
+    t = synthetic_table(
+        PAPER,
+        phis=PAPER.phi_c + np.array([-0.01, -0.004, 0.0, 0.004, 0.01]),
+        noise=0.0,
+        with_errors=False,
+        with_fluctuations=False,
+    )
     est = phic.separatrix(t)
     assert est.value == pytest.approx(PAPER.phi_c, abs=1e-9)
 

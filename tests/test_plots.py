@@ -1,4 +1,5 @@
 """Figures are written, have the paper's axes, and draw the model over the data."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -16,8 +17,16 @@ def test_plot_all_writes_every_figure(tmp_path: Path) -> None:
     t = synthetic_table(seed=1, **SMALL)
     paths = plots.plot_all(t, tmp_path / "out", dpi=40)
     names = sorted(p.name for p in paths)
-    assert names == sorted(["fig1_isochores.png", "fig2_regime_map.png", "fig3b_fluctuations.png",
-                            "fig5_pressure_collapse.png", "fig7_eta_vs_I.png", "fig8_eta_collapse.png"])
+    assert names == sorted(
+        [
+            "fig1_isochores.png",
+            "fig2_regime_map.png",
+            "fig3b_fluctuations.png",
+            "fig5_pressure_collapse.png",
+            "fig7_eta_vs_I.png",
+            "fig8_eta_collapse.png",
+        ]
+    )
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 2000
 

@@ -1,4 +1,5 @@
 """Local slopes and regime classes on (phi, rate) grids."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -13,7 +14,7 @@ from jamrheo.testing import synthetic_table
 
 def test_log_derivative_exact_for_quadratics_on_uneven_grid() -> None:
     x = np.array([0.0, 0.3, 1.1, 1.5, 2.6])
-    y = 2.0 + 0.7 * x - 0.4 * x ** 2
+    y = 2.0 + 0.7 * x - 0.4 * x**2
     d, _ = log_derivative(x, y)
     # Centred three-point differences are exact for quadratics at interior nodes.
     np.testing.assert_allclose(d[1:-1], 0.7 - 0.8 * x[1:-1], rtol=1e-12)
@@ -25,7 +26,7 @@ def test_log_derivative_exact_for_quadratics_on_uneven_grid() -> None:
 @pytest.mark.parametrize(("m", "regime"), [(0.0, "quasi-static"), (0.5, "intermediate"), (2.0, "inertial")])
 def test_power_laws_give_their_exponent(m: float, regime: str) -> None:
     rates = np.array([1e-6, 3e-6, 2e-5, 1e-4, 1e-3])
-    t = StateTable(phi=np.full(5, 0.6), rate=rates, mu=np.full(5, 0.5), p=0.1 * rates ** m, tau=np.ones(5))
+    t = StateTable(phi=np.full(5, 0.6), rate=rates, mu=np.full(5, 0.5), p=0.1 * rates**m, tau=np.ones(5))
     res = local_slopes(t)
     np.testing.assert_allclose(res.slope, m, atol=1e-12)
     assert set(res.regime) == {regime}
@@ -34,8 +35,10 @@ def test_power_laws_give_their_exponent(m: float, regime: str) -> None:
 def test_thresholds_are_the_blend_midpoints() -> None:
     assert thresholds(0.5) == (0.25, 1.25)
     assert thresholds(0.75) == (0.375, 1.375)
-    np.testing.assert_array_equal(classify_slope([0.249, 0.25, 1.249, 1.25, np.nan]),
-                                  ["quasi-static", "intermediate", "intermediate", "inertial", UNDETERMINED])
+    np.testing.assert_array_equal(
+        classify_slope([0.249, 0.25, 1.249, 1.25, np.nan]),
+        ["quasi-static", "intermediate", "intermediate", "inertial", UNDETERMINED],
+    )
 
 
 @pytest.mark.parametrize("contact", ["hooke", "hertz"])

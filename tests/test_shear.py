@@ -1,4 +1,5 @@
 """The steady-state driver: configuration, measurement, warnings, and Bagnold scaling."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -29,6 +30,7 @@ QUICK = {"n": 300, "phi": 0.5, "rate": 1e-2, "seed": 2}
 
 # -- configuration -------------------------------------------------------------------------
 
+
 def test_config_defaults_are_the_papers() -> None:
     c = ShearConfig()
     assert (c.n, c.phi, c.mu, c.rate, c.e, c.gamma_n, c.contact) == (2000, 0.60, 0.5, 1e-3, 0.7, None, "hooke")
@@ -42,19 +44,22 @@ def test_config_defaults_are_the_papers() -> None:
         c.phi = 0.5  # type: ignore[misc]
 
 
-@pytest.mark.parametrize(("kwargs", "parameter"), [
-    ({"phi": 0.9}, "phi"),
-    ({"mu": -1.0}, "mu"),
-    ({"e": 0.0}, "e"),
-    ({"e": 1.5}, "e"),
-    ({"kn": 0.0}, "kn"),
-    ({"density": -1.0}, "density"),
-    ({"dt_over_tc": 0.5}, "dt_over_tc"),
-    ({"rate": math.inf}, "rate"),
-    ({"contact": "rubber"}, "contact"),
-    ({"e": 0.5, "gamma_n": 0.1}, "gamma_n"),
-    ({"polydispersity": 0.9}, "polydispersity"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "parameter"),
+    [
+        ({"phi": 0.9}, "phi"),
+        ({"mu": -1.0}, "mu"),
+        ({"e": 0.0}, "e"),
+        ({"e": 1.5}, "e"),
+        ({"kn": 0.0}, "kn"),
+        ({"density": -1.0}, "density"),
+        ({"dt_over_tc": 0.5}, "dt_over_tc"),
+        ({"rate": math.inf}, "rate"),
+        ({"contact": "rubber"}, "contact"),
+        ({"e": 0.5, "gamma_n": 0.1}, "gamma_n"),
+        ({"polydispersity": 0.9}, "polydispersity"),
+    ],
+)
 def test_config_validation_names_the_field(kwargs: dict, parameter: str) -> None:
     with pytest.raises(InvalidParameterError) as e:
         ShearConfig(**kwargs)
@@ -88,6 +93,7 @@ def test_driver_arguments_are_checked() -> None:
 
 
 # -- one quick run ---------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def quick() -> tuple[ShearResult, list]:
@@ -133,8 +139,25 @@ def test_result_json_round_trip(quick, tmp_path: Path) -> None:
     assert back.config == r.config and back.p == r.p and back.reasons == r.reasons
     assert np.array_equal(back.stress, r.stress) and np.array_equal(back.series["p"], r.series["p"])
     flat = r.summary()
-    for k in ("phi", "mu", "rate", "n", "contact", "p", "p_err", "tau", "tau_err", "eta", "z",
-              "inertial_number", "mean_overlap", "strain", "steps", "wall_s", "particle_steps_per_s"):
+    for k in (
+        "phi",
+        "mu",
+        "rate",
+        "n",
+        "contact",
+        "p",
+        "p_err",
+        "tau",
+        "tau_err",
+        "eta",
+        "z",
+        "inertial_number",
+        "mean_overlap",
+        "strain",
+        "steps",
+        "wall_s",
+        "particle_steps_per_s",
+    ):
         assert k in flat, k
     assert "series" not in flat
 
@@ -162,8 +185,7 @@ def test_overlap_and_inhomogeneity_warnings(monkeypatch: pytest.MonkeyPatch) -> 
     with pytest.warns(OverlapWarning, match="overlap"), pytest.warns(InhomogeneousWarning, match="Q6"):
         r = shear(rel_err=0.5, max_strain=10.0, **QUICK)
     assert not r.homogeneous and len(r.warnings) == 2
-    assert all(issubclass(c, jamrheo.JamrheoWarning) for c in (OverlapWarning, InhomogeneousWarning,
-                                                               NotSteadyWarning))
+    assert all(issubclass(c, jamrheo.JamrheoWarning) for c in (OverlapWarning, InhomogeneousWarning, NotSteadyWarning))
 
 
 def test_interrupt_saves_the_checkpoint(tmp_path: Path) -> None:
@@ -178,6 +200,7 @@ def test_interrupt_saves_the_checkpoint(tmp_path: Path) -> None:
 
 
 # -- physics: Bagnold scaling in the inertial regime (paper Fig. 1, phi = 0.50) ---------------
+
 
 def test_bagnold_scaling_p_goes_as_rate_squared() -> None:
     rates = np.array([1e-3, 3e-3, 1e-2])

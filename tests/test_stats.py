@@ -7,6 +7,7 @@ seeded, so the statistical assertions are deterministic; the tolerances are
 ~3 binomial / sampling standard deviations so a correct estimator passes for
 essentially any seed while a wrong one (the naive iid error) fails.
 """
+
 from __future__ import annotations
 
 import math
@@ -154,10 +155,12 @@ def test_ratio_error_matches_monte_carlo():
     assert lo < _coverage(r - 0.4, se, 1.96) < hi
     # Contrast: propagating the p and tau errors as if independent ignores
     # their strong correlation and overestimates the error several-fold.
-    se_indep = np.array([
-        ei.mean * math.hypot(block_standard_error(ti).se / ti.mean(),
-                             block_standard_error(pi).se / pi.mean())
-        for ei, ti, pi in zip(est[:50], tau[:50], p[:50], strict=True)])
+    se_indep = np.array(
+        [
+            ei.mean * math.hypot(block_standard_error(ti).se / ti.mean(), block_standard_error(pi).se / pi.mean())
+            for ei, ti, pi in zip(est[:50], tau[:50], p[:50], strict=True)
+        ]
+    )
     assert np.median(se_indep / se[:50]) > 3.0
 
 

@@ -1,4 +1,5 @@
 """Sweeps: CSV written point by point, resumable, readable by the analysis."""
+
 from __future__ import annotations
 
 import csv
@@ -72,8 +73,23 @@ def test_cli_sweep_writes_csv_and_names_bad_parameters(tmp_path, capsys):
     from jamrheo.cli import main
 
     out = tmp_path / "cli.csv"
-    code = main(["sweep", "--phi", "0.5", "--rate", "2e-2", "--n", "200", "--rel-err", "0.5",
-                 "--strain", "1", "--out", str(out)])
+    code = main(
+        [
+            "sweep",
+            "--phi",
+            "0.5",
+            "--rate",
+            "2e-2",
+            "--n",
+            "200",
+            "--rel-err",
+            "0.5",
+            "--strain",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     assert len(table.load_csv(out).phi) == 1
     assert main(["sweep", "--phi", "0.9", "--rate", "1e-2", "--out", str(out)]) == 2

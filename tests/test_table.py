@@ -1,4 +1,5 @@
 """Loading, saving and validating state-point tables."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -65,8 +66,10 @@ def test_empty_and_header_only_files(tmp_path: Path) -> None:
 
 
 def test_from_records_dicts_and_objects() -> None:
-    recs = [{"phi": 0.6, "rate": 1e-3, "mu": 0.5, "p": 0.01, "tau": 0.004, "p_err": 1e-4},
-            {"phi": 0.6, "rate": 1e-2, "mu": 0.5, "p": 0.02, "tau": 0.008}]
+    recs = [
+        {"phi": 0.6, "rate": 1e-3, "mu": 0.5, "p": 0.01, "tau": 0.004, "p_err": 1e-4},
+        {"phi": 0.6, "rate": 1e-2, "mu": 0.5, "p": 0.02, "tau": 0.008},
+    ]
     t = from_records(recs)
     assert len(t) == 2 and t.p_err is not None and np.isnan(t.p_err[1])
     objs = [SimpleNamespace(**r) for r in recs]
@@ -82,8 +85,13 @@ def test_length_mismatch_and_grouping() -> None:
     with pytest.raises(TableError) as info:
         StateTable(phi=[0.6, 0.6], rate=[1e-3], mu=[0.5, 0.5], p=[1, 2], tau=[1, 2])
     assert info.value.column == "rate"
-    t = StateTable(phi=[0.6, 0.58, 0.6, 0.6], rate=[1e-2, 1e-3, 1e-4, 1e-3], mu=[0.5, 0.5, 0.5, 0.1],
-                   p=[1, 2, 3, 4], tau=[1, 1, 1, 1])
+    t = StateTable(
+        phi=[0.6, 0.58, 0.6, 0.6],
+        rate=[1e-2, 1e-3, 1e-4, 1e-3],
+        mu=[0.5, 0.5, 0.5, 0.1],
+        p=[1, 2, 3, 4],
+        tau=[1, 1, 1, 1],
+    )
     groups = [(mu, phi, idx.tolist()) for mu, phi, idx in t.isochores()]
     assert groups == [(0.1, 0.6, [3]), (0.5, 0.58, [1]), (0.5, 0.6, [2, 0])]
     with pytest.raises(TableError) as info:

@@ -23,6 +23,7 @@ Warnings emitted by :func:`shear` derive from :class:`JamrheoWarning` (a
 ``UserWarning``): :class:`OverlapWarning`, :class:`NotSteadyWarning`,
 :class:`InhomogeneousWarning`.
 """
+
 from __future__ import annotations
 
 from ._core import (

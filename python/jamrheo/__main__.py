@@ -1,4 +1,5 @@
 """``python -m jamrheo``: the ``jamrheo`` command line."""
+
 from __future__ import annotations
 
 import sys

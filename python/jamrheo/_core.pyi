@@ -1,4 +1,5 @@
 """Type stubs of the native extension ``jamrheo._core`` (crates/dem-py)."""
+
 from __future__ import annotations
 
 import os

@@ -1,4 +1,5 @@
 """Strict JSON for results: non-finite numbers become null (JSON has no NaN)."""
+
 from __future__ import annotations
 
 import math

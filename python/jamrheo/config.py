@@ -22,6 +22,7 @@ The box-size check (the box must be at least 3 cutoffs wide, i.e. roughly
 :class:`~jamrheo.Simulation` is built; it raises the same error class with
 ``parameter == "n"``.
 """
+
 from __future__ import annotations
 
 import dataclasses

@@ -26,6 +26,7 @@ crystallisation        steinhardt_q6           > Q6_WARN = 0.2
 
 :func:`check_homogeneity` runs all three on one snapshot.
 """
+
 from __future__ import annotations
 
 import math
@@ -217,8 +218,7 @@ def _radii(z: np.ndarray, diameters, Lz: float) -> np.ndarray:
     return 0.5 * d
 
 
-def density_profile(z, diameters, Lz: float, nbins: int = _DEFAULT_NBINS,
-                    area: float | None = None) -> Profile:
+def density_profile(z, diameters, Lz: float, nbins: int = _DEFAULT_NBINS, area: float | None = None) -> Profile:
     """Solid volume in ``nbins`` equal slabs along z.
 
     Each sphere's volume is split exactly between the slabs it overlaps
@@ -293,8 +293,7 @@ def _wrap_le(pos: np.ndarray, box: np.ndarray, offset: float) -> np.ndarray:
     return p
 
 
-def neighbour_pairs(positions, box: Sequence[float], offset: float, rcut: float,
-                    diameters=None):
+def neighbour_pairs(positions, box: Sequence[float], offset: float, rcut: float, diameters=None):
     """All pairs closer than a cutoff under Lees-Edwards minimum image.
 
     Returns ``(i, j, rij)`` with ``i < j`` for pairs inside the box and
@@ -379,8 +378,9 @@ class BondOrder:
     n_particles: int
 
 
-def bond_order(positions, box: Sequence[float], offset: float = 0.0, cutoff: float = 1.2,
-               diameters=None, l: int = 6) -> BondOrder:
+def bond_order(
+    positions, box: Sequence[float], offset: float = 0.0, cutoff: float = 1.2, diameters=None, l: int = 6
+) -> BondOrder:
     """Global and local Steinhardt order parameter Q_l.
 
     Bonds join particles closer than ``cutoff`` times their mean diameter
@@ -423,16 +423,14 @@ def bond_order(positions, box: Sequence[float], offset: float = 0.0, cutoff: flo
     ysum = np.empty((2 * l + 1, n), dtype=complex)
     for k in range(2 * l + 1):
         w = np.concatenate([y[k], sign * y[k]])
-        ysum[k] = (np.bincount(ends, w.real, minlength=n)
-                   + 1j * np.bincount(ends, w.imag, minlength=n))
+        ysum[k] = np.bincount(ends, w.real, minlength=n) + 1j * np.bincount(ends, w.imag, minlength=n)
     with np.errstate(invalid="ignore", divide="ignore"):
         q_i = np.sqrt(norm * np.sum(np.abs(ysum) ** 2, axis=0)) / nn
     q_i = np.where(nn > 0, q_i, np.nan)
     return BondOrder(l, big_q, float(np.nanmean(q_i)), q_i, int(nb), n)
 
 
-def steinhardt_q6(positions, box: Sequence[float], offset: float = 0.0, cutoff: float = 1.2,
-                  diameters=None) -> float:
+def steinhardt_q6(positions, box: Sequence[float], offset: float = 0.0, cutoff: float = 1.2, diameters=None) -> float:
     """Global Steinhardt Q6 with Lees-Edwards images (see :func:`bond_order`).
 
     NaN if there are no bonds.  Warn above :data:`Q6_WARN`.
@@ -460,11 +458,19 @@ class HomogeneityReport:
         return not self.warnings
 
 
-def check_homogeneity(positions, velocities, diameters, box: Sequence[float], offset: float,
-                      rate: float, nbins: int | None = None, cutoff: float = 1.2,
-                      banding_warn: float = BANDING_WARN,
-                      clustering_warn: float = CLUSTERING_WARN,
-                      q6_warn: float = Q6_WARN) -> HomogeneityReport:
+def check_homogeneity(
+    positions,
+    velocities,
+    diameters,
+    box: Sequence[float],
+    offset: float,
+    rate: float,
+    nbins: int | None = None,
+    cutoff: float = 1.2,
+    banding_warn: float = BANDING_WARN,
+    clustering_warn: float = CLUSTERING_WARN,
+    q6_warn: float = Q6_WARN,
+) -> HomogeneityReport:
     """Banding, clustering and Q6 of one snapshot against their thresholds.
 
     ``velocities`` are lab-frame (streaming included).  ``nbins`` defaults to

@@ -44,6 +44,7 @@ in :attr:`ShearResult.warnings`:
 * :class:`InhomogeneousWarning` -- banding, clustering or Q6 above its
   threshold in the final snapshot (see :mod:`jamrheo.homogeneity`).
 """
+
 from __future__ import annotations
 
 import collections
@@ -242,8 +243,9 @@ class ShearResult:
         kw["config"] = ShearConfig.from_dict(kw["config"])
         kw["stress"] = np.asarray(kw["stress"], dtype=float)
         kw["stress_err"] = np.asarray(kw["stress_err"], dtype=float)
-        kw["series"] = {k: np.asarray([math.nan if x is None else x for x in v], dtype=float)
-                        for k, v in kw["series"].items()}
+        kw["series"] = {
+            k: np.asarray([math.nan if x is None else x for x in v], dtype=float) for k, v in kw["series"].items()
+        }
         kw["reasons"] = tuple(kw["reasons"])
         kw["warnings"] = tuple(kw["warnings"])
         return cls(**kw)
@@ -279,10 +281,18 @@ def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> s
     return stats.assess(series, rel_err_target=rel_err)
 
 
-def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strain: float | None = None,
-          min_strain: float | None = None, chunk_strain: float | None = None,
-          max_wall_s: float | None = None, progress: Callable[[Progress], None] | None = None,
-          checkpoint: str | Path | None = None, **overrides: Any) -> ShearResult:
+def shear(
+    config: ShearConfig | None = None,
+    *,
+    rel_err: float = 0.02,
+    max_strain: float | None = None,
+    min_strain: float | None = None,
+    chunk_strain: float | None = None,
+    max_wall_s: float | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    checkpoint: str | Path | None = None,
+    **overrides: Any,
+) -> ShearResult:
     """Shear one state point until p and tau are known to ``rel_err`` and measure it.
 
     Parameters
@@ -332,8 +342,7 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
     chunk_steps = max(1, sim.steps_for_strain(chunk))
     steps = 0
     verdict: stats.SteadyState | None = None
-    snapshots: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(
-        maxlen=HOMOGENEITY_SNAPSHOTS)
+    snapshots: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(maxlen=HOMOGENEITY_SNAPSHOTS)
     try:
         while steps < cap_steps:
             k = min(chunk_steps, cap_steps - steps)
@@ -362,20 +371,40 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
     return _measure(cfg, sim, rel_err, steps, wall, interval, list(snapshots))
 
 
-def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.SteadyState | None,
-              samples: Mapping[str, np.ndarray]) -> Progress:
+def _progress(
+    strain: float, cap: float, steps: int, wall: float, v: stats.SteadyState | None, samples: Mapping[str, np.ndarray]
+) -> Progress:
     nan = math.nan
     if v is None:
         return Progress(strain, cap, steps, wall, nan, nan, nan, nan, nan, False)
-    return Progress(strain, cap, steps, wall, v["p"].mean, v["p"].rel_err, v["tau"].mean, v["tau"].rel_err,
-                    float(samples["strain"][v.start]), v.converged)
+    return Progress(
+        strain,
+        cap,
+        steps,
+        wall,
+        v["p"].mean,
+        v["p"].rel_err,
+        v["tau"].mean,
+        v["tau"].rel_err,
+        float(samples["strain"][v.start]),
+        v.converged,
+    )
 
 
-def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int, wall: float,
-             interval: int, snapshots: list[tuple[int, np.ndarray, np.ndarray]]) -> ShearResult:
+def _measure(
+    cfg: ShearConfig,
+    sim: _core.Simulation,
+    rel_err: float,
+    steps: int,
+    wall: float,
+    interval: int,
+    snapshots: list[tuple[int, np.ndarray, np.ndarray]],
+) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:
-        raise invalid_parameter("max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval")
+        raise invalid_parameter(
+            "max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval"
+        )
     v = _assess(samples, rel_err, extra=True)
     start = v.start
     o = v.observables
@@ -398,25 +427,42 @@ def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int
     msgs: list[str] = []
     pending: list[tuple[str, type[JamrheoWarning]]] = []
     if o["mean_overlap"].mean > MAX_MEAN_OVERLAP:
-        pending.append((f"mean overlap delta/d = {o['mean_overlap'].mean:.3g} exceeds {MAX_MEAN_OVERLAP}: "
-                        "outside the soft-sphere model's validity (paper Sec. II)", OverlapWarning))
+        pending.append(
+            (
+                f"mean overlap delta/d = {o['mean_overlap'].mean:.3g} exceeds {MAX_MEAN_OVERLAP}: "
+                "outside the soft-sphere model's validity (paper Sec. II)",
+                OverlapWarning,
+            )
+        )
     if not v.converged:
-        pending.append((f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: "
-                        + "; ".join(v.reasons), NotSteadyWarning))
+        pending.append(
+            (
+                f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: " + "; ".join(v.reasons),
+                NotSteadyWarning,
+            )
+        )
     # Clustering and Q6 from the final state; banding from the velocity profile
     # pooled over the last few chunk-end snapshots of the steady part, since a
     # single snapshot's profile is noisy (~0.05 of rate Lz at N = 2000, phi = 0.6).
     box = sim.box
-    h = homogeneity.check_homogeneity(sim.positions, sim.velocities, sim.diameters, box, sim.offset,
-                                      sim.shear_rate, banding_warn=math.inf)
+    h = homogeneity.check_homogeneity(
+        sim.positions, sim.velocities, sim.diameters, box, sim.offset, sim.shear_rate, banding_warn=math.inf
+    )
     steady = [snap for snap in snapshots if snap[0] >= int(samples["step"][start])] or snapshots[-1:]
-    banding = homogeneity.shear_banding_index(np.concatenate([snap[1] for snap in steady]),
-                                              np.concatenate([snap[2] for snap in steady]),
-                                              sim.shear_rate, float(box[2]), h.nbins)
+    banding = homogeneity.shear_banding_index(
+        np.concatenate([snap[1] for snap in steady]),
+        np.concatenate([snap[2] for snap in steady]),
+        sim.shear_rate,
+        float(box[2]),
+        h.nbins,
+    )
     inhomogeneous = list(h.warnings)
     if banding > homogeneity.BANDING_WARN:
-        inhomogeneous.insert(0, f"shear banding: index {banding:.3g} > {homogeneity.BANDING_WARN:g} "
-                                f"(velocity profile of {len(steady)} snapshot(s))")
+        inhomogeneous.insert(
+            0,
+            f"shear banding: index {banding:.3g} > {homogeneity.BANDING_WARN:g} "
+            f"(velocity profile of {len(steady)} snapshot(s))",
+        )
     if inhomogeneous:
         pending.append(("flow not homogeneous: " + "; ".join(inhomogeneous), InhomogeneousWarning))
     for msg, cls in pending:

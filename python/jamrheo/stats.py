@@ -32,6 +32,7 @@ M. Jonsson, Phys. Rev. E 98, 043304 (2018).
 A. D. Sokal, "Monte Carlo methods in statistical mechanics" (Cargese 1996).
 K. P. White, Simulation 69, 323 (1997); White, Cobb & Spratt (2000) (MSER-5).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -173,11 +174,13 @@ def blocking_analysis(x, alpha: float = BLOCKING_ALPHA) -> BlockingAnalysis:
     mean = float(a.mean())
     if n < 2:
         inf = float("inf")
-        return BlockingAnalysis(mean, inf, inf, 0, 1, n, False,
-                                np.array([n]), np.array([inf]), np.array([inf]), np.array([0.0]))
+        return BlockingAnalysis(
+            mean, inf, inf, 0, 1, n, False, np.array([n]), np.array([inf]), np.array([inf]), np.array([0.0])
+        )
     if _is_constant(a):
-        return BlockingAnalysis(mean, 0.0, 0.5, 0, 1, n, n >= MIN_BLOCKS,
-                                np.array([n]), np.array([0.0]), np.array([0.0]), np.array([0.0]))
+        return BlockingAnalysis(
+            mean, 0.0, 0.5, 0, 1, n, n >= MIN_BLOCKS, np.array([n]), np.array([0.0]), np.array([0.0]), np.array([0.0])
+        )
 
     var0 = float(a.var())
     nk, s2, g = [], [], []
@@ -214,8 +217,9 @@ def blocking_analysis(x, alpha: float = BLOCKING_ALPHA) -> BlockingAnalysis:
         se = float(np.sqrt(max(2.0 * se_levels[level + 1] ** 2 - se**2, se**2)))
     tau = n * se**2 / (2.0 * var0)
     reliable = bool(passed.size) and nk[level] >= MIN_BLOCKS
-    return BlockingAnalysis(mean, se, float(tau), level, 2**level, int(nk[level]), reliable,
-                            nk_a.astype(int), se_levels, se_err, mstat)
+    return BlockingAnalysis(
+        mean, se, float(tau), level, 2**level, int(nk[level]), reliable, nk_a.astype(int), se_levels, se_err, mstat
+    )
 
 
 def block_standard_error(x, alpha: float = BLOCKING_ALPHA) -> BlockingEstimate:
@@ -422,9 +426,17 @@ class SteadyState:
         return self.observables[key]
 
 
-def _stats_for(name: str, full: np.ndarray, transient: int, start: int,
-               rel_err_target: float, min_samples: int, min_eff: float,
-               c: float, transient_at_limit: bool) -> ObservableStats:
+def _stats_for(
+    name: str,
+    full: np.ndarray,
+    transient: int,
+    start: int,
+    rel_err_target: float,
+    min_samples: int,
+    min_eff: float,
+    c: float,
+    transient_at_limit: bool,
+) -> ObservableStats:
     x = full[start:]
     n = x.size
     notes: list[str] = []
@@ -448,15 +460,32 @@ def _stats_for(name: str, full: np.ndarray, transient: int, start: int,
         notes.append("transient cut hit the search limit: still relaxing?")
     if not rel_worst <= rel_err_target:
         notes.append(f"relative error {rel_worst:.3g} above target {rel_err_target:g}")
-    return ObservableStats(name, int(full.size), int(transient), int(start), int(n),
-                           blk.mean, blk.se, se_ac, rel, tau, float(n_eff),
-                           not notes, tuple(notes))
+    return ObservableStats(
+        name,
+        int(full.size),
+        int(transient),
+        int(start),
+        int(n),
+        blk.mean,
+        blk.se,
+        se_ac,
+        rel,
+        tau,
+        float(n_eff),
+        not notes,
+        tuple(notes),
+    )
 
 
-def assess(series: Mapping[str, np.ndarray], rel_err_target: float = 0.02,
-           min_samples: int = 100, keys: Sequence[str] = ("p", "tau"),
-           ratio: tuple[str, str] | None = ("tau", "p"),
-           min_eff: float = 20.0, c: float = SOKAL_C) -> SteadyState:
+def assess(
+    series: Mapping[str, np.ndarray],
+    rel_err_target: float = 0.02,
+    min_samples: int = 100,
+    keys: Sequence[str] = ("p", "tau"),
+    ratio: tuple[str, str] | None = ("tau", "p"),
+    min_eff: float = 20.0,
+    c: float = SOKAL_C,
+) -> SteadyState:
     """Steady-state means and errors of several observables, with a verdict.
 
     Parameters
@@ -509,13 +538,13 @@ def assess(series: Mapping[str, np.ndarray], rel_err_target: float = 0.02,
     cut_keys = [k for k in keys if k in data]
     if use_ratio:
         cut_keys += [k for k in ratio if k not in cut_keys]
-    cuts: dict[str, tuple[int, bool]] = {
-        k: _mser(v, MSER_BATCH, MSER_MAX_FRACTION) for k, v in data.items()}
+    cuts: dict[str, tuple[int, bool]] = {k: _mser(v, MSER_BATCH, MSER_MAX_FRACTION) for k, v in data.items()}
     start = max((cuts[k][0] for k in cut_keys), default=0)
 
-    obs = {k: _stats_for(k, v, cuts[k][0], start, rel_err_target, min_samples, min_eff, c,
-                         cuts[k][1] and k in cut_keys)
-           for k, v in data.items()}
+    obs = {
+        k: _stats_for(k, v, cuts[k][0], start, rel_err_target, min_samples, min_eff, c, cuts[k][1] and k in cut_keys)
+        for k, v in data.items()
+    }
 
     eta = None
     reasons: list[str] = [f"{k}: {note}" for k in keys if k in obs for note in obs[k].notes]
@@ -527,5 +556,4 @@ def assess(series: Mapping[str, np.ndarray], rel_err_target: float = 0.02,
             reasons.append("eta: denominator has zero mean")
         if want_eta and eta is not None and not eta.rel_err <= rel_err_target:
             reasons.append(f"eta: relative error {eta.rel_err:.3g} above target {rel_err_target:g}")
-    return SteadyState(obs, int(start), eta, keys, float(rel_err_target), not reasons,
-                       tuple(reasons))
+    return SteadyState(obs, int(start), eta, keys, float(rel_err_target), not reasons, tuple(reasons))

@@ -11,6 +11,7 @@ Noise model of ``synthetic_table`` (stated so tests can reason about it):
   ``p_std / p = 0.05 + fluct_amp / (1 + rate / 1e-4) * exp(-(phi - phi_c + fluct_shift)**2 / (2 fluct_width**2))``
   times 10 % log-normal noise.  Its peak sits ``fluct_shift`` below phi_c, as the paper observes.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -31,16 +32,30 @@ __all__ = [
     "state_points",
 ]
 
-DEFAULT_OFFSETS = np.array([-0.08, -0.05, -0.03, -0.02, -0.012, -0.007, -0.004,
-                            0.004, 0.007, 0.012, 0.02, 0.03, 0.05, 0.08])
+DEFAULT_OFFSETS = np.array(
+    [-0.08, -0.05, -0.03, -0.02, -0.012, -0.007, -0.004, 0.004, 0.007, 0.012, 0.02, 0.03, 0.05, 0.08]
+)
 DEFAULT_RATES = np.logspace(-6, 0, 13)
 
 
-def synthetic_table(params: ModelParams | None = None, *, mu: float = 0.5, contact: model.Contact = "hooke",
-                    phis: ArrayLike | None = None, rates: ArrayLike | None = None, noise: float = 0.05,
-                    tau_noise: float | None = None, near_phic: float = 0.0, phic_width: float = 0.005,
-                    fluct_amp: float = 2.0, fluct_shift: float = 0.002, fluct_width: float = 0.004,
-                    seed: int = 0, with_errors: bool = True, with_fluctuations: bool = True) -> StateTable:
+def synthetic_table(
+    params: ModelParams | None = None,
+    *,
+    mu: float = 0.5,
+    contact: model.Contact = "hooke",
+    phis: ArrayLike | None = None,
+    rates: ArrayLike | None = None,
+    noise: float = 0.05,
+    tau_noise: float | None = None,
+    near_phic: float = 0.0,
+    phic_width: float = 0.005,
+    fluct_amp: float = 2.0,
+    fluct_shift: float = 0.002,
+    fluct_width: float = 0.004,
+    seed: int = 0,
+    with_errors: bool = True,
+    with_fluctuations: bool = True,
+) -> StateTable:
     """A full (phi x rate) grid of model state points with multiplicative log-normal noise.
 
     ``params`` defaults to ``ModelParams.paper(mu, contact)``; pass other constants to test
@@ -64,7 +79,7 @@ def synthetic_table(params: ModelParams | None = None, *, mu: float = 0.5, conta
         cols["p_err"] = s_p * p
         cols["tau_err"] = s_tau * np.abs(tau)
     if with_fluctuations:
-        peak = np.exp(-((phi - P.phi_c + fluct_shift) ** 2) / (2.0 * fluct_width ** 2))
+        peak = np.exp(-((phi - P.phi_c + fluct_shift) ** 2) / (2.0 * fluct_width**2))
         ratio = 0.05 + fluct_amp / (1.0 + rate / 1e-4) * peak
         cols["p_std"] = ratio * p * np.exp(0.1 * rng.standard_normal(phi.size))
     return StateTable(**cols)
@@ -82,20 +97,30 @@ def model_params(contact: model.Contact = "hooke") -> Any:
     def _build(draw: Any) -> ModelParams:
         return ModelParams(
             phi_c=draw(st.floats(0.56, 0.65)),
-            alpha_qs=ex.alpha_qs * draw(frac), alpha_int=ex.alpha_int * draw(frac),
-            alpha_inert=ex.alpha_inert * draw(frac), a=ex.a, b=ex.b, m_star=ex.m_star,
-            eta_s=draw(st.floats(0.1, 0.5)), I0=ex.I0 * draw(frac), alpha_1=ex.alpha_1 * draw(frac),
-            beta_1=ex.beta_1 * draw(st.floats(0.7, 1.4)), gamma_0=ex.gamma_0 * draw(frac),
-            alpha_2=draw(st.floats(0.0, 0.09)), beta_2=ex.beta_2 * draw(st.floats(0.7, 1.4)),
+            alpha_qs=ex.alpha_qs * draw(frac),
+            alpha_int=ex.alpha_int * draw(frac),
+            alpha_inert=ex.alpha_inert * draw(frac),
+            a=ex.a,
+            b=ex.b,
+            m_star=ex.m_star,
+            eta_s=draw(st.floats(0.1, 0.5)),
+            I0=ex.I0 * draw(frac),
+            alpha_1=ex.alpha_1 * draw(frac),
+            beta_1=ex.beta_1 * draw(st.floats(0.7, 1.4)),
+            gamma_0=ex.gamma_0 * draw(frac),
+            alpha_2=draw(st.floats(0.0, 0.09)),
+            beta_2=ex.beta_2 * draw(st.floats(0.7, 1.4)),
         )
 
     return _build()
 
 
-def state_points(phi_range: Sequence[float] = (0.45, 0.7), log10_rate_range: Sequence[float] = (-7.0, 0.0),
-                 mu_range: Sequence[float] = (0.0, 1.0)) -> Any:
+def state_points(
+    phi_range: Sequence[float] = (0.45, 0.7),
+    log10_rate_range: Sequence[float] = (-7.0, 0.0),
+    mu_range: Sequence[float] = (0.0, 1.0),
+) -> Any:
     """Strategy for ``(phi, rate, mu)`` tuples inside the model's domain."""
     from hypothesis import strategies as st
 
-    return st.tuples(st.floats(*phi_range), st.floats(*log10_rate_range).map(lambda x: 10.0 ** x),
-                     st.floats(*mu_range))
+    return st.tuples(st.floats(*phi_range), st.floats(*log10_rate_range).map(lambda x: 10.0**x), st.floats(*mu_range))

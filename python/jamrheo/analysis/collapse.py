@@ -25,6 +25,7 @@ approximation, stated as such.
 Stress-ratio collapse (Fig. 8b).  ``eta* = eta - eta_s + eta_soft(gamma)`` against I, which
 by Eq. 13 equals ``eta_hard(I) - eta_s = alpha_1 / ((I0/I)^beta_1 + 1)`` for model data.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -38,8 +39,18 @@ from . import model
 from .model import ModelParams
 from .table import StateTable
 
-__all__ = ["MIN_OVERLAP", "CollapseError", "Scaled", "scaled", "collapse_quality", "CollapseFit",
-           "fit_collapse", "eta_star", "eta_star_model", "eta_collapse_rms"]
+__all__ = [
+    "MIN_OVERLAP",
+    "CollapseError",
+    "Scaled",
+    "scaled",
+    "collapse_quality",
+    "CollapseFit",
+    "fit_collapse",
+    "eta_star",
+    "eta_star_model",
+    "eta_collapse_rms",
+]
 
 Array = NDArray[np.float64]
 Branch = Literal["both", "above", "below"]
@@ -67,8 +78,9 @@ def scaled(table: StateTable, phi_c: float, a: float, b: float) -> Scaled:
     dphi = np.abs(table.phi - phi_c)
     rows = np.flatnonzero(dphi > 0)
     d = dphi[rows]
-    return Scaled(p_star=table.p[rows] / d ** a, gamma_star=table.rate[rows] / d ** b,
-                  above=table.phi[rows] > phi_c, rows=rows)
+    return Scaled(
+        p_star=table.p[rows] / d**a, gamma_star=table.rate[rows] / d**b, above=table.phi[rows] > phi_c, rows=rows
+    )
 
 
 class _Prepared:
@@ -145,13 +157,27 @@ class CollapseFit:
         return self.a / self.b
 
     def to_dict(self) -> dict[str, float | str]:
-        return {"phi_c": self.phi_c, "a": self.a, "a_err": self.a_err, "b": self.b, "b_err": self.b_err,
-                "quality": self.quality, "n_overlap": self.n_overlap, "branch": self.branch}
+        return {
+            "phi_c": self.phi_c,
+            "a": self.a,
+            "a_err": self.a_err,
+            "b": self.b,
+            "b_err": self.b_err,
+            "quality": self.quality,
+            "n_overlap": self.n_overlap,
+            "branch": self.branch,
+        }
 
 
-def fit_collapse(table: StateTable, phi_c: float, *, branch: Branch = "both",
-                 a_range: tuple[float, float] = (0.2, 1.6), b_range: tuple[float, float] = (0.5, 2.5),
-                 n_grid: int = 15) -> CollapseFit:
+def fit_collapse(
+    table: StateTable,
+    phi_c: float,
+    *,
+    branch: Branch = "both",
+    a_range: tuple[float, float] = (0.2, 1.6),
+    b_range: tuple[float, float] = (0.5, 2.5),
+    n_grid: int = 15,
+) -> CollapseFit:
     """Exponents a, b minimising the collapse quality S at the given phi_c (see module docstring)."""
     t = table.for_mu(None)
     prep = _Prepared(t, phi_c, branch)
@@ -169,14 +195,23 @@ def fit_collapse(table: StateTable, phi_c: float, *, branch: Branch = "both",
         q = prep.quality(float(x[0]), float(x[1]))[0]
         return q if np.isfinite(q) else 1e300
 
-    res = minimize(f, np.array([A[i], B[j]]), method="Nelder-Mead",
-                   options={"xatol": 1e-5, "fatol": 1e-12, "maxiter": 2000})
+    res = minimize(
+        f, np.array([A[i], B[j]]), method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-12, "maxiter": 2000}
+    )
     a, b = float(res.x[0]), float(res.x[1])
     s_min, nover = prep.quality(a, b)
     scale = max(1.0, s_min) if prep.has_err else s_min
     a_err, b_err = _errors(prep, a, b, s_min, nover, scale)
-    return CollapseFit(phi_c=float(phi_c), a=a, b=b, a_err=a_err, b_err=b_err, quality=float(s_min),
-                       n_overlap=int(nover), branch=branch)
+    return CollapseFit(
+        phi_c=float(phi_c),
+        a=a,
+        b=b,
+        a_err=a_err,
+        b_err=b_err,
+        quality=float(s_min),
+        n_overlap=int(nover),
+        branch=branch,
+    )
 
 
 def _errors(prep: _Prepared, a: float, b: float, s_min: float, nover: int, scale: float) -> tuple[float, float]:

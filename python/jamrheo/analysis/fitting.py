@@ -35,6 +35,7 @@ undetermined); the stress-ratio transitions not reached by the data; phi_c at th
 its search window; a numerically singular Jacobian (the parameter with the largest
 weight in the null direction is named).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
@@ -48,8 +49,17 @@ from . import model
 from .model import ModelParams
 from .table import StateTable
 
-__all__ = ["FitError", "MIN_SHARE", "PressureFit", "StressRatioFit", "FitResult",
-           "fit_pressure", "fit_stress_ratio", "fit", "pressure_profile"]
+__all__ = [
+    "FitError",
+    "MIN_SHARE",
+    "PressureFit",
+    "StressRatioFit",
+    "FitResult",
+    "fit_pressure",
+    "fit_stress_ratio",
+    "fit",
+    "pressure_profile",
+]
 
 Array = NDArray[np.float64]
 
@@ -83,7 +93,7 @@ def _covariance(J: Array, scale: float, names: Sequence[str]) -> Array:
         partners = [names[j] for j in np.argsort(-np.abs(Vt[-1]))[:3] if abs(Vt[-1][j]) > 0.2 and j != k]
         with_ = f" (degenerate with {', '.join(partners)})" if partners else ""
         raise FitError(names[k], f"singular Jacobian: the data cannot separate this parameter{with_}")
-    cov_n = (Vt.T / s ** 2) @ Vt
+    cov_n = (Vt.T / s**2) @ Vt
     return cov_n / np.outer(norms, norms) * scale
 
 
@@ -121,8 +131,9 @@ class PressureFit(_PartFit):
 class _PModel:
     """ln p for a parameter vector; the layout is given by ``free`` names."""
 
-    def __init__(self, table: StateTable, free: Sequence[str], fixed: Mapping[str, float], m_star_tied: bool,
-                 m_star: float) -> None:
+    def __init__(
+        self, table: StateTable, free: Sequence[str], fixed: Mapping[str, float], m_star_tied: bool, m_star: float
+    ) -> None:
         self.phi = table.phi
         self.lr = np.log(table.rate)
         self.lp = np.log(table.p)
@@ -191,8 +202,11 @@ def _pressure_start(table: StateTable, phi_c: float, a: float, b: float, m_star:
     above = (table.phi > phi_c) & (table.rate <= np.quantile(table.rate, 0.3))
     below = (table.phi < phi_c) & (table.rate <= np.quantile(table.rate, 0.3))
     a_qs = np.median(table.p[above] / dphi[above] ** a) if np.any(above) else model.ALPHA_QS_TABLE[3]
-    a_in = (np.median(table.p[below] * dphi[below] ** (2 * b - a) / table.rate[below] ** 2)
-            if np.any(below) else model.ALPHA_INERT)
+    a_in = (
+        np.median(table.p[below] * dphi[below] ** (2 * b - a) / table.rate[below] ** 2)
+        if np.any(below)
+        else model.ALPHA_INERT
+    )
     guess = {"ln_alpha_qs": a_qs, "ln_alpha_int": a_int, "ln_alpha_inert": a_in}
     return {k: float(np.log(v)) if np.isfinite(v) and v > 0 else 0.0 for k, v in guess.items()}
 
@@ -203,13 +217,23 @@ def _solve(pm: _PModel, x0: Array, bounds: tuple[Array, Array]) -> tuple[Array, 
     return res.x, float(2.0 * res.cost), res.jac
 
 
-_PBOUNDS = {"ln_alpha_qs": (-30.0, 10.0), "ln_alpha_int": (-30.0, 10.0), "ln_alpha_inert": (-30.0, 10.0),
-            "a": (0.05, 3.0), "b": (0.1, 4.0), "ln_w_qs": (np.log(0.05), np.log(20.0)),
-            "ln_w_inert": (np.log(0.05), np.log(20.0))}
+_PBOUNDS = {
+    "ln_alpha_qs": (-30.0, 10.0),
+    "ln_alpha_int": (-30.0, 10.0),
+    "ln_alpha_inert": (-30.0, 10.0),
+    "a": (0.05, 3.0),
+    "b": (0.1, 4.0),
+    "ln_w_qs": (np.log(0.05), np.log(20.0)),
+    "ln_w_inert": (np.log(0.05), np.log(20.0)),
+}
 
 
-def pressure_profile(table: StateTable, phi_c_grid: Sequence[float], *, params: ModelParams | None = None,
-                     ) -> Array:
+def pressure_profile(
+    table: StateTable,
+    phi_c_grid: Sequence[float],
+    *,
+    params: ModelParams | None = None,
+) -> Array:
     """chi2 of the best prefactors per trial phi_c (exponents and blend held at ``params``, default Hookean)."""
     P = params or ModelParams.paper(float(table.mu[0]), extrapolate=True)
     return _profile_with_fixed(table, np.asarray(phi_c_grid, dtype=float), P, {})
@@ -220,9 +244,16 @@ def _local_minima(y: Array, k: int) -> list[int]:
     return sorted(idx, key=lambda i: y[i])[:k]
 
 
-def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend: bool = False,
-                 fixed: Mapping[str, float] | None = None, contact: model.Contact = "hooke",
-                 n_grid: int = 61, margin: float = 0.02) -> PressureFit:
+def fit_pressure(
+    table: StateTable,
+    *,
+    free_exponents: bool = False,
+    free_blend: bool = False,
+    fixed: Mapping[str, float] | None = None,
+    contact: model.Contact = "hooke",
+    n_grid: int = 61,
+    margin: float = 0.02,
+) -> PressureFit:
     """Fit phi_c and the pressure prefactors (optionally a, b and the blend exponents).
 
     ``fixed`` holds named constants (``phi_c, alpha_qs, alpha_int, alpha_inert, a, b, w_qs,
@@ -235,8 +266,12 @@ def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend:
         raise FitError(sorted(unknown)[0], f"unknown pressure parameter; choose from {', '.join(PRESSURE_KEYS)}")
     P0 = ModelParams.paper(float(table.mu[0]), contact, extrapolate=True)
     m_star_tied = free_exponents or "a" in fixed or "b" in fixed
-    held = {"a": fixed.get("a", P0.a), "b": fixed.get("b", P0.b),
-            "ln_w_qs": np.log(fixed.get("w_qs", P0.w_qs)), "ln_w_inert": np.log(-fixed.get("w_inert", P0.w_inert))}
+    held = {
+        "a": fixed.get("a", P0.a),
+        "b": fixed.get("b", P0.b),
+        "ln_w_qs": np.log(fixed.get("w_qs", P0.w_qs)),
+        "ln_w_inert": np.log(-fixed.get("w_inert", P0.w_inert)),
+    }
     for k in ("alpha_qs", "alpha_int", "alpha_inert"):
         if k in fixed:
             if fixed[k] <= 0:
@@ -261,8 +296,13 @@ def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend:
     lo_pc, hi_pc = phis[0] - margin, phis[-1] + margin
     if "phi_c" in free:
         grid = np.unique(np.concatenate([np.linspace(lo_pc, hi_pc, n_grid), 0.5 * (phis[1:] + phis[:-1])]))
-        Pp = P0.replace(a=held.get("a", P0.a), b=held.get("b", P0.b), m_star=m_star,
-                        w_qs=float(np.exp(held.get("ln_w_qs", 0.0))), w_inert=-float(np.exp(held.get("ln_w_inert", 0.0))))
+        Pp = P0.replace(
+            a=held.get("a", P0.a),
+            b=held.get("b", P0.b),
+            m_star=m_star,
+            w_qs=float(np.exp(held.get("ln_w_qs", 0.0))),
+            w_inert=-float(np.exp(held.get("ln_w_inert", 0.0))),
+        )
         prof = _profile_with_fixed(table, grid, Pp, held)
         starts_pc = [float(grid[i]) for i in _local_minima(prof, 3)]
     else:
@@ -292,20 +332,32 @@ def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend:
     n_above = int(np.sum(table.phi > pc))
     n_below = int(np.sum(table.phi < pc))
     if n_above == 0 and "ln_alpha_qs" in free:
-        raise FitError("alpha_qs", f"no state points above phi_c = {pc:.4f}: the quasi-static prefactor is "
-                                   "undetermined (hold it with fixed={'alpha_qs': ...})")
+        raise FitError(
+            "alpha_qs",
+            f"no state points above phi_c = {pc:.4f}: the quasi-static prefactor is "
+            "undetermined (hold it with fixed={'alpha_qs': ...})",
+        )
     if n_below == 0 and "ln_alpha_inert" in free:
-        raise FitError("alpha_inert", f"no state points below phi_c = {pc:.4f}: the inertial prefactor is "
-                                      "undetermined (hold it with fixed={'alpha_inert': ...})")
+        raise FitError(
+            "alpha_inert",
+            f"no state points below phi_c = {pc:.4f}: the inertial prefactor is "
+            "undetermined (hold it with fixed={'alpha_inert': ...})",
+        )
     if "phi_c" in free and (pc - lo_pc < 1e-3 * margin or hi_pc - pc < 1e-3 * margin):
-        raise FitError("phi_c", f"best fit {pc:.4f} lies at the edge of the search window "
-                                f"[{lo_pc:.4f}, {hi_pc:.4f}]: phi_c is not bracketed by the data")
+        raise FitError(
+            "phi_c",
+            f"best fit {pc:.4f} lies at the edge of the search window "
+            f"[{lo_pc:.4f}, {hi_pc:.4f}]: phi_c is not bracketed by the data",
+        )
     shares = pm.shares(x)
     label = {"alpha_qs": "quasi-static", "alpha_int": "intermediate", "alpha_inert": "inertial"}
     for k, f in shares.items():
         if "ln_" + k in free and float(np.max(f)) < MIN_SHARE:
-            raise FitError(k, f"the {label[k]} contribution never exceeds {MIN_SHARE:.0%} of p at any state "
-                              f"point (max {np.max(f):.1%}): data from too few regimes to determine it")
+            raise FitError(
+                k,
+                f"the {label[k]} contribution never exceeds {MIN_SHARE:.0%} of p at any state "
+                f"point (max {np.max(f):.1%}): data from too few regimes to determine it",
+            )
 
     cov = _covariance(J, scale, free)
     sig = np.sqrt(np.diag(cov))
@@ -320,12 +372,22 @@ def fit_pressure(table: StateTable, *, free_exponents: bool = False, free_blend:
         elif k == "ln_w_inert":
             errs["w_inert"] = float(-vals["w_inert"] * s)
     if "phi_c" in free:
-        errs["phi_c"] = max(errs["phi_c"], _profile_halfwidth(table, vals, held, free, pm, x, chi2, scale,
-                                                              errs["phi_c"], phis, lo, hi))
+        errs["phi_c"] = max(
+            errs["phi_c"], _profile_halfwidth(table, vals, held, free, pm, x, chi2, scale, errs["phi_c"], phis, lo, hi)
+        )
     values = {k: float(vals[k]) for k in PRESSURE_KEYS}
     values["m_star"] = float(vals["m_star"])
-    return PressureFit(values=values, errors=errs, chi2_red=float(chi2_red), n=n, dof=dof,
-                       errors_given=errors_given, free=tuple(free), profile_phi_c=grid, profile_chi2=prof)
+    return PressureFit(
+        values=values,
+        errors=errs,
+        chi2_red=float(chi2_red),
+        n=n,
+        dof=dof,
+        errors_given=errors_given,
+        free=tuple(free),
+        profile_phi_c=grid,
+        profile_chi2=prof,
+    )
 
 
 def _profile_with_fixed(table: StateTable, grid: Array, P: ModelParams, held: Mapping[str, float]) -> Array:
@@ -347,9 +409,20 @@ def _profile_with_fixed(table: StateTable, grid: Array, P: ModelParams, held: Ma
     return out
 
 
-def _profile_halfwidth(table: StateTable, vals: Mapping[str, float], held: Mapping[str, float],
-                       free: Sequence[str], pm: _PModel, x: Array, chi2_min: float, scale: float,
-                       sigma_j: float, phis: Array, lo: Array, hi: Array) -> float:
+def _profile_halfwidth(
+    table: StateTable,
+    vals: Mapping[str, float],
+    held: Mapping[str, float],
+    free: Sequence[str],
+    pm: _PModel,
+    x: Array,
+    chi2_min: float,
+    scale: float,
+    sigma_j: float,
+    phis: Array,
+    lo: Array,
+    hi: Array,
+) -> float:
     """Half-width of ``{phi_c : chi2_profile - chi2_min <= scale}`` (all other free parameters refitted)."""
     spacing = float(np.min(np.diff(phis))) if phis.size > 1 else 0.01
     window = max(4.0 * sigma_j, 2.0 * spacing)
@@ -386,9 +459,15 @@ class StressRatioFit(_PartFit):
 
 
 _LOG_S = {"I0", "beta_1", "gamma_0", "beta_2"}
-_SBOUNDS = {"eta_s": (0.0, 5.0), "alpha_1": (0.0, 5.0), "alpha_2": (0.0, 5.0),
-            "I0": (np.log(1e-6), np.log(1e3)), "beta_1": (np.log(0.1), np.log(10.0)),
-            "gamma_0": (np.log(1e-8), np.log(1e3)), "beta_2": (np.log(0.1), np.log(10.0))}
+_SBOUNDS = {
+    "eta_s": (0.0, 5.0),
+    "alpha_1": (0.0, 5.0),
+    "alpha_2": (0.0, 5.0),
+    "I0": (np.log(1e-6), np.log(1e3)),
+    "beta_1": (np.log(0.1), np.log(10.0)),
+    "gamma_0": (np.log(1e-8), np.log(1e3)),
+    "beta_2": (np.log(0.1), np.log(10.0)),
+}
 
 
 def fit_stress_ratio(table: StateTable, *, fixed: Mapping[str, float] | None = None) -> StressRatioFit:
@@ -437,8 +516,15 @@ def fit_stress_ratio(table: StateTable, *, fixed: Mapping[str, float] | None = N
     starts = []
     for eta_s0 in (P0.eta_s, float(np.median(eta_obs[low_I]))):
         for fI in (1.0, 0.3, 3.0):
-            st = {"eta_s": eta_s0, "I0": P0.I0 * fI, "alpha_1": P0.alpha_1, "beta_1": P0.beta_1,
-                  "gamma_0": P0.gamma_0, "alpha_2": P0.alpha_2, "beta_2": P0.beta_2}
+            st = {
+                "eta_s": eta_s0,
+                "I0": P0.I0 * fI,
+                "alpha_1": P0.alpha_1,
+                "beta_1": P0.beta_1,
+                "gamma_0": P0.gamma_0,
+                "alpha_2": P0.alpha_2,
+                "beta_2": P0.beta_2,
+            }
             starts.append(np.array([np.log(st[k]) if k in _LOG_S else st[k] for k in free]))
     best = None
     for x0 in starts:
@@ -451,24 +537,37 @@ def fit_stress_ratio(table: StateTable, *, fixed: Mapping[str, float] | None = N
     chi2 = float(2.0 * best.cost)
     dof = n - len(free)
     chi2_red = chi2 / dof
-    for k, (share, what) in {"I0": (_ratio(I, v["I0"], v["beta_1"]), "inertial numbers"),
-                             "gamma_0": (_ratio(g, v["gamma_0"], v["beta_2"]), "shear rates")}.items():
+    for k, (share, what) in {
+        "I0": (_ratio(I, v["I0"], v["beta_1"]), "inertial numbers"),
+        "gamma_0": (_ratio(g, v["gamma_0"], v["beta_2"]), "shear rates"),
+    }.items():
         if k in free:
             sym = "I0" if k == "I0" else "gamma_0"
             if np.max(share) < MIN_SHARE:
-                raise FitError(k, f"the data never reach the transition at {sym} = {v[k]:.3g} (largest "
-                                  f"{what} give {np.max(share):.1%} of it): {sym} and its amplitude are "
-                                  "not separable")
+                raise FitError(
+                    k,
+                    f"the data never reach the transition at {sym} = {v[k]:.3g} (largest "
+                    f"{what} give {np.max(share):.1%} of it): {sym} and its amplitude are "
+                    "not separable",
+                )
     if "eta_s" in free and np.min(_ratio(I, v["I0"], v["beta_1"])) > 1.0 - MIN_SHARE:
-        raise FitError("eta_s", "no data at low inertial number (quasi-static plateau): eta_s and alpha_1 "
-                                "are not separable")
+        raise FitError(
+            "eta_s", "no data at low inertial number (quasi-static plateau): eta_s and alpha_1 are not separable"
+        )
     cov = _covariance(best.jac, _scale(chi2_red, errors_given), free)
     sig = np.sqrt(np.diag(cov))
     errs = {k: 0.0 for k in STRESS_KEYS}
     for k, sk in zip(free, sig, strict=True):
         errs[k] = float(v[k] * sk) if k in _LOG_S else float(sk)
-    return StressRatioFit(values={k: float(v[k]) for k in STRESS_KEYS}, errors=errs, chi2_red=float(chi2_red),
-                          n=n, dof=dof, errors_given=errors_given, free=tuple(free))
+    return StressRatioFit(
+        values={k: float(v[k]) for k in STRESS_KEYS},
+        errors=errs,
+        chi2_red=float(chi2_red),
+        n=n,
+        dof=dof,
+        errors_given=errors_given,
+        free=tuple(free),
+    )
 
 
 def _ratio(x: Array, x0: float, beta: float) -> Array:
@@ -509,17 +608,37 @@ class FitResult:
 
     def model_params(self) -> ModelParams:
         pv, sv = self.pressure.values, self.stress_ratio.values
-        return ModelParams(phi_c=pv["phi_c"], alpha_qs=pv["alpha_qs"], alpha_int=pv["alpha_int"],
-                           alpha_inert=pv["alpha_inert"], a=pv["a"], b=pv["b"], m_star=pv["m_star"],
-                           w_qs=pv["w_qs"], w_inert=pv["w_inert"], **sv)
+        return ModelParams(
+            phi_c=pv["phi_c"],
+            alpha_qs=pv["alpha_qs"],
+            alpha_int=pv["alpha_int"],
+            alpha_inert=pv["alpha_inert"],
+            a=pv["a"],
+            b=pv["b"],
+            m_star=pv["m_star"],
+            w_qs=pv["w_qs"],
+            w_inert=pv["w_inert"],
+            **sv,
+        )
 
 
-def fit(table: StateTable, *, free_exponents: bool = False, free_blend: bool = False,
-        fixed: Mapping[str, float] | None = None, contact: model.Contact = "hooke") -> FitResult:
+def fit(
+    table: StateTable,
+    *,
+    free_exponents: bool = False,
+    free_blend: bool = False,
+    fixed: Mapping[str, float] | None = None,
+    contact: model.Contact = "hooke",
+) -> FitResult:
     """Fit pressure and stress-ratio constants to a single-mu table (see module docstring)."""
     table = table.for_mu(None)
     fixed = dict(fixed or {})
-    fp = fit_pressure(table, free_exponents=free_exponents, free_blend=free_blend,
-                      fixed={k: v for k, v in fixed.items() if k in PRESSURE_KEYS}, contact=contact)
+    fp = fit_pressure(
+        table,
+        free_exponents=free_exponents,
+        free_blend=free_blend,
+        fixed={k: v for k, v in fixed.items() if k in PRESSURE_KEYS},
+        contact=contact,
+    )
     fs = fit_stress_ratio(table, fixed={k: v for k, v in fixed.items() if k not in PRESSURE_KEYS})
     return FitResult(mu=float(table.mu[0]), pressure=fp, stress_ratio=fs)

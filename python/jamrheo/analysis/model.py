@@ -47,6 +47,7 @@ positive for positive shear rate.  ``stress_tensor(..., compression_positive=Fal
 returns the tension-positive (Cauchy) tensor ``-sigma`` whose ``xz`` component is
 ``+tau``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -174,8 +175,19 @@ class ModelParams:
             object.__setattr__(self, f.name, float(v))
         if not 0.0 < self.phi_c < 1.0:
             raise ModelDomainError("phi_c", f"must lie in (0, 1), got {self.phi_c}")
-        for name in ("alpha_qs", "alpha_int", "alpha_inert", "a", "b", "m_star", "I0",
-                     "alpha_1", "beta_1", "gamma_0", "beta_2"):
+        for name in (
+            "alpha_qs",
+            "alpha_int",
+            "alpha_inert",
+            "a",
+            "b",
+            "m_star",
+            "I0",
+            "alpha_1",
+            "beta_1",
+            "gamma_0",
+            "beta_2",
+        ):
             if getattr(self, name) <= 0.0:
                 raise ModelDomainError(name, f"must be > 0, got {getattr(self, name)}")
         if self.alpha_2 < 0.0:
@@ -232,8 +244,9 @@ def _params(mu: float | None, params: ModelParams | None, contact: Contact = "ho
     return ModelParams.paper(mu, contact)
 
 
-def _check_array(name: str, x: ArrayLike, *, low: float | None = None, high: float | None = None,
-                 low_inclusive: bool = False) -> NDArray[np.float64]:
+def _check_array(
+    name: str, x: ArrayLike, *, low: float | None = None, high: float | None = None, low_inclusive: bool = False
+) -> NDArray[np.float64]:
     arr = np.asarray(x, dtype=float)
     if not np.all(np.isfinite(arr)):
         raise ModelDomainError(name, "must be finite")
@@ -255,9 +268,14 @@ def _check_rate(rate: ArrayLike) -> NDArray[np.float64]:
     return _check_array("rate", rate, low=0.0)
 
 
-def contributions(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
-                  params: ModelParams | None = None, contact: Contact = "hooke",
-                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def contributions(
+    phi: ArrayLike,
+    rate: ArrayLike,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The three asymptotes ``(p_QS, p_Int, p_Inert)`` of Eqs. 8-10 (general exponents).
 
     ``p_Inert`` is ``inf`` exactly at phi = phi_c; ``p_QS`` is 0 there.
@@ -265,10 +283,10 @@ def contributions(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
     P = _params(mu, params, contact)
     phi_a, rate_a = np.broadcast_arrays(_check_phi(phi), _check_rate(rate))
     dphi = np.abs(phi_a - P.phi_c)
-    p_qs = P.alpha_qs * dphi ** P.a
-    p_int = P.alpha_int * rate_a ** P.m_star
+    p_qs = P.alpha_qs * dphi**P.a
+    p_int = P.alpha_int * rate_a**P.m_star
     with np.errstate(divide="ignore"):
-        p_inert = P.alpha_inert * rate_a ** 2 / dphi ** P.inert_exponent
+        p_inert = P.alpha_inert * rate_a**2 / dphi**P.inert_exponent
     return p_qs, p_int, p_inert
 
 
@@ -283,8 +301,14 @@ def blend(y1: ArrayLike, y2: ArrayLike, w: float) -> NDArray[np.float64]:
         return y2 * (1.0 + (y1 / y2) ** w) ** (1.0 / w)
 
 
-def pressure(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
-             params: ModelParams | None = None, contact: Contact = "hooke") -> NDArray[np.float64] | float:
+def pressure(
+    phi: ArrayLike,
+    rate: ArrayLike,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+) -> NDArray[np.float64] | float:
     """Pressure ``p d / k`` of Eq. 7 at volume fraction ``phi`` and ``gamma_hat = rate``.
 
     Give either ``mu`` (paper constants, optionally Hertzian via ``contact``) or ``params``.
@@ -309,16 +333,18 @@ def inertial_number(rate: ArrayLike, p: ArrayLike) -> NDArray[np.float64] | floa
     return _out(rate_a / np.sqrt(p_a))
 
 
-def eta_hard(I: ArrayLike, mu: float | None = None, *, params: ModelParams | None = None,
-             contact: Contact = "hooke") -> NDArray[np.float64] | float:
+def eta_hard(
+    I: ArrayLike, mu: float | None = None, *, params: ModelParams | None = None, contact: Contact = "hooke"
+) -> NDArray[np.float64] | float:
     """Eq. 11, ``eta_s + alpha_1 / ((I0/I)**beta_1 + 1)`` (I = 0 gives eta_s)."""
     P = _params(mu, params, contact)
     I_a = _check_array("I", I, low=0.0, low_inclusive=True)
     return _out(P.eta_s + _sigmoid(I_a, P.I0, P.beta_1, P.alpha_1))
 
 
-def eta_soft(rate: ArrayLike, mu: float | None = None, *, params: ModelParams | None = None,
-             contact: Contact = "hooke") -> NDArray[np.float64] | float:
+def eta_soft(
+    rate: ArrayLike, mu: float | None = None, *, params: ModelParams | None = None, contact: Contact = "hooke"
+) -> NDArray[np.float64] | float:
     """Eq. 12, ``alpha_2 / ((gamma_0/gamma)**beta_2 + 1)``."""
     P = _params(mu, params, contact)
     g = _check_array("rate", rate, low=0.0, low_inclusive=True)
@@ -332,16 +358,28 @@ def _sigmoid(x: NDArray[np.float64], x0: float, beta: float, amp: float) -> NDAr
     return np.where(np.isinf(r), amp, amp * r / (1.0 + np.where(np.isinf(r), 0.0, r)))
 
 
-def stress_ratio(I: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
-                 params: ModelParams | None = None, contact: Contact = "hooke") -> NDArray[np.float64] | float:
+def stress_ratio(
+    I: ArrayLike,
+    rate: ArrayLike,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+) -> NDArray[np.float64] | float:
     """Eq. 13, ``eta(I, gamma_hat) = eta_hard(I) - eta_soft(gamma_hat)``."""
     P = _params(mu, params, contact)
     I_a, g = np.broadcast_arrays(np.asarray(I, dtype=float), np.asarray(rate, dtype=float))
     return _out(np.asarray(eta_hard(I_a, params=P)) - np.asarray(eta_soft(g, params=P)))
 
 
-def shear_stress(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
-                 params: ModelParams | None = None, contact: Contact = "hooke") -> NDArray[np.float64] | float:
+def shear_stress(
+    phi: ArrayLike,
+    rate: ArrayLike,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+) -> NDArray[np.float64] | float:
     """``tau = eta(I(p), gamma_hat) * p`` with p from Eq. 7."""
     P = _params(mu, params, contact)
     p = np.asarray(pressure(phi, rate, params=P))
@@ -350,8 +388,14 @@ def shear_stress(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
     return _out(eta * p)
 
 
-def local_slope(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
-                params: ModelParams | None = None, contact: Contact = "hooke") -> NDArray[np.float64] | float:
+def local_slope(
+    phi: ArrayLike,
+    rate: ArrayLike,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+) -> NDArray[np.float64] | float:
     """Analytic ``m = d ln p / d ln gamma_hat`` of the model.
 
     With ``f = (y_j / p)**w`` the share of contribution j in the blend,
@@ -369,8 +413,14 @@ def local_slope(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
     return _out(m)
 
 
-def regime(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
-           params: ModelParams | None = None, contact: Contact = "hooke") -> NDArray[np.str_] | str:
+def regime(
+    phi: ArrayLike,
+    rate: ArrayLike,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+) -> NDArray[np.str_] | str:
     """Which contribution dominates the blend at a model point.
 
     Above phi_c (additive blend) the larger of p_QS, p_Int dominates: "quasi-static"
@@ -391,8 +441,9 @@ def regime(phi: ArrayLike, rate: ArrayLike, mu: float | None = None, *,
     return out.astype(str)
 
 
-def regime_boundary_rates(phi: ArrayLike, mu: float | None = None, *, params: ModelParams | None = None,
-                          contact: Contact = "hooke") -> NDArray[np.float64] | float:
+def regime_boundary_rates(
+    phi: ArrayLike, mu: float | None = None, *, params: ModelParams | None = None, contact: Contact = "hooke"
+) -> NDArray[np.float64] | float:
     """Rate at which the dominant contribution changes at ``phi`` (the regime-map boundary, Fig. 2).
 
     Above phi_c: ``p_QS = p_Int`` -> ``gamma = (alpha_QS dphi**a / alpha_Int)**(1/m*)``.
@@ -402,8 +453,8 @@ def regime_boundary_rates(phi: ArrayLike, mu: float | None = None, *, params: Mo
     P = _params(mu, params, contact)
     phi_a = _check_phi(phi)
     dphi = np.abs(phi_a - P.phi_c)
-    g_qs = (P.alpha_qs * dphi ** P.a / P.alpha_int) ** (1.0 / P.m_star)
-    g_in = (P.alpha_int * dphi ** P.inert_exponent / P.alpha_inert) ** (1.0 / (2.0 - P.m_star))
+    g_qs = (P.alpha_qs * dphi**P.a / P.alpha_int) ** (1.0 / P.m_star)
+    g_in = (P.alpha_int * dphi**P.inert_exponent / P.alpha_inert) ** (1.0 / (2.0 - P.m_star))
     return _out(np.where(phi_a >= P.phi_c, g_qs, g_in))
 
 
@@ -423,20 +474,36 @@ class ModelPoint:
         return dataclasses.asdict(self)
 
 
-def evaluate(phi: float, rate: float, mu: float | None = None, *, params: ModelParams | None = None,
-             contact: Contact = "hooke") -> ModelPoint:
+def evaluate(
+    phi: float, rate: float, mu: float | None = None, *, params: ModelParams | None = None, contact: Contact = "hooke"
+) -> ModelPoint:
     """All model outputs at one state point."""
     P = _params(mu, params, contact)
     p = float(pressure(phi, rate, params=P))
     I = float(inertial_number(rate, p))
     eta = float(stress_ratio(I, rate, params=P))
-    return ModelPoint(phi=float(phi), rate=float(rate), mu=None if mu is None else float(mu), p=p,
-                      tau=eta * p, eta=eta, inertial_number=I, regime=str(regime(phi, rate, params=P)),
-                      local_slope=float(local_slope(phi, rate, params=P)))
+    return ModelPoint(
+        phi=float(phi),
+        rate=float(rate),
+        mu=None if mu is None else float(mu),
+        p=p,
+        tau=eta * p,
+        eta=eta,
+        inertial_number=I,
+        regime=str(regime(phi, rate, params=P)),
+        local_slope=float(local_slope(phi, rate, params=P)),
+    )
 
 
-def phi_from_pressure(p: float, rate: float, mu: float | None = None, *, params: ModelParams | None = None,
-                      contact: Contact = "hooke", bounds: tuple[float, float] = (0.0, 1.0)) -> float:
+def phi_from_pressure(
+    p: float,
+    rate: float,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+    bounds: tuple[float, float] = (0.0, 1.0),
+) -> float:
     """Invert Eq. 7: the volume fraction at which the model gives pressure ``p`` at ``rate``.
 
     p(phi) is strictly increasing at fixed rate and equals p_Int at phi_c, so the branch is
@@ -447,22 +514,24 @@ def phi_from_pressure(p: float, rate: float, mu: float | None = None, *, params:
     P = _params(mu, params, contact)
     p = float(_check_array("p", p, low=0.0))
     rate = float(_check_rate(rate))
-    p_int = P.alpha_int * rate ** P.m_star
+    p_int = P.alpha_int * rate**P.m_star
     if np.isclose(p, p_int, rtol=1e-14, atol=0.0):
         phi = P.phi_c
     elif p > p_int:
-        p_qs = (p ** P.w_qs - p_int ** P.w_qs) ** (1.0 / P.w_qs)
+        p_qs = (p**P.w_qs - p_int**P.w_qs) ** (1.0 / P.w_qs)
         phi = P.phi_c + (p_qs / P.alpha_qs) ** (1.0 / P.a)
     else:
-        p_inert = (p ** P.w_inert - p_int ** P.w_inert) ** (1.0 / P.w_inert)
-        phi = P.phi_c - (P.alpha_inert * rate ** 2 / p_inert) ** (1.0 / P.inert_exponent)
+        p_inert = (p**P.w_inert - p_int**P.w_inert) ** (1.0 / P.w_inert)
+        phi = P.phi_c - (P.alpha_inert * rate**2 / p_inert) ** (1.0 / P.inert_exponent)
     lo, hi = bounds
     if not (lo < phi < hi) or not np.isfinite(phi):
         p_lo = pressure(min(max(lo, 1e-12), P.phi_c), rate, params=P) if lo < P.phi_c else float("nan")
         p_hi = pressure(min(hi, 1.0 - 1e-12), rate, params=P)
         raise ModelDomainError(
-            "p", f"no volume fraction in ({lo}, {hi}) gives p = {p:g} at rate {rate:g} "
-                 f"(model range there is about {p_lo:.3g} .. {p_hi:.3g})")
+            "p",
+            f"no volume fraction in ({lo}, {hi}) gives p = {p:g} at rate {rate:g} "
+            f"(model range there is about {p_lo:.3g} .. {p_hi:.3g})",
+        )
     return float(phi)
 
 
@@ -486,8 +555,15 @@ def _check_D(D: ArrayLike) -> NDArray[np.float64]:
     return 0.5 * (D_a + D_a.T)
 
 
-def stress_tensor(D: ArrayLike, phi: float, mu: float | None = None, *, params: ModelParams | None = None,
-                  contact: Contact = "hooke", compression_positive: bool = True) -> NDArray[np.float64]:
+def stress_tensor(
+    D: ArrayLike,
+    phi: float,
+    mu: float | None = None,
+    *,
+    params: ModelParams | None = None,
+    contact: Contact = "hooke",
+    compression_positive: bool = True,
+) -> NDArray[np.float64]:
     """Eq. 15, ``sigma = p (I - eta S_hat)`` with ``S_hat = (D - tr(D)/3 I) / |D|``.
 
     ``gamma_hat = 2|D|`` (Eq. 14) sets p and eta.  Compression-positive by default

@@ -19,6 +19,7 @@
     crossings (noise) give their median, with half their spread added in quadrature.
 (c) ``joint_fit``: phi_c from the model fit of ``jamrheo.analysis.fitting.fit_pressure``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,8 +30,7 @@ from numpy.typing import NDArray
 from .fitting import FitError, fit_pressure
 from .table import StateTable
 
-__all__ = ["PhicError", "PhicEstimate", "PhicComparison", "fluctuation_peak", "separatrix", "joint_fit",
-           "compare"]
+__all__ = ["PhicError", "PhicEstimate", "PhicComparison", "fluctuation_peak", "separatrix", "joint_fit", "compare"]
 
 Array = NDArray[np.float64]
 
@@ -88,7 +88,7 @@ def fluctuation_peak(table: StateTable, *, rate: float | None = None, window: in
     h = window // 2
     lo, hi = max(0, k - h), min(phi.size, k + h + 1)
     xw, yw = phi[lo:hi] - phi[k], y[lo:hi]
-    A = np.column_stack([np.ones_like(xw), xw, xw ** 2])
+    A = np.column_stack([np.ones_like(xw), xw, xw**2])
     coef, *_ = np.linalg.lstsq(A, yw, rcond=None)
     c0, c1, c2 = coef
     if c2 >= 0:
@@ -102,7 +102,7 @@ def fluctuation_peak(table: StateTable, *, rate: float | None = None, window: in
     if dof > 0:
         s2 = float(np.sum((A @ coef - yw) ** 2) / dof)
         cov = s2 * np.linalg.inv(A.T @ A)
-        g = np.array([0.0, -1.0 / (2.0 * c2), c1 / (2.0 * c2 ** 2)])
+        g = np.array([0.0, -1.0 / (2.0 * c2), c1 / (2.0 * c2**2)])
         sig_fit = float(np.sqrt(g @ cov @ g))
         note = f"parabola through {xw.size} points at rate {r0:g}"
     else:
@@ -126,11 +126,11 @@ def separatrix(table: StateTable, *, m_star: float = 0.5, n_rates: int = 2) -> P
         x = np.log(t.rate[use])
         y = np.log(t.p[use])
         xc = x - x.mean()
-        sxx = float(np.sum(xc ** 2))
+        sxx = float(np.sum(xc**2))
         m = float(np.sum(xc * (y - y.mean())) / sxx)
         if has_err:
             s = t.p_err[use] / t.p[use]
-            me = float(np.sqrt(np.sum((xc / sxx) ** 2 * s ** 2)))
+            me = float(np.sqrt(np.sum((xc / sxx) ** 2 * s**2)))
         else:
             me = 0.0
         phis.append(phi)
@@ -155,15 +155,19 @@ def separatrix(table: StateTable, *, m_star: float = 0.5, n_rates: int = 2) -> P
             errs.append(float(np.hypot(sp, (f2 - f1) / np.sqrt(12.0))))
     if not crossings:
         side = "above m*" if np.all(d > 0) else "below m*" if np.all(d <= 0) else "not decreasing through m*"
-        raise PhicError("phi", f"low-rate slopes are all {side}: no separatrix between rate-independent and "
-                               "gamma^2 isochores inside the phi range")
+        raise PhicError(
+            "phi",
+            f"low-rate slopes are all {side}: no separatrix between rate-independent and "
+            "gamma^2 isochores inside the phi range",
+        )
     rates_note = f"lowest rate {min(r_used):g}" + ("" if len(set(r_used)) == 1 else f"..{max(r_used):g}")
     if len(crossings) == 1:
         return PhicEstimate("separatrix", crossings[0], errs[0], f"slope crosses m* = {m_star:g}; {rates_note}")
     c = np.array(crossings)
     err = float(np.hypot(np.median(errs), 0.5 * (c.max() - c.min())))
-    return PhicEstimate("separatrix", float(np.median(c)), err,
-                        f"{c.size} crossings of m* (noisy slopes), median taken; {rates_note}")
+    return PhicEstimate(
+        "separatrix", float(np.median(c)), err, f"{c.size} crossings of m* (noisy slopes), median taken; {rates_note}"
+    )
 
 
 def joint_fit(table: StateTable, **kwargs: object) -> PhicEstimate:
@@ -194,9 +198,11 @@ def compare(table: StateTable, *, m_star: float = 0.5) -> PhicComparison:
     """All three estimates side by side; a method that cannot run gives ``value=None`` and says why."""
     t = table.for_mu(None)
     out = []
-    for name, fn in (("fluctuation_peak", lambda: fluctuation_peak(t)),
-                     ("separatrix", lambda: separatrix(t, m_star=m_star)),
-                     ("joint_fit", lambda: joint_fit(t))):
+    for name, fn in (
+        ("fluctuation_peak", lambda: fluctuation_peak(t)),
+        ("separatrix", lambda: separatrix(t, m_star=m_star)),
+        ("joint_fit", lambda: joint_fit(t)),
+    ):
         try:
             out.append(fn())
         except PhicError as exc:

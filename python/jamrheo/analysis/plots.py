@@ -4,6 +4,7 @@ Uses matplotlib's object API with the Agg canvas (no pyplot, no global state, no
 Each ``plot_*`` function returns a ``matplotlib.figure.Figure``; ``plot_all`` writes PNGs.
 The model drawn is ``params`` if given, else the paper's constants at the table's mu.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,11 +19,22 @@ from .collapse import eta_star, eta_star_model, scaled
 from .model import INERTIAL, INTERMEDIATE, QUASI_STATIC, ModelParams
 from .table import StateTable
 
-__all__ = ["plot_isochores", "plot_regime_map", "plot_fluctuations", "plot_pressure_collapse",
-           "plot_eta_vs_I", "plot_eta_collapse", "plot_all"]
+__all__ = [
+    "plot_isochores",
+    "plot_regime_map",
+    "plot_fluctuations",
+    "plot_pressure_collapse",
+    "plot_eta_vs_I",
+    "plot_eta_collapse",
+    "plot_all",
+]
 
-_REGIME_STYLE = {QUASI_STATIC: ("tab:blue", "s"), INTERMEDIATE: ("tab:green", "o"),
-                 INERTIAL: ("tab:red", "^"), regimes.UNDETERMINED: ("0.6", "x")}
+_REGIME_STYLE = {
+    QUASI_STATIC: ("tab:blue", "s"),
+    INTERMEDIATE: ("tab:green", "o"),
+    INERTIAL: ("tab:red", "^"),
+    regimes.UNDETERMINED: ("0.6", "x"),
+}
 
 
 def _figure(ncols: int = 1) -> tuple[Figure, list[Axes]]:
@@ -47,8 +59,9 @@ def _colours(phis: np.ndarray) -> dict[float, tuple[float, ...]]:
 def _legend(ax: Axes, title: str = r"$\phi$") -> None:
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(fontsize=7, title=title, title_fontsize=8, ncol=2 if len(handles) > 8 else 1,
-                  loc="best", frameon=False)
+        ax.legend(
+            fontsize=7, title=title, title_fontsize=8, ncol=2 if len(handles) > 8 else 1, loc="best", frameon=False
+        )
 
 
 def _mu_title(table: StateTable, what: str) -> str:
@@ -68,7 +81,7 @@ def plot_isochores(table: StateTable, params: ModelParams | None = None) -> Figu
         yerr = t.p_err[idx] if t.has("p_err") else None
         ax.errorbar(t.rate[idx], t.p[idx], yerr=yerr, fmt="o", ms=4, color=c, label=f"{phi:.4g}")
         ax.plot(g, model.pressure(phi, g, params=P), "-", lw=1, color=c)
-    ax.plot(g, P.alpha_int * g ** P.m_star, "k--", lw=1, label=r"$p_{\rm Int}$")
+    ax.plot(g, P.alpha_int * g**P.m_star, "k--", lw=1, label=r"$p_{\rm Int}$")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(r"$\hat\gamma$")
@@ -93,8 +106,13 @@ def plot_regime_map(table: StateTable, params: ModelParams | None = None) -> Fig
     span = max(hi - P.phi_c, P.phi_c - lo, 0.0) + 0.01
     dph = np.logspace(-8, np.log10(span), 300)
     for side, ph in (("above", P.phi_c + dph), ("below", P.phi_c - dph)):
-        ax.plot(model.regime_boundary_rates(ph, params=P), ph, "k-", lw=1.2,
-                label="model boundary" if side == "above" else None)
+        ax.plot(
+            model.regime_boundary_rates(ph, params=P),
+            ph,
+            "k-",
+            lw=1.2,
+            label="model boundary" if side == "above" else None,
+        )
     ax.axhline(P.phi_c, color="k", ls=":", lw=1, label=rf"$\phi_c = {P.phi_c:.4g}$")
     ax.set_xscale("log")
     ax.set_xlim(t.rate.min() / 3, t.rate.max() * 3)
@@ -124,8 +142,13 @@ def plot_fluctuations(table: StateTable, params: ModelParams | None = None) -> F
     ax.axvline(P.phi_c, color="k", ls=":", label=rf"model $\phi_c = {P.phi_c:.4g}$")
     try:
         est = phic.fluctuation_peak(t)
-        ax.axvspan(est.value - est.err, est.value + est.err, color="tab:orange", alpha=0.3,
-                   label=rf"peak $ {est.value:.4f} \pm {est.err:.4f}$")
+        ax.axvspan(
+            est.value - est.err,
+            est.value + est.err,
+            color="tab:orange",
+            alpha=0.3,
+            label=rf"peak $ {est.value:.4f} \pm {est.err:.4f}$",
+        )
     except phic.PhicError:
         pass
     ax.set_yscale("log")
@@ -151,11 +174,9 @@ def plot_pressure_collapse(table: StateTable, params: ModelParams | None = None)
         mk = "o" if phi > P.phi_c else "^"
         ax.plot(sc.gamma_star[keep], sc.p_star[keep], mk, ms=4, color=col[phi], label=f"{phi:.4g}")
     gs = np.logspace(np.log10(sc.gamma_star.min()) - 0.3, np.log10(sc.gamma_star.max()) + 0.3, 300)
-    p_int = P.alpha_int * gs ** P.m_star
-    ax.plot(gs, model.blend(np.full_like(gs, P.alpha_qs), p_int, P.w_qs), "k-", lw=1.5,
-            label=r"model, $\phi > \phi_c$")
-    ax.plot(gs, model.blend(P.alpha_inert * gs ** 2, p_int, P.w_inert), "k--", lw=1.5,
-            label=r"model, $\phi < \phi_c$")
+    p_int = P.alpha_int * gs**P.m_star
+    ax.plot(gs, model.blend(np.full_like(gs, P.alpha_qs), p_int, P.w_qs), "k-", lw=1.5, label=r"model, $\phi > \phi_c$")
+    ax.plot(gs, model.blend(P.alpha_inert * gs**2, p_int, P.w_inert), "k--", lw=1.5, label=r"model, $\phi < \phi_c$")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(rf"$\dot\gamma^* = \hat\gamma / |\phi - \phi_c|^{{{P.b:.3g}}}$")
@@ -217,13 +238,17 @@ def plot_eta_collapse(table: StateTable, params: ModelParams | None = None) -> F
     return fig
 
 
-_ALL = (("fig1_isochores", plot_isochores), ("fig2_regime_map", plot_regime_map),
-        ("fig3b_fluctuations", plot_fluctuations), ("fig5_pressure_collapse", plot_pressure_collapse),
-        ("fig7_eta_vs_I", plot_eta_vs_I), ("fig8_eta_collapse", plot_eta_collapse))
+_ALL = (
+    ("fig1_isochores", plot_isochores),
+    ("fig2_regime_map", plot_regime_map),
+    ("fig3b_fluctuations", plot_fluctuations),
+    ("fig5_pressure_collapse", plot_pressure_collapse),
+    ("fig7_eta_vs_I", plot_eta_vs_I),
+    ("fig8_eta_collapse", plot_eta_collapse),
+)
 
 
-def plot_all(table: StateTable, outdir: str | Path, params: ModelParams | None = None, *,
-             dpi: int = 110) -> list[Path]:
+def plot_all(table: StateTable, outdir: str | Path, params: ModelParams | None = None, *, dpi: int = 110) -> list[Path]:
     """Write every figure as PNG into ``outdir`` (created); one set per mu (suffix ``_mu<value>``
     when the table holds several).  Fig. 3b is skipped without a ``p_std`` column."""
     out = Path(outdir)

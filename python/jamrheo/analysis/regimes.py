@@ -18,6 +18,7 @@ contribution-weighted mean of the asymptotic slopes 0, m* and 2 (see
 which for model data agrees with "which contribution dominates" (``jamrheo.analysis.model.regime``).
 Pass ``m_star=0.75`` for Hertzian data.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,8 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from .model import INERTIAL, INTERMEDIATE, QUASI_STATIC
 from .table import StateTable
 
-__all__ = ["UNDETERMINED", "thresholds", "classify_slope", "SlopeResult", "local_slopes",
-           "log_derivative"]
+__all__ = ["UNDETERMINED", "thresholds", "classify_slope", "SlopeResult", "local_slopes", "log_derivative"]
 
 UNDETERMINED = "undetermined"
 
@@ -102,5 +102,5 @@ def local_slopes(table: StateTable, *, m_star: float = 0.5) -> SlopeResult:
         slope[idx] = m
         if has_err and idx.size >= 2:
             s = table.p_err[idx] / table.p[idx]
-            err[idx] = np.sqrt((C ** 2) @ (s ** 2))
+            err[idx] = np.sqrt((C**2) @ (s**2))
     return SlopeResult(slope=slope, slope_err=err, regime=classify_slope(slope, m_star), m_star=m_star)

@@ -10,6 +10,7 @@ column NaN marks a missing value.
 Tables come from CSV files (header line with column names, any order, extra columns
 ignored), from a list of dicts, or from a list of objects with those attributes.
 """
+
 from __future__ import annotations
 
 import csv
@@ -131,14 +132,15 @@ class StateTable:
         """Standard error of eta from p_err and tau_err (uncorrelated), or None."""
         if self.p_err is None or self.tau_err is None:
             return None
-        return np.abs(self.eta) * np.hypot(self.p_err / self.p, self.tau_err / np.abs(np.where(self.tau == 0, np.nan, self.tau)))
+        return np.abs(self.eta) * np.hypot(
+            self.p_err / self.p, self.tau_err / np.abs(np.where(self.tau == 0, np.nan, self.tau))
+        )
 
     # -- selection ----------------------------------------------------------------------
     def select(self, mask: ArrayLike) -> StateTable:
         """Rows where boolean ``mask`` is True (or the given integer indices)."""
         idx = np.asarray(mask)
-        kw = {name: (None if getattr(self, name) is None else getattr(self, name)[idx])
-              for name in REQUIRED + OPTIONAL}
+        kw = {name: (None if getattr(self, name) is None else getattr(self, name)[idx]) for name in REQUIRED + OPTIONAL}
         return StateTable(**kw)
 
     def sorted(self) -> StateTable:

@@ -17,6 +17,7 @@ Progress goes to stderr, only when stderr is a terminal or with
 ``--progress``; warnings are printed to stderr as ``warning: ...`` lines and
 listed under ``"warnings"`` in the JSON output.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,8 +44,11 @@ def _cmd_version(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
-    parser = argparse.ArgumentParser(prog="jamrheo", description="DEM rheology of sheared soft frictional spheres "
-                                     "(Chialvo, Sun & Sundaresan, PRE 85, 021305, 2012).")
+    parser = argparse.ArgumentParser(
+        prog="jamrheo",
+        description="DEM rheology of sheared soft frictional spheres "
+        "(Chialvo, Sun & Sundaresan, PRE 85, 021305, 2012).",
+    )
     parser.add_argument("--version", action="version", version=f"jamrheo {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="command")
     run.register(sub)

@@ -1,4 +1,5 @@
 """``python -m jamrheo.cli``: the same as ``python -m jamrheo``."""
+
 from __future__ import annotations
 
 import sys

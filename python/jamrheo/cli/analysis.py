@@ -4,6 +4,7 @@
 built elsewhere; each sets ``func(args) -> int``.  Bad arguments or data print one line
 ``jamrheo <command>: <parameter>: <reason>`` to stderr and return ``EXIT_USAGE`` (2).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -64,9 +65,18 @@ def _cmd_model(args: argparse.Namespace) -> int:
     phi, mu, rate = _number(args, "phi"), _number(args, "mu"), _number(args, "rate")
     P = model.ModelParams.paper(mu, args.contact, extrapolate=args.extrapolate)
     pt = model.evaluate(phi, rate, mu, params=P)
-    out = {"phi": phi, "mu": mu, "rate": rate, "contact": args.contact, "p": pt.p, "tau": pt.tau,
-           "eta": pt.eta, "inertial_number": pt.inertial_number, "regime": pt.regime,
-           "local_slope": pt.local_slope}
+    out = {
+        "phi": phi,
+        "mu": mu,
+        "rate": rate,
+        "contact": args.contact,
+        "p": pt.p,
+        "tau": pt.tau,
+        "eta": pt.eta,
+        "inertial_number": pt.inertial_number,
+        "regime": pt.regime,
+        "local_slope": pt.local_slope,
+    }
     if args.json:
         print_json(out)
     else:
@@ -92,8 +102,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         keys = [k for k in d if not k.endswith("_err") and k + "_err" in d]
         for k in keys:
             print(f"{k:12s} {d[k]:.6g} +- {d[k + '_err']:.2g}")
-        print(f"{'chi2_red':12s} {d['chi2_red']:.4g}  (pressure {d['chi2_red_pressure']:.4g}, "
-              f"stress ratio {d['chi2_red_stress_ratio']:.4g})")
+        print(
+            f"{'chi2_red':12s} {d['chi2_red']:.4g}  (pressure {d['chi2_red_pressure']:.4g}, "
+            f"stress ratio {d['chi2_red_stress_ratio']:.4g})"
+        )
     return EXIT_OK
 
 
@@ -104,9 +116,18 @@ def _cmd_regimes(args: argparse.Namespace) -> int:
     t = _table(args.data)
     m_star = model.ModelParams.paper(0.5, args.contact).m_star
     res = local_slopes(t, m_star=m_star)
-    rows = [{"phi": float(t.phi[i]), "rate": float(t.rate[i]), "mu": float(t.mu[i]), "p": float(t.p[i]),
-             "slope": float(res.slope[i]), "slope_err": float(res.slope_err[i]), "regime": str(res.regime[i])}
-            for i in range(len(t))]
+    rows = [
+        {
+            "phi": float(t.phi[i]),
+            "rate": float(t.rate[i]),
+            "mu": float(t.mu[i]),
+            "p": float(t.p[i]),
+            "slope": float(res.slope[i]),
+            "slope_err": float(res.slope_err[i]),
+            "regime": str(res.regime[i]),
+        }
+        for i in range(len(t))
+    ]
     if args.json:
         print_json(rows)
     else:

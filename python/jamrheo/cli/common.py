@@ -1,4 +1,5 @@
 """What every subcommand of the ``jamrheo`` command line shares: exit codes and JSON output."""
+
 from __future__ import annotations
 
 import json

@@ -1,4 +1,5 @@
 """``jamrheo run``: shear one state point to steady state (:func:`jamrheo.shear`) and print the measurement."""
+
 from __future__ import annotations
 
 import argparse
@@ -16,9 +17,12 @@ __all__ = ["register"]
 
 def register(sub: Any) -> None:
     """Add ``run`` to an ``argparse`` subparsers object."""
-    p = sub.add_parser("run", help="shear one state point to steady state and measure it",
-                       description="Shear one state point until p and tau are known to --rel-err "
-                                   "(or --strain is reached) and print the measurement.")
+    p = sub.add_parser(
+        "run",
+        help="shear one state point to steady state and measure it",
+        description="Shear one state point until p and tau are known to --rel-err "
+        "(or --strain is reached) and print the measurement.",
+    )
     g = p.add_argument_group("state point (defaults: the paper's scene)")
     g.add_argument("--phi", type=float, help="solid volume fraction (default 0.60)")
     g.add_argument("--mu", type=float, help="friction coefficient (default 0.5)")
@@ -31,15 +35,24 @@ def register(sub: Any) -> None:
     g.add_argument("--kt-over-kn", dest="kt_over_kn", type=float, help="k_t / k_n (default 2/7)")
     g.add_argument("--polydispersity", type=float, help="relative half-width of the diameter distribution (default 0)")
     g.add_argument("--dt-over-tc", dest="dt_over_tc", type=float, help="time step / collision time (default 1/50)")
-    g.add_argument("--sample-interval", dest="sample_interval", type=int,
-                   help="steps between samples (default: ~200 per unit strain)")
+    g.add_argument(
+        "--sample-interval",
+        dest="sample_interval",
+        type=int,
+        help="steps between samples (default: ~200 per unit strain)",
+    )
     g.add_argument("--seed", type=int, help="seed of the initial packing (default 1)")
     g.add_argument("--threads", type=int, help="worker threads, 0 = all cores (default 1); never changes the answer")
     r = p.add_argument_group("run control")
     r.add_argument("--strain", type=float, help="strain cap (default 20)")
     r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (default 2)")
-    r.add_argument("--rel-err", dest="rel_err", type=float, default=0.02,
-                   help="target relative standard error of p and tau (default 0.02)")
+    r.add_argument(
+        "--rel-err",
+        dest="rel_err",
+        type=float,
+        default=0.02,
+        help="target relative standard error of p and tau (default 0.02)",
+    )
     r.add_argument("--max-wall", dest="max_wall_s", type=float, help="wall-time cap in seconds")
     r.add_argument("--checkpoint", help="save the final (or interrupted) state to this file")
     o = p.add_argument_group("output")
@@ -47,14 +60,32 @@ def register(sub: Any) -> None:
     o.add_argument("--series", action="store_true", help="with --json: include the time series")
     o.add_argument("--out", help="also write the full result (series included) as JSON to this file")
     prog = o.add_mutually_exclusive_group()
-    prog.add_argument("--progress", dest="progress", action="store_true", default=None,
-                      help="show progress on stderr even when it is not a terminal")
+    prog.add_argument(
+        "--progress",
+        dest="progress",
+        action="store_true",
+        default=None,
+        help="show progress on stderr even when it is not a terminal",
+    )
     prog.add_argument("--no-progress", dest="progress", action="store_false", help="never show progress")
     p.set_defaults(func=_cmd_run)
 
 
-_CONFIG_ARGS = ("phi", "mu", "rate", "n", "e", "gamma_n", "contact", "kt_over_kn", "polydispersity",
-                "dt_over_tc", "sample_interval", "seed", "threads")
+_CONFIG_ARGS = (
+    "phi",
+    "mu",
+    "rate",
+    "n",
+    "e",
+    "gamma_n",
+    "contact",
+    "kt_over_kn",
+    "polydispersity",
+    "dt_over_tc",
+    "sample_interval",
+    "seed",
+    "threads",
+)
 
 
 class _ProgressLine:
@@ -68,8 +99,11 @@ class _ProgressLine:
     def __call__(self, pr: Any) -> None:
         def rel(x: float) -> str:
             return f"{100 * x:5.1f} %" if math.isfinite(x) else "   -- "
-        line = (f"strain {pr.strain:6.2f}/{pr.max_strain:g}  p {pr.p:.4g} +-{rel(pr.p_rel_err)}  "
-                f"tau {pr.tau:.4g} +-{rel(pr.tau_rel_err)}  {pr.steps} steps  {pr.wall_s:6.1f} s")
+
+        line = (
+            f"strain {pr.strain:6.2f}/{pr.max_strain:g}  p {pr.p:.4g} +-{rel(pr.p_rel_err)}  "
+            f"tau {pr.tau:.4g} +-{rel(pr.tau_rel_err)}  {pr.steps} steps  {pr.wall_s:6.1f} s"
+        )
         if self.tty:
             self.stream.write("\r" + line.ljust(self.width))
             self.width = len(line)
@@ -104,12 +138,15 @@ def _summary_text(res: Any) -> str:
     row("sigma_p / p", res.sigma_p_over_p)
     row("mean delta/d", res.mean_overlap, res.mean_overlap_err)
     verdict = "yes" if res.converged else "NO (" + "; ".join(res.reasons) + ")"
-    lines.append(f"steady        {verdict}; transient cut at strain {res.transient_strain:.3g}, "
-                 f"{res.n_steady} samples")
-    lines.append(f"cost          strain {res.strain:.3g}, {res.steps} steps, {res.wall_s:.1f} s, "
-                 f"{res.particle_steps_per_s:.3g} particle-steps/s")
-    lines.append(f"homogeneity   banding {res.banding_index:.3g}, clustering {res.clustering_index:.3g}, "
-                 f"Q6 {res.q6:.3g} ({'ok' if res.homogeneous else 'NOT homogeneous'})")
+    lines.append(f"steady        {verdict}; transient cut at strain {res.transient_strain:.3g}, {res.n_steady} samples")
+    lines.append(
+        f"cost          strain {res.strain:.3g}, {res.steps} steps, {res.wall_s:.1f} s, "
+        f"{res.particle_steps_per_s:.3g} particle-steps/s"
+    )
+    lines.append(
+        f"homogeneity   banding {res.banding_index:.3g}, clustering {res.clustering_index:.3g}, "
+        f"Q6 {res.q6:.3g} ({'ok' if res.homogeneous else 'NOT homogeneous'})"
+    )
     return "\n".join(lines)
 
 
@@ -124,8 +161,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", JamrheoWarning)
             try:
-                res = shear(cfg, rel_err=args.rel_err, max_strain=args.strain, min_strain=args.min_strain,
-                            max_wall_s=args.max_wall_s, progress=line, checkpoint=args.checkpoint)
+                res = shear(
+                    cfg,
+                    rel_err=args.rel_err,
+                    max_strain=args.strain,
+                    min_strain=args.min_strain,
+                    max_wall_s=args.max_wall_s,
+                    progress=line,
+                    checkpoint=args.checkpoint,
+                )
             finally:
                 if line is not None:
                     line.close()

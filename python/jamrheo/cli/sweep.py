@@ -1,4 +1,5 @@
 """``jamrheo sweep``: a grid of state points into a resumable CSV (:mod:`jamrheo.sweep`)."""
+
 from __future__ import annotations
 
 import argparse
@@ -22,10 +23,13 @@ def _floats(name: str, text: str) -> list[float]:
 
 def register(sub: Any) -> None:
     """Add ``sweep`` to an ``argparse`` subparsers object."""
-    p = sub.add_parser("sweep", help="run a grid of state points into a CSV (resumable)",
-                       description="Run jamrheo.shear at every (phi, rate, mu, e, contact) of the grid; "
-                                   "each finished point is appended to --out at once, and points already "
-                                   "in --out are skipped, so an interrupted sweep resumes where it stopped.")
+    p = sub.add_parser(
+        "sweep",
+        help="run a grid of state points into a CSV (resumable)",
+        description="Run jamrheo.shear at every (phi, rate, mu, e, contact) of the grid; "
+        "each finished point is appended to --out at once, and points already "
+        "in --out are skipped, so an interrupted sweep resumes where it stopped.",
+    )
     p.add_argument("--phi", required=True, help="volume fractions, comma-separated")
     p.add_argument("--rate", required=True, help="shear rates, comma-separated")
     p.add_argument("--mu", default="0.5", help="friction coefficients (default 0.5)")
@@ -44,9 +48,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .. import JamrheoError, sweep
 
     try:
-        pts = sweep.grid(_floats("phi", args.phi), _floats("rate", args.rate), mu=_floats("mu", args.mu),
-                         e=_floats("e", args.e), contact=[c.strip() for c in args.contact.split(",")],
-                         n=args.n, seed=args.seed)
+        pts = sweep.grid(
+            _floats("phi", args.phi),
+            _floats("rate", args.rate),
+            mu=_floats("mu", args.mu),
+            e=_floats("e", args.e),
+            contact=[c.strip() for c in args.contact.split(",")],
+            n=args.n,
+            seed=args.seed,
+        )
         kw: dict[str, Any] = {"rel_err": args.rel_err}
         if args.strain is not None:
             kw["max_strain"] = args.strain
@@ -54,8 +64,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
         def report(row: dict[str, Any]) -> None:
             done[0] += 1
-            print(f"[{done[0]}] phi={row['phi']} rate={row['rate']} mu={row['mu']}: p={row['p']:.4g} "
-                  f"tau={row['tau']:.4g} strain={row['strain']:.3g} {row['wall_s']:.1f}s", file=sys.stderr)
+            print(
+                f"[{done[0]}] phi={row['phi']} rate={row['rate']} mu={row['mu']}: p={row['p']:.4g} "
+                f"tau={row['tau']:.4g} strain={row['strain']:.3g} {row['wall_s']:.1f}s",
+                file=sys.stderr,
+            )
 
         rows = sweep.run_sweep(pts, args.out, workers=args.workers, on_row=report, **kw)
     except (ValueError, JamrheoError) as err:
