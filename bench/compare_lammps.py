@@ -23,6 +23,7 @@ Physics mode:
   Sign convention (project): p > 0 in compression, tau > 0 for a positive shear rate
   (tau = -pxz of LAMMPS, whose pressure tensor is positive in compression).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,13 +40,14 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(HERE, "lammps"))
-from deck import Scene, derived, run_lammps, find_lmp, find_mpirun  # noqa: E402
+from deck import Scene, derived, find_lmp, find_mpirun, run_lammps  # noqa: E402
 
 RUNS = os.path.join(HERE, "lammps", "runs")
 RESULTS = os.path.join(HERE, "lammps", "results")
 
 
 # ------------------------------------------------------------------ machine
+
 
 def machine_info() -> dict:
     cpu = "unknown"
@@ -76,22 +78,42 @@ def lammps_version(lmp: str, env: dict) -> str:
 
 # ------------------------------------------------------------------ jamrheo side
 
-JAM_EXAMPLE_CANDIDATES = ["crates/dem-core/examples/shear_bench.rs",
-                          "crates/dem-core/examples/shear_bench/main.rs"]
+JAM_EXAMPLE_CANDIDATES = ["crates/dem-core/examples/shear_bench.rs", "crates/dem-core/examples/shear_bench/main.rs"]
 
 
 def jamrheo_cmd(a) -> list[str]:
-    return ["cargo", "run", "--release", "-p", "dem-core", "--example", "shear_bench", "--",
-            "--n", str(a.n), "--phi", repr(a.phi), "--mu", repr(a.mu), "--rate", repr(a.rate),
-            "--steps", str(a.steps), "--threads", str(a.threads)]
+    return [
+        "cargo",
+        "run",
+        "--release",
+        "-p",
+        "dem-core",
+        "--example",
+        "shear_bench",
+        "--",
+        "--n",
+        str(a.n),
+        "--phi",
+        repr(a.phi),
+        "--mu",
+        repr(a.mu),
+        "--rate",
+        repr(a.rate),
+        "--steps",
+        str(a.steps),
+        "--threads",
+        str(a.threads),
+    ]
 
 
 def jamrheo_available() -> str | None:
     """None if usable, else a human-readable reason."""
     if not any(os.path.exists(os.path.join(REPO, c)) for c in JAM_EXAMPLE_CANDIDATES):
-        return ("jamrheo benchmark example not found (expected "
-                + " or ".join(JAM_EXAMPLE_CANDIDATES)
-                + "); it is being written separately -- only LAMMPS is measured")
+        return (
+            "jamrheo benchmark example not found (expected "
+            + " or ".join(JAM_EXAMPLE_CANDIDATES)
+            + "); it is being written separately -- only LAMMPS is measured"
+        )
     return None
 
 
@@ -111,35 +133,39 @@ def run_jamrheo(a) -> float:
     cmd = jamrheo_cmd(a)
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     if r.returncode != 0:
-        raise RuntimeError(f"jamrheo failed (rc={r.returncode}): {' '.join(cmd)}\n"
-                           + "\n".join(r.stderr.splitlines()[-15:]))
+        raise RuntimeError(
+            f"jamrheo failed (rc={r.returncode}): {' '.join(cmd)}\n" + "\n".join(r.stderr.splitlines()[-15:])
+        )
     lines = [l for l in r.stdout.strip().splitlines() if l.strip()]
     m = PSS_RE.search(lines[-1]) if lines else None
     if not m:
-        raise RuntimeError("jamrheo output's last line is not `particle_steps_per_s=<x>`:\n"
-                           + "\n".join(lines[-5:]))
+        raise RuntimeError("jamrheo output's last line is not `particle_steps_per_s=<x>`:\n" + "\n".join(lines[-5:]))
     return float(m.group(1))
 
 
 # ------------------------------------------------------------------ speed mode
 
+
 def scene_from(a, **kw) -> Scene:
-    return Scene(n=a.n, phi=a.phi, mu=a.mu, rate=a.rate, e=a.e, model=a.model, seed=a.seed,
-                 steps=a.steps, **kw)
+    return Scene(n=a.n, phi=a.phi, mu=a.mu, rate=a.rate, e=a.e, model=a.model, seed=a.seed, steps=a.steps, **kw)
 
 
 def speed(a):
     mach = machine_info()
     lmp, env = find_lmp(a.lmp)
     print(f"# machine: nproc={mach['nproc']} cpu='{mach['cpu_model']}' load={mach['loadavg']}")
-    print(f"# LAMMPS: {lmp} ({lammps_version(lmp, env)}), LD_LIBRARY_PATH={env['LD_LIBRARY_PATH']}, "
-          f"OMP_NUM_THREADS={env['OMP_NUM_THREADS']}, "
-          + (f"{a.threads} MPI ranks via {find_mpirun()}" if a.threads > 1 else "1 MPI rank"))
+    print(
+        f"# LAMMPS: {lmp} ({lammps_version(lmp, env)}), LD_LIBRARY_PATH={env['LD_LIBRARY_PATH']}, "
+        f"OMP_NUM_THREADS={env['OMP_NUM_THREADS']}, "
+        + (f"{a.threads} MPI ranks via {find_mpirun()}" if a.threads > 1 else "1 MPI rank")
+    )
     s = scene_from(a, observables=False, thermo=max(1, a.steps // 20))
     p = derived(s)
-    print(f"# scene: N={s.n} phi={s.phi} mu={s.mu} rate={s.rate} model={s.model} e={s.e} "
-          f"kt/kn={s.kt_over_kn:.6g} gamma_t={s.gamma_t} gamma_n={p['gamma_n']:.6g} "
-          f"dt=t_c/{s.dt_frac:g}={p['dt']:.6g} steps={s.steps} threads={a.threads}")
+    print(
+        f"# scene: N={s.n} phi={s.phi} mu={s.mu} rate={s.rate} model={s.model} e={s.e} "
+        f"kt/kn={s.kt_over_kn:.6g} gamma_t={s.gamma_t} gamma_n={p['gamma_n']:.6g} "
+        f"dt=t_c/{s.dt_frac:g}={p['dt']:.6g} steps={s.steps} threads={a.threads}"
+    )
     why = jamrheo_available()
     if why is None:
         why = jamrheo_build()
@@ -153,9 +179,11 @@ def speed(a):
         if i == 0:
             print("# LAMMPS command (cwd " + r["cwd"] + "):", " ".join(r["cmd"]))
         lam.append(r["particle_steps_per_s"])
-        line = (f"repeat {i}: LAMMPS {r['particle_steps_per_s']:.4g} particle-steps/s "
-                f"(loop {r['loop_time']:.3f} s, {r['steps']} steps, {r['natoms']} atoms, "
-                f"{r['cpu_use_percent']}% CPU)")
+        line = (
+            f"repeat {i}: LAMMPS {r['particle_steps_per_s']:.4g} particle-steps/s "
+            f"(loop {r['loop_time']:.3f} s, {r['steps']} steps, {r['natoms']} atoms, "
+            f"{r['cpu_use_percent']}% CPU)"
+        )
         if why is None:
             try:
                 j = run_jamrheo(a)
@@ -178,9 +206,10 @@ def speed(a):
 
 # ------------------------------------------------------------------ physics mode
 
+
 def block_stats(x: list[float], nblocks: int) -> tuple[float, float]:
     nb = len(x) // nblocks
-    means = [sum(x[k * nb:(k + 1) * nb]) / nb for k in range(nblocks)]
+    means = [sum(x[k * nb : (k + 1) * nb]) / nb for k in range(nblocks)]
     m = sum(x) / len(x)
     se = statistics.stdev(means) / math.sqrt(nblocks)
     return m, se
@@ -229,26 +258,33 @@ def physics(a):
         "sxz": [row[ix["c_P[5]"]] for row in keep],
         "syz": [row[ix["c_P[6]"]] for row in keep],
     }
-    ov = [(row[ix["v_nc"]] * s.d - row[ix["v_dsum"]]) / row[ix["v_nc"]]
-          for row in keep if row[ix["v_nc"]] > 0]
+    ov = [(row[ix["v_nc"]] * s.d - row[ix["v_dsum"]]) / row[ix["v_nc"]] for row in keep if row[ix["v_nc"]] > 0]
     stats = {}
     for k, x in series.items():
         m, se = block_stats(x, a.blocks)
-        stats[k] = {"mean": m, "se": se,
-                    "se_by_blocks": {str(b): block_stats(x, b)[1] for b in (5, 10, 20) if len(x) >= 10 * b},
-                    "std": statistics.pstdev(x)}
+        stats[k] = {
+            "mean": m,
+            "se": se,
+            "se_by_blocks": {str(b): block_stats(x, b)[1] for b in (5, 10, 20) if len(x) >= 10 * b},
+            "std": statistics.pstdev(x),
+        }
     if len(ov) >= 10 * a.blocks:
         m, se = block_stats(ov, a.blocks)
-        stats["mean_overlap"] = {"mean": m, "se": se, "std": statistics.pstdev(ov),
-                                 "note": "mean of delta = d - r over contacting pairs, time-averaged "
-                                         "over samples with >= 1 contact",
-                                 "samples_with_contacts": len(ov), "samples": len(keep)}
+        stats["mean_overlap"] = {
+            "mean": m,
+            "se": se,
+            "std": statistics.pstdev(ov),
+            "note": "mean of delta = d - r over contacting pairs, time-averaged over samples with >= 1 contact",
+            "samples_with_contacts": len(ov),
+            "samples": len(keep),
+        }
     # macroscopic friction tau/p from block means
     nb = len(keep) // a.blocks
-    rat = [sum(series["tau"][k * nb:(k + 1) * nb]) / sum(series["p"][k * nb:(k + 1) * nb])
-           for k in range(a.blocks)]
-    stats["tau_over_p"] = {"mean": stats["tau"]["mean"] / stats["p"]["mean"],
-                           "se": statistics.stdev(rat) / math.sqrt(a.blocks)}
+    rat = [sum(series["tau"][k * nb : (k + 1) * nb]) / sum(series["p"][k * nb : (k + 1) * nb]) for k in range(a.blocks)]
+    stats["tau_over_p"] = {
+        "mean": stats["tau"]["mean"] / stats["p"]["mean"],
+        "se": statistics.stdev(rat) / math.sqrt(a.blocks),
+    }
     stats["mean_contacts"] = sum(nc) / len(nc)
     pm = stats["p"]["mean"]
     stats["inertial_number"] = s.rate * s.d / math.sqrt(pm / s.rho) if pm > 0 else None
@@ -260,26 +296,59 @@ def physics(a):
     out = {
         "name": a.name,
         "engine": "LAMMPS " + lammps_version(lmp, env),
-        "state_point": {"n": s.n, "phi": s.phi, "mu": s.mu, "rate": s.rate, "e": s.e, "model": s.model,
-                        "kn": s.kn, "kt_over_kn": s.kt_over_kn, "gamma_t": s.gamma_t,
-                        "dt_over_tc": 1.0 / s.dt_frac, "d": s.d, "rho_s": s.rho,
-                        "gammadot_hat": p["gammadot_hat"]},
-        "derived": {k: p[k] for k in ("mass", "meff", "gamma_n", "tc", "dt", "L", "steps_per_strain",
-                                      "lmp_kn", "lmp_kt", "lmp_gamma_n", "pair_style")},
-        "run": {"shear_steps": steps, "total_strain": steps * p["dt"] * s.rate,
-                "discarded_strain": a.discard,
-                "averaged_strain": steps * p["dt"] * s.rate - a.discard,
-                "sample_every_steps": ts_every, "samples": len(keep), "blocks": a.blocks,
-                "seed": s.seed, "skin": s.skin, "loop_time_s": r["loop_time"], "wall_s": wall,
-                "mpi_ranks": a.threads,
-                "preparation": f"create_atoms random at phi={min(s.phi, 0.25)} (no overlap), "
-                               f"frictionless viscous compression {s.compress_steps} + relax "
-                               f"{s.relax_steps} steps, velocities set to the shear profile"},
+        "state_point": {
+            "n": s.n,
+            "phi": s.phi,
+            "mu": s.mu,
+            "rate": s.rate,
+            "e": s.e,
+            "model": s.model,
+            "kn": s.kn,
+            "kt_over_kn": s.kt_over_kn,
+            "gamma_t": s.gamma_t,
+            "dt_over_tc": 1.0 / s.dt_frac,
+            "d": s.d,
+            "rho_s": s.rho,
+            "gammadot_hat": p["gammadot_hat"],
+        },
+        "derived": {
+            k: p[k]
+            for k in (
+                "mass",
+                "meff",
+                "gamma_n",
+                "tc",
+                "dt",
+                "L",
+                "steps_per_strain",
+                "lmp_kn",
+                "lmp_kt",
+                "lmp_gamma_n",
+                "pair_style",
+            )
+        },
+        "run": {
+            "shear_steps": steps,
+            "total_strain": steps * p["dt"] * s.rate,
+            "discarded_strain": a.discard,
+            "averaged_strain": steps * p["dt"] * s.rate - a.discard,
+            "sample_every_steps": ts_every,
+            "samples": len(keep),
+            "blocks": a.blocks,
+            "seed": s.seed,
+            "skin": s.skin,
+            "loop_time_s": r["loop_time"],
+            "wall_s": wall,
+            "mpi_ranks": a.threads,
+            "preparation": f"create_atoms random at phi={min(s.phi, 0.25)} (no overlap), "
+            f"frictionless viscous compression {s.compress_steps} + relax "
+            f"{s.relax_steps} steps, velocities set to the shear profile",
+        },
         "conventions": "p=(sxx+syy+szz)/3 > 0 in compression; tau = -pxz(LAMMPS) > 0 for rate > 0; "
-                       "s** = LAMMPS pressure tensor (compressive positive, kinetic part about the "
-                       "streaming profile via compute temp/deform); Z = 2 N_c / N (all particles, "
-                       "contact = r < d); se = standard error from `blocks` block means of "
-                       "instantaneous samples",
+        "s** = LAMMPS pressure tensor (compressive positive, kinetic part about the "
+        "streaming profile via compute temp/deform); Z = 2 N_c / N (all particles, "
+        "contact = r < d); se = standard error from `blocks` block means of "
+        "instantaneous samples",
         "stats": stats,
         "timeseries_coarse": coarse,
         "machine": machine_info(),
@@ -292,8 +361,9 @@ def physics(a):
     for k in ("p", "tau", "Z", "mean_overlap", "tau_over_p"):
         if k in stats:
             print(f"  {k:13s} = {stats[k]['mean']:.6g} +- {stats[k]['se']:.2g}")
-    print(f"  strain {out['run']['total_strain']:.2f} (discard {a.discard}), "
-          f"{steps} steps, loop {r['loop_time']:.1f} s")
+    print(
+        f"  strain {out['run']['total_strain']:.2f} (discard {a.discard}), {steps} steps, loop {r['loop_time']:.1f} s"
+    )
 
 
 def main(argv=None):

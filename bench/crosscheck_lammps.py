@@ -6,6 +6,7 @@ Python build is needed. LAMMPS itself is not run here (see compare_lammps.py).
 
     python bench/crosscheck_lammps.py [--only NAME] [--json OUT]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,11 +21,35 @@ RESULTS = ROOT / "bench" / "lammps" / "results"
 
 def run_jamrheo(sp: dict, run: dict) -> dict:
     cmd = [
-        "cargo", "run", "--quiet", "--release", "-p", "dem-core", "--example", "state_point", "--",
-        "--n", str(sp["n"]), "--phi", str(sp["phi"]), "--mu", str(sp["mu"]), "--rate", str(sp["rate"]),
-        "--e", str(sp["e"]), "--contact", sp.get("model", "hooke"), "--dt-over-tc", str(sp["dt_over_tc"]),
-        "--strain", str(round(run["total_strain"], 6)), "--discard", str(run["discarded_strain"]),
-        "--blocks", str(run.get("blocks", 10)),
+        "cargo",
+        "run",
+        "--quiet",
+        "--release",
+        "-p",
+        "dem-core",
+        "--example",
+        "state_point",
+        "--",
+        "--n",
+        str(sp["n"]),
+        "--phi",
+        str(sp["phi"]),
+        "--mu",
+        str(sp["mu"]),
+        "--rate",
+        str(sp["rate"]),
+        "--e",
+        str(sp["e"]),
+        "--contact",
+        sp.get("model", "hooke"),
+        "--dt-over-tc",
+        str(sp["dt_over_tc"]),
+        "--strain",
+        str(round(run["total_strain"], 6)),
+        "--discard",
+        str(run["discarded_strain"]),
+        "--blocks",
+        str(run.get("blocks", 10)),
     ]
     out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
     return json.loads(out)
@@ -45,7 +70,9 @@ def main() -> int:
     for ref_path in refs:
         ref = json.loads(ref_path.read_text())
         ours = run_jamrheo(ref["state_point"], ref["run"])
-        print(f"\n{ref_path.stem}  (strain {ref['run']['total_strain']:.0f}, first {ref['run']['discarded_strain']} discarded)")
+        print(
+            f"\n{ref_path.stem}  (strain {ref['run']['total_strain']:.0f}, first {ref['run']['discarded_strain']} discarded)"
+        )
         print(f"  {'':6} {'LAMMPS':>24} {'jamrheo':>24} {'diff/sigma':>10} {'rel diff':>9}")
         for key, lk in [("p", "p"), ("tau", "tau"), ("z", "z"), ("mean_overlap", "mean_overlap")]:
             lam = ref["stats"].get(lk) or ref["stats"].get(lk.upper())
@@ -55,10 +82,14 @@ def main() -> int:
             sig = (lam["se"] ** 2 + jam["se"] ** 2) ** 0.5
             z = (jam["mean"] - lam["mean"]) / sig if sig > 0 else float("nan")
             rel = jam["mean"] / lam["mean"] - 1.0
-            print(f"  {key:6} {lam['mean']:>12.4e} ± {lam['se']:<9.2e} {jam['mean']:>12.4e} ± {jam['se']:<9.2e} {z:>10.2f} {rel:>+9.2%}")
+            print(
+                f"  {key:6} {lam['mean']:>12.4e} ± {lam['se']:<9.2e} {jam['mean']:>12.4e} ± {jam['se']:<9.2e} {z:>10.2f} {rel:>+9.2%}"
+            )
             rows.append({"name": ref_path.stem, "key": key, "lammps": lam, "jamrheo": jam, "z": z, "rel": rel})
-        print(f"  cost: LAMMPS {ref['run'].get('loop_time_s', float('nan')):.1f} s loop, jamrheo {ours['run']['wall_s']:.1f} s "
-              f"({ours['run']['particle_steps_per_s']:.3g} particle-steps/s incl. transient)")
+        print(
+            f"  cost: LAMMPS {ref['run'].get('loop_time_s', float('nan')):.1f} s loop, jamrheo {ours['run']['wall_s']:.1f} s "
+            f"({ours['run']['particle_steps_per_s']:.3g} particle-steps/s incl. transient)"
+        )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Chart cost against error from the CSV part of `accuracy_cost` output.
 
-    cargo run --release -p dem-core --example accuracy_cost -- --csv > bench/results/accuracy_cost.txt
-    python bench/plot_accuracy_cost.py bench/results/accuracy_cost.txt bench/results/accuracy_cost.png
+cargo run --release -p dem-core --example accuracy_cost -- --csv > bench/results/accuracy_cost.txt
+python bench/plot_accuracy_cost.py bench/results/accuracy_cost.txt bench/results/accuracy_cost.png
 """
+
 from __future__ import annotations
 
 import io
@@ -17,7 +18,7 @@ from matplotlib.ticker import NullFormatter
 
 def main(src: str, dst: str) -> int:
     text = open(src).read()
-    csv = text[text.index("dt_over_tc,"):]
+    csv = text[text.index("dt_over_tc,") :]
     d = np.genfromtxt(io.StringIO(csv), delimiter=",", names=True)
     cost = d["cpu_s_per_strain"]
     fig = Figure(figsize=(6.4, 4.4))
@@ -32,7 +33,13 @@ def main(src: str, dst: str) -> int:
     ax.errorbar(cost[:-1], bias50[:-1], yerr=se50[:-1], fmt="^", capsize=2, label=r"$p$ at $\phi=0.50$ vs $t_c/200$")
     ax.errorbar(cost[:-1], bias62[:-1], yerr=se62[:-1], fmt="v", capsize=2, label=r"$p$ at $\phi=0.62$ vs $t_c/200$")
     for c, f in zip(cost, d["dt_over_tc"]):
-        ax.annotate(f"1/{1 / f:.0f}", (c, d["restitution_rel_err"][list(cost).index(c)]), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.annotate(
+            f"1/{1 / f:.0f}",
+            (c, d["restitution_rel_err"][list(cost).index(c)]),
+            textcoords="offset points",
+            xytext=(4, 4),
+            fontsize=7,
+        )
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("CPU seconds per unit strain, standard scene (N = 2000, 1 thread)")
     ax.set_ylabel("relative error")

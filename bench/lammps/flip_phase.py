@@ -5,6 +5,7 @@ the phase since the last flip (flips at strain 0.5, 1.5, ...), over strain 3-15.
 
     python bench/lammps/flip_phase.py [--seed 3] [--bins 40]
 """
+
 import argparse
 import os
 import sys

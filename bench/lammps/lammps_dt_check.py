@@ -6,6 +6,7 @@ time-step check of the phi 0.60 comparison. Prints mean p and tau over strain 3-
 
 Pair it with `start_from_lammps.py --seed 3 --dt-frac 100` (jamrheo from the same start).
 """
+
 import argparse
 import json
 import os
@@ -30,9 +31,16 @@ with tempfile.TemporaryDirectory() as tmp:
     r = deck.run_lammps(sc, tmp, tag="dt")
     d = np.loadtxt(os.path.join(tmp, "ts.dat"), comments="#")
 m = d[:, 1] >= a.discard
-out = {"engine": "LAMMPS (deck.py)", "seed": a.seed, "dt_over_tc": 1.0 / a.dt_frac, "strain": a.strain,
-       "discarded_strain": a.discard, "p": float(d[m, 2].mean()), "tau": float(d[m, 3].mean()),
-       "loop_time_s": r["loop_time"]}
+out = {
+    "engine": "LAMMPS (deck.py)",
+    "seed": a.seed,
+    "dt_over_tc": 1.0 / a.dt_frac,
+    "strain": a.strain,
+    "discarded_strain": a.discard,
+    "p": float(d[m, 2].mean()),
+    "tau": float(d[m, 3].mean()),
+    "loop_time_s": r["loop_time"],
+}
 print(json.dumps(out, indent=1))
 if a.out:
     with open(a.out, "w") as f:

@@ -18,6 +18,7 @@ closely until chaos separates the trajectories.
 
 Needs the `lammps` wheel (benchmark peer only) and jamrheo importable.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,8 +41,10 @@ def lammps_start(s: "lmpdeck.Scene", workdir: str) -> dict:
     lines = text.rstrip("\n").split("\n")
     assert lines[-1].startswith("run "), lines[-1]
     # Everything up to the shear run, then a full-precision dump instead of it.
-    lines[-1] = ("write_dump all custom start.dump id x y z vx vy vz omegax omegay omegaz diameter "
-                 "modify sort id format float %.17g")
+    lines[-1] = (
+        "write_dump all custom start.dump id x y z vx vy vz omegax omegay omegaz diameter "
+        "modify sort id format float %.17g"
+    )
     os.makedirs(workdir, exist_ok=True)
     with open(os.path.join(workdir, "in.start"), "w") as f:
         f.write("\n".join(lines) + "\n")
@@ -52,11 +55,14 @@ def lammps_start(s: "lmpdeck.Scene", workdir: str) -> dict:
         raise RuntimeError(f"LAMMPS failed: {r.stdout[-2000:]}{r.stderr[-2000:]}")
     with open(os.path.join(workdir, "start.dump")) as f:
         dump = f.read().split("\n")
-    k = dump.index("ITEM: BOX BOUNDS xy xz yz pp pp pp") if "ITEM: BOX BOUNDS xy xz yz pp pp pp" in dump \
+    k = (
+        dump.index("ITEM: BOX BOUNDS xy xz yz pp pp pp")
+        if "ITEM: BOX BOUNDS xy xz yz pp pp pp" in dump
         else dump.index("ITEM: BOX BOUNDS pp pp pp")
+    )
     bounds = np.array([[float(v) for v in dump[k + 1 + a].split()[:2]] for a in range(3)])
     h = dump.index(next(x for x in dump if x.startswith("ITEM: ATOMS")))
-    data = np.array([[float(v) for v in row.split()] for row in dump[h + 1:] if row.strip()])
+    data = np.array([[float(v) for v in row.split()] for row in dump[h + 1 :] if row.strip()])
     lo = bounds[:, 0]
     box = bounds[:, 1] - bounds[:, 0]
     return dict(box=box, x=data[:, 1:4] - lo, v=data[:, 4:7], w=data[:, 7:10], d=data[:, 10])
@@ -90,21 +96,41 @@ def main() -> int:
     v = st["v"].copy()
     v[:, 0] -= a.rate * 0.5 * st["box"][2]
     sim = jamrheo.Simulation.from_state(
-        st["box"], st["x"], v, st["w"], st["d"],
-        n=n, phi=a.phi, mu=a.mu, shear_rate=a.rate, restitution=0.7, dt_over_tc=1.0 / a.dt_frac, threads=1,
+        st["box"],
+        st["x"],
+        v,
+        st["w"],
+        st["d"],
+        n=n,
+        phi=a.phi,
+        mu=a.mu,
+        shear_rate=a.rate,
+        restitution=0.7,
+        dt_over_tc=1.0 / a.dt_frac,
+        threads=1,
     )
     sim.run_strain(a.discard)
     sim.take_samples()
     sim.run_strain(a.strain - a.discard)
     smp = sim.samples
-    out = {"lammps_seed": a.seed, "dt_over_tc": 1.0 / a.dt_frac, "n": n, "phi_of_start": float(np.sum(np.pi / 6 * st["d"] ** 3) / np.prod(st["box"]))}
+    out = {
+        "lammps_seed": a.seed,
+        "dt_over_tc": 1.0 / a.dt_frac,
+        "n": n,
+        "phi_of_start": float(np.sum(np.pi / 6 * st["d"] ** 3) / np.prod(st["box"])),
+    }
     for q in ("p", "tau", "z"):
         x = np.asarray(smp[q])
         b = len(x) // a.blocks
         bm = x[: b * a.blocks].reshape(a.blocks, b).mean(axis=1)
         out[q] = {"mean": float(x.mean()), "se": float(bm.std(ddof=1) / np.sqrt(a.blocks))}
-    ref = os.path.join(HERE, "results", f"phi{a.phi:.2f}_mu{a.mu:g}_rate{a.rate:.0e}".replace("e-0", "e-")
-                       + ("" if a.seed == 12345 else f"_seed{a.seed}") + ".json")
+    ref = os.path.join(
+        HERE,
+        "results",
+        f"phi{a.phi:.2f}_mu{a.mu:g}_rate{a.rate:.0e}".replace("e-0", "e-")
+        + ("" if a.seed == 12345 else f"_seed{a.seed}")
+        + ".json",
+    )
     if os.path.exists(ref) and a.dt_frac == 50.0:
         r = json.load(open(ref))
         out["lammps_same_start"] = {q: r["stats"][q]["mean"] for q in ("p", "tau")}
@@ -123,7 +149,7 @@ def trajectory(a, jamrheo) -> int:
         log = open(r["log"]).read().split("\n")
     h = max(i for i, line in enumerate(log) if line.strip().startswith("Step"))
     cols, rows = log[h].split(), []
-    for line in log[h + 1:]:
+    for line in log[h + 1 :]:
         if line.startswith("Loop time"):
             break
         try:
@@ -134,8 +160,19 @@ def trajectory(a, jamrheo) -> int:
     v = st["v"].copy()
     v[:, 0] -= a.rate * 0.5 * st["box"][2]
     sim = jamrheo.Simulation.from_state(
-        st["box"], st["x"], v, st["w"], st["d"], n=len(st["d"]), phi=a.phi, mu=a.mu,
-        shear_rate=a.rate, restitution=0.7, dt_over_tc=0.02, sample_interval=10, threads=1,
+        st["box"],
+        st["x"],
+        v,
+        st["w"],
+        st["d"],
+        n=len(st["d"]),
+        phi=a.phi,
+        mu=a.mu,
+        shear_rate=a.rate,
+        restitution=0.7,
+        dt_over_tc=0.02,
+        sample_interval=10,
+        threads=1,
     )
     sim.run(a.trajectory)
     smp = sim.samples
