@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Build the jamrheo wheel and prove it installs and runs where there is no Rust.
 #
-#   scripts/wheel_check.sh [--keep DIR] [--no-zig]
+#   scripts/wheel_check.sh [--keep DIR] [--ref REV] [--no-zig]
 #
 #   --keep DIR  copy the checked wheel into DIR (the wheel to give cluster nodes)
+#   --ref REV   build the committed tree at REV (git archive) instead of the
+#               work tree with whatever uncommitted edits it holds
 #   --no-zig    link with the host toolchain instead of zig: the wheel is then
 #               tagged for the host's glibc (manylinux_2_34 on glibc 2.34+)
 #               rather than manylinux2014 (glibc 2.17)
@@ -22,13 +24,16 @@
 set -euo pipefail
 
 keep=""
+ref=""
 zig=1
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --keep) [[ $# -ge 2 ]] || { echo "--keep needs a directory" >&2; exit 2; }
                 keep="$2"; shift 2 ;;
+        --ref) [[ $# -ge 2 ]] || { echo "--ref needs a revision" >&2; exit 2; }
+               ref="$2"; shift 2 ;;
         --no-zig) zig=0; shift ;;
-        -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "unknown argument: $1 (see --help)" >&2; exit 2 ;;
     esac
 done
@@ -49,6 +54,16 @@ step() { printf '\n== %s (%ds)\n' "$*" "$((SECONDS - start))"; }
 
 # ---------------------------------------------------------------- 1. build
 step "build"
+src="$repo"
+if [[ -n "$ref" ]]; then
+    src="$tmp/src"
+    mkdir "$src"
+    git -C "$repo" archive --format=tar "$ref" | tar -x -C "$src"
+    echo "building $ref = $(git -C "$repo" rev-parse --short "$ref^{commit}")"
+else
+    echo "building the work tree $repo ($(git -C "$repo" rev-parse --short HEAD 2>/dev/null || echo '?')$(
+        [[ -n "$(git -C "$repo" status --porcelain --untracked-files=no 2>/dev/null)" ]] && echo ' + uncommitted edits'))"
+fi
 command -v cargo >/dev/null || fail "building needs a Rust toolchain (cargo on PATH); installing does not"
 build_py="$(command -v python3)" || fail "python3 not found"
 "$build_py" -m venv "$tmp/build-venv"
@@ -60,7 +75,7 @@ build_pkgs=("maturin>=1.9.4,<2")
 maturin_args=(build --release --out "$tmp/wheels")
 [[ $zig -eq 1 ]] && maturin_args+=(--zig --compatibility manylinux2014)
 (
-    cd "$repo"
+    cd "$src"
     # The build venv goes first on PATH so maturin finds `python3 -m ziglang`.
     PATH="$tmp/build-venv/bin:$PATH" CARGO_TARGET_DIR="$tmp/target" \
         maturin "${maturin_args[@]}"
