@@ -16,7 +16,7 @@ use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Vector};
 use crate::observe::Sample;
 use crate::particles::Particles;
-use crate::simulation::Simulation;
+use crate::simulation::{Restored, Simulation};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"JAMRHEO\0";
@@ -315,16 +315,16 @@ impl Simulation {
             rate: config.shear_rate,
             offset,
         };
-        Simulation::assemble(
-            config,
-            material,
-            p,
-            bx,
+        let saved = Restored {
             step,
             time,
             strain,
-            Some((f, torque, hist, offset, samples)),
-        )
+            force: f,
+            torque,
+            histories: hist,
+            samples,
+        };
+        Simulation::assemble(config, material, p, bx, Some(saved))
     }
 
     pub fn save_checkpoint(&self, path: impl AsRef<Path>) -> Result<()> {

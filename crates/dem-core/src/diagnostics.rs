@@ -5,6 +5,20 @@
 use crate::math::{Real, Vector};
 use crate::simulation::Simulation;
 
+/// A touching pair as [`Simulation::contacts`] lists it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// The pair's particles, `i < j`.
+    pub i: u32,
+    pub j: u32,
+    /// Overlap r_i + r_j - |r_i - r_j| (minimum image), > 0.
+    pub delta: Real,
+    /// Unit vector from j to i.
+    pub normal: Vector,
+    /// Tangential spring displacement (zero without friction).
+    pub history: Vector,
+}
+
 impl Simulation {
     /// Touching pairs (i < j) found by an O(N^2) scan: the reference that the
     /// neighbour list must reproduce.
@@ -36,8 +50,9 @@ impl Simulation {
             .collect()
     }
 
-    /// Touching pairs with their overlap, unit normal (j to i) and force on i.
-    pub fn contacts(&self) -> Vec<(u32, u32, Real, Vector, Vector)> {
+    /// Touching pairs (i < j) according to the neighbour list, with their
+    /// overlap, normal and tangential spring.
+    pub fn contacts(&self) -> Vec<Contact> {
         let p = &self.particles;
         let mut out = Vec::new();
         for k in 0..self.nlist.len() {
@@ -52,7 +67,13 @@ impl Simulation {
                 } else {
                     self.nlist.history[k]
                 };
-                out.push((i as u32, j as u32, rs - r, d / r, u));
+                out.push(Contact {
+                    i: i as u32,
+                    j: j as u32,
+                    delta: rs - r,
+                    normal: d / r,
+                    history: u,
+                });
             }
         }
         out

@@ -21,7 +21,7 @@ mod pairs;
 
 use crate::config::ContactModel;
 use crate::contact::{HertzShape, HookeShape, Material, Mono, Shape};
-use crate::integrate::finish_blocks;
+use crate::integrate::{finish_blocks, Drift};
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Vector};
 use crate::neighbor::NeighborList;
@@ -98,55 +98,55 @@ macro_rules! run_block {
 }
 
 impl Simulation {
-    /// The force pass with the closing kick (and, with `next_bx`, the next
-    /// step's opening): see `forces_blocks`.
+    /// The force pass (see `forces_blocks`) in the build for this run's
+    /// contact law, friction and monodispersity.
     pub(crate) fn dispatch<const OBS: bool>(
         &mut self,
         team: Option<&Team>,
         sums: &mut PairSums,
         next_bx: Option<&ShearBox>,
         kick: bool,
-    ) -> (Real, Option<(Real, bool)>) {
-        let (m, p, b, nl, sh) = (
-            &self.material,
-            &mut self.particles,
-            &self.bx,
-            &mut self.nlist,
-            &mut self.shares,
+    ) -> (Real, Option<Drift>) {
+        let (model, friction, mono) = (
+            self.material.model,
+            self.config.frictional(),
+            self.mono.is_some(),
         );
-        let mono = self.mono.unwrap_or_default();
-        let kernel = self.kernel;
         macro_rules! go {
             ($s:ty, $fr:literal, $mo:literal) => {
-                forces_blocks::<$s, $fr, $mo, OBS>(
-                    team, m, &mono, p, b, nl, sh, sums, next_bx, kick, kernel,
-                )
+                forces_blocks::<$s, $fr, $mo, OBS>(self, team, sums, next_bx, kick)
             };
         }
-        with_law!(m.model, self.config.frictional(), self.mono.is_some(), go)
+        with_law!(model, friction, mono, go)
     }
 }
 
-/// The force pass and the closing kick, block by block (`block_forces`, then
-/// `integrate::finish_blocks`), each phase on the team when one is given. On observation
-/// steps (`OBS`, always serial) also the pair sums. With `next_bx`, a clean
-/// step (no overlap beyond the threshold) also opens the next step and
-/// returns its drift result. Returns the largest overlap excess too. With
-/// `kick` false, forces only (the state stays where it is).
-#[allow(clippy::too_many_arguments)]
+/// The force pass, block by block: phase 1 (`block_forces`) and phase 2
+/// (`integrate::finish_blocks`, which with `kick` also does the closing half
+/// kick), each phase on the team when one is given. On observation steps
+/// (`OBS`, always serial) also the pair sums. With `next_bx`, a clean step
+/// (no overlap beyond the threshold) also opens the next step and returns
+/// its drift. Returns the largest overlap excess too. With `kick` false,
+/// forces only (the state stays where it is).
 fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+    sim: &mut Simulation,
     team: Option<&Team>,
-    mat: &Material,
-    mono: &Mono,
-    p: &mut Particles,
-    bx: &ShearBox,
-    nl: &mut NeighborList,
-    shares: &mut Vec<Share>,
     sums: &mut PairSums,
     next_bx: Option<&ShearBox>,
     kick: bool,
-    kernel: Kernel,
-) -> (Real, Option<(Real, bool)>) {
+) -> (Real, Option<Drift>) {
+    let Simulation {
+        material: mat,
+        particles: p,
+        bx,
+        nlist: nl,
+        shares,
+        mono,
+        kernel,
+        ..
+    } = sim;
+    let (mat, bx, kernel) = (&*mat, &*bx, *kernel);
+    let mono = &mono.unwrap_or_default();
     assert_indexable(p, nl);
     let team = team.filter(|_| !OBS);
     shares.resize(nl.pj.len(), Share::default());
@@ -255,12 +255,12 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
         mat,
         mono,
         b,
-        bx,
         p0,
         pi,
         pj,
         cross,
         k0,
+        ..
     } = inp;
     let BlockOut {
         f,
@@ -288,7 +288,7 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     } else {
         0.0
     };
-    let (m, lost) = sweep::<FR, MO, OBS>(&b, mono, bx, pi, pj, hist, kt_lost, scratch);
+    let (m, lost) = sweep::<FR, MO, OBS>(inp, hist, kt_lost, scratch);
     if OBS {
         sums.lost_energy += lost;
     }
@@ -344,7 +344,7 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     };
     // A NaN force (coincident centres) turns the velocities NaN, which the
     // next integration step reports as Unstable.
-    let max_ov = batch_forces::<S, FR, MO, _>(mat, mono, b, bx, pi, pj, hist, &scratch[..m], emit);
+    let max_ov = batch_forces::<S, FR, MO, _>(inp, hist, &scratch[..m], emit);
     if row != usize::MAX {
         f[row - p0] += fi;
         if FR {

@@ -10,6 +10,29 @@ use crate::neighbor::{NeighborList, PARTICLE_CHUNK};
 use crate::parallel::{chunk_bounds, ends_first, split_by, split_by_or_empty, split_by_ref, Team};
 use crate::particles::Particles;
 
+/// What an opening drift reports: the largest |u|^2 of the non-affine
+/// displacement since the last rebuild (for the rebuild rule), and whether
+/// any position or velocity went non-finite.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Drift {
+    pub(crate) max_u2: Real,
+    pub(crate) non_finite: bool,
+}
+
+impl Drift {
+    /// Both chunks' results in one; a NaN maximum wins.
+    fn merge(self, o: Drift) -> Drift {
+        Drift {
+            max_u2: if self.max_u2 > o.max_u2 || self.max_u2.is_nan() {
+                self.max_u2
+            } else {
+                o.max_u2
+            },
+            non_finite: self.non_finite | o.non_finite,
+        }
+    }
+}
+
 /// Phase 2 of the force pass, block by block (`block_finish`), on the team
 /// when one is given: cross-block shares, then with `kick` the closing half
 /// kick and, with `next_bx`, the next step's opening half kick and drift,
@@ -22,11 +45,18 @@ pub(crate) fn finish_blocks<const FR: bool>(
     dt: Real,
     kick: bool,
     next_bx: Option<&ShearBox>,
-) -> Option<(Real, bool)> {
+) -> Option<Drift> {
     let blocks = &nl.blocks;
-    let (im, ii) = (&p.inv_mass[..], &p.inv_inertia[..]);
-    let cin = (&nl.cross_in[..], &nl.cross_in_start[..]);
-    let sh = shares;
+    let ctx = Finish {
+        cross_in: &nl.cross_in,
+        cross_in_start: &nl.cross_in_start,
+        shares,
+        inv_mass: &p.inv_mass,
+        inv_inertia: &p.inv_inertia,
+        dt,
+        kick,
+        next_bx,
+    };
     let torques = split_by_or_empty(FR, &mut p.torque[..], blocks);
     let spins = split_by_or_empty(FR, &mut p.w[..], blocks);
     let chunks = ends_first(
@@ -41,13 +71,12 @@ pub(crate) fn finish_blocks<const FR: bool>(
             .enumerate()
             .collect(),
     );
-    let finish =
-        |(blk, st)| block_finish::<FR>(blocks[blk], st, (im, ii), cin, sh, dt, kick, next_bx);
-    let opened: Vec<(Real, bool)> = match team {
+    let finish = |(blk, st)| block_finish::<FR>(blocks[blk], st, &ctx);
+    let opened: Vec<Drift> = match team {
         Some(team) => team.map(chunks, finish),
         None => chunks.into_iter().map(finish).collect(),
     };
-    next_bx.map(|_| opened.into_iter().fold((0.0, false), merge_drift))
+    next_bx.map(|_| opened.into_iter().fold(Drift::default(), Drift::merge))
 }
 
 /// A block's slices of the per-particle state that phase 2 updates: force,
@@ -61,22 +90,35 @@ struct BlockState<'a> {
     u: &'a mut [Vector],
 }
 
+/// What phase 2 reads, the same for every block: the cross pairs by second
+/// particle (CSR, see `NeighborList::cross_in`) and their shares, the whole
+/// inverse mass and inertia arrays, and what to do after the shares.
+struct Finish<'a> {
+    cross_in: &'a [u32],
+    cross_in_start: &'a [u32],
+    shares: &'a [Share],
+    inv_mass: &'a [Real],
+    inv_inertia: &'a [Real],
+    dt: Real,
+    kick: bool,
+    next_bx: Option<&'a ShearBox>,
+}
+
 /// Phase 2 for the block starting at `p0` (slices of its particles): each
-/// particle adds its cross-block shares, then (with `kick`) gets the closing half kick
-/// (the expression of `final_integrate`) and, with `next_bx`, the next
-/// step's opening half kick and drift (as `initial_integrate`). Returns
-/// (max |u|^2, non-finite seen) of the drift, as `initial_integrate`.
-#[allow(clippy::too_many_arguments)]
+/// particle adds its cross-block shares, then (with `kick`) gets the closing
+/// half kick and, with `next_bx`, the next step's opening half kick and drift
+/// (as `initial_integrate`), whose result it returns.
 fn block_finish<const FR: bool>(
     p0: usize,
     BlockState { f, t, v, w, x, u }: BlockState,
-    (im, ii): (&[Real], &[Real]),
-    (cross_in, cross_in_start): (&[u32], &[u32]),
-    shares: &[Share],
-    dt: Real,
-    kick: bool,
-    next_bx: Option<&ShearBox>,
-) -> (Real, bool) {
+    ctx: &Finish,
+) -> Drift {
+    let Finish {
+        cross_in,
+        cross_in_start,
+        shares,
+        ..
+    } = *ctx;
     let (s0, s1) = (
         cross_in_start[p0] as usize,
         cross_in_start[p0 + f.len()] as usize,
@@ -103,35 +145,59 @@ fn block_finish<const FR: bool>(
             }
         }
     }
-    if !kick {
-        return (0.0, false);
+    if !ctx.kick {
+        return Drift::default();
     }
-    let (im, ii) = (&im[p0..p0 + f.len()], &ii[p0..p0 + f.len()]);
+    let n = f.len();
+    let chunk = Chunk {
+        x,
+        v,
+        u,
+        w,
+        f,
+        t,
+        im: &ctx.inv_mass[p0..p0 + n],
+        ii: &ctx.inv_inertia[p0..p0 + n],
+    };
     // The opening kick follows the closing one in the same pass.
-    kick_drift(
-        FR,
-        next_bx.is_some(),
-        (x, v, u, w),
-        (f, t, im, ii),
-        dt,
-        next_bx,
-    )
+    kick_drift(FR, ctx.next_bx.is_some(), chunk, ctx.dt, ctx.next_bx)
+}
+
+/// The slices of one chunk of particles that a kick and drift update
+/// (position, velocity, non-affine drift, spin) and read (force, torque,
+/// inverse mass and inertia).
+struct Chunk<'a> {
+    x: &'a mut [Vector],
+    v: &'a mut [Vector],
+    u: &'a mut [Vector],
+    w: &'a mut [Vector],
+    f: &'a [Vector],
+    t: &'a [Vector],
+    im: &'a [Real],
+    ii: &'a [Real],
 }
 
 /// For each particle of a chunk: a half kick (v += f dt / 2m and, with
 /// friction, w += t dt / 2I), a second one if `twice`, then with `bx` the
-/// drift (`drift_one`). Returns (max |u|^2, non-finite seen) of the drift,
-/// (0, false) without one. Zipped loops, so no bounds checks.
+/// drift (`drift_one`), whose result it returns (`Drift::default()` without
+/// one). Zipped loops, so no bounds checks.
 #[inline(always)]
-#[allow(clippy::type_complexity)]
 fn kick_drift(
     friction: bool,
     twice: bool,
-    (x, v, u, w): (&mut [Vector], &mut [Vector], &mut [Vector], &mut [Vector]),
-    (f, t, im, ii): (&[Vector], &[Vector], &[Real], &[Real]),
+    Chunk {
+        x,
+        v,
+        u,
+        w,
+        f,
+        t,
+        im,
+        ii,
+    }: Chunk,
     dt: Real,
     bx: Option<&ShearBox>,
-) -> (Real, bool) {
+) -> Drift {
     let half = 0.5 * dt;
     if friction {
         for ((w, t), &ii) in w.iter_mut().zip(t).zip(ii) {
@@ -148,7 +214,7 @@ fn kick_drift(
                 *v += *f * (half * im);
             }
         }
-        return (0.0, false);
+        return Drift::default();
     };
     let mut m2: Real = 0.0;
     for ((((x, v), u), f), &im) in x
@@ -166,12 +232,10 @@ fn kick_drift(
         let d2 = drift_one(x, v, u, bx, dt);
         m2 = if d2 > m2 || d2.is_nan() { d2 } else { m2 };
     }
-    (m2, m2.is_nan() || m2.is_infinite())
-}
-
-/// Combine (max drift^2, non-finite seen) of two chunks; NaN wins.
-fn merge_drift(a: (Real, bool), b: (Real, bool)) -> (Real, bool) {
-    (if a.0 > b.0 || a.0.is_nan() { a.0 } else { b.0 }, a.1 | b.1)
+    Drift {
+        max_u2: m2,
+        non_finite: m2.is_nan() || m2.is_infinite(),
+    }
 }
 
 /// Drift one particle by `v dt`, accumulate its non-affine displacement and
@@ -189,43 +253,54 @@ fn drift_one(x: &mut Vector, v: &mut Vector, u: &mut Vector, bx: &ShearBox, dt: 
     u.length_squared()
 }
 
-/// Half kick, drift, Lees-Edwards wrap; returns (max |u|^2 of the non-affine
-/// drift since the last rebuild, any non-finite value seen). Only a `run`
-/// call's first step needs it: later steps open in `block_finish`.
+/// Half kick, drift, Lees-Edwards wrap. Only a step whose opening was not
+/// fused into the previous step's force pass needs it (see
+/// `Simulation::one_step`).
 pub(crate) fn initial_integrate(
     p: &mut Particles,
     bx: &ShearBox,
     dt: Real,
     friction: bool,
     team: Option<&Team>,
-) -> (Real, bool) {
+) -> Drift {
     let (x, v, u, w) = (&mut p.x[..], &mut p.v[..], &mut p.drift[..], &mut p.w[..]);
-    let (f, im, torque, ii) = (&p.f[..], &p.inv_mass[..], &p.torque[..], &p.inv_inertia[..]);
+    let (f, t, im, ii) = (&p.f[..], &p.torque[..], &p.inv_mass[..], &p.inv_inertia[..]);
     let Some(team) = team else {
-        return kick_drift(
-            friction,
-            false,
-            (x, v, u, w),
-            (f, torque, im, ii),
-            dt,
-            Some(bx),
-        );
+        let all = Chunk {
+            x,
+            v,
+            u,
+            w,
+            f,
+            t,
+            im,
+            ii,
+        };
+        return kick_drift(friction, false, all, dt, Some(bx));
     };
     // One phase: spins and translation of a chunk together.
     let b = chunk_bounds(x.len(), PARTICLE_CHUNK);
-    let chunks: Vec<_> = split_by(x, &b)
+    let chunks: Vec<Chunk> = split_by(x, &b)
         .into_iter()
         .zip(split_by(v, &b))
         .zip(split_by(u, &b))
         .zip(split_by(w, &b))
         .zip(split_by_ref(f, &b))
-        .zip(split_by_ref(torque, &b))
+        .zip(split_by_ref(t, &b))
         .zip(split_by_ref(im, &b))
         .zip(split_by_ref(ii, &b))
+        .map(|(((((((x, v), u), w), f), t), im), ii)| Chunk {
+            x,
+            v,
+            u,
+            w,
+            f,
+            t,
+            im,
+            ii,
+        })
         .collect();
-    team.map(chunks, |(((((((x, v), u), w), f), t), im), ii)| {
-        kick_drift(friction, false, (x, v, u, w), (f, t, im, ii), dt, Some(bx))
-    })
-    .into_iter()
-    .fold((0.0, false), merge_drift)
+    team.map(chunks, |c| kick_drift(friction, false, c, dt, Some(bx)))
+        .into_iter()
+        .fold(Drift::default(), Drift::merge)
 }

@@ -26,6 +26,7 @@ pub mod simulation;
 
 pub use config::{ContactModel, Damping, SimConfig};
 pub use contact::Material;
+pub use diagnostics::Contact;
 pub use error::{DemError, Result};
 pub use forces::Kernel;
 pub use lees_edwards::ShearBox;

@@ -8,6 +8,7 @@
 //! agree on average.
 
 use crate::config::ContactModel;
+use crate::diagnostics::Contact;
 use crate::math::{Real, Tensor, Vector, ZERO_TENSOR};
 use crate::simulation::Simulation;
 
@@ -221,7 +222,14 @@ impl Simulation {
             e += 0.5 * p.mass[i] * p.v[i].length_squared()
                 + 0.5 * p.w[i].length_squared() / p.inv_inertia[i];
         }
-        for (i, j, delta, _, u) in self.contacts() {
+        for Contact {
+            i,
+            j,
+            delta,
+            history: u,
+            ..
+        } in self.contacts()
+        {
             let (ri, rj) = (p.radius[i as usize], p.radius[j as usize]);
             let dij = 4.0 * ri * rj / (ri + rj);
             e += match self.material.model {

@@ -14,7 +14,7 @@ use crate::config::SimConfig;
 use crate::contact::{Material, Mono};
 use crate::error::{DemError, Result};
 use crate::forces::{mono_of, Kernel, Share};
-use crate::integrate::initial_integrate;
+use crate::integrate::{initial_integrate, Drift};
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Vector};
 use crate::neighbor::NeighborList;
@@ -24,15 +24,27 @@ use crate::particles::Particles;
 use crate::prepare;
 use std::time::{Duration, Instant};
 
-/// The stages of one step, for timing.
+/// The stages of one step, as [`StageTimes`] counts them. The kicks and the
+/// drift mostly run inside the force pass (its second phase sweeps each
+/// block's particles once for the cross-block forces, the closing half kick
+/// and the next step's opening), so they are counted under `Forces`; timing
+/// them apart would cost a clock read per block and phase.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
+    /// The rebuild check and, when due, the neighbour-list rebuild.
     Neighbors,
+    /// The force pass with the closing half kick, the next step's opening
+    /// half kick and drift where they are fused into it, and the overlap check.
     Forces,
+    /// The opening half kick and drift where they are not fused into the
+    /// previous step's force pass: the first step of each `run` call and the
+    /// step after a sample.
     Integrate,
+    /// The observables of a sampling step.
     Observe,
 }
 
+/// Wall time per [`Stage`], summed over every step run so far.
 #[derive(Clone, Debug, Default)]
 pub struct StageTimes {
     pub neighbors: Duration,
@@ -82,16 +94,20 @@ impl std::fmt::Debug for Simulation {
     }
 }
 
-/// What a checkpoint restores besides particles and box: forces and torques
-/// of the last step, nonzero pair histories (i, j, u), the Lees-Edwards
-/// offset, and the samples.
-pub(crate) type Restored = (
-    Vec<Vector>,
-    Vec<Vector>,
-    Vec<(u32, u32, Vector)>,
-    Real,
-    Vec<Sample>,
-);
+/// What a checkpoint restores besides the particles and the box (whose
+/// Lees-Edwards offset it has set).
+pub(crate) struct Restored {
+    pub(crate) step: u64,
+    pub(crate) time: Real,
+    pub(crate) strain: Real,
+    /// Forces and torques of the last step, computed from half-step
+    /// velocities: recomputing them would change the restarted run.
+    pub(crate) force: Vec<Vector>,
+    pub(crate) torque: Vec<Vector>,
+    /// Nonzero tangential histories as (i, j, u).
+    pub(crate) histories: Vec<(u32, u32, Vector)>,
+    pub(crate) samples: Vec<Sample>,
+}
 
 /// Cells per direction needed for an unambiguous Lees-Edwards minimum image and
 /// duplicate-free cell stencils.
@@ -116,7 +132,7 @@ impl Simulation {
             })?;
         let (particles, bx) = prep_pool.install(|| prepare::random_packing(&config))?;
         drop(prep_pool);
-        Self::assemble(config, material, particles, bx, 0, 0.0, 0.0, None)
+        Self::assemble(config, material, particles, bx, None)
     }
 
     /// A state given by the caller: box lengths, positions, velocities, spins
@@ -182,21 +198,17 @@ impl Simulation {
             p.v[k] = v;
             p.w[k] = spins[k];
         }
-        Self::assemble(config, material, p, bx, 0, 0.0, 0.0, None)
+        Self::assemble(config, material, p, bx, None)
     }
 
-    /// Common tail of every constructor. `saved_forces` comes from a checkpoint:
-    /// the forces of the last step (computed from half-step velocities) and the
-    /// pair histories, which must not be recomputed or a restart would differ.
-    #[allow(clippy::too_many_arguments)]
+    /// Common tail of every constructor: checks the box, starts the thread
+    /// pool, builds the neighbour list, and then either puts back what a
+    /// checkpoint saved (`saved`) or computes the forces of a fresh state.
     pub(crate) fn assemble(
         config: SimConfig,
         material: Material,
         particles: Particles,
         mut bx: ShearBox,
-        step: u64,
-        time: Real,
-        strain: Real,
         saved: Option<Restored>,
     ) -> Result<Self> {
         bx.rate = config.shear_rate;
@@ -239,9 +251,9 @@ impl Simulation {
             material,
             particles,
             bx,
-            step,
-            time,
-            strain,
+            step: 0,
+            time: 0.0,
+            strain: 0.0,
             samples: Vec::new(),
             timers: StageTimes::default(),
             pool,
@@ -253,17 +265,19 @@ impl Simulation {
         sim.mono = mono_of(&sim.particles);
         let friction = sim.config.frictional();
         match saved {
-            Some((f, torque, hist, offset, samples)) => {
-                sim.bx.offset = offset;
+            Some(saved) => {
+                sim.step = saved.step;
+                sim.time = saved.time;
+                sim.strain = saved.strain;
                 sim.rebuild_now();
-                sim.particles.f = f;
-                sim.particles.torque = torque;
+                sim.particles.f = saved.force;
+                sim.particles.torque = saved.torque;
                 if friction {
                     sim.nlist
-                        .restore_histories(&hist)
+                        .restore_histories(&saved.histories)
                         .map_err(DemError::Checkpoint)?;
                 }
-                sim.samples = samples;
+                sim.samples = saved.samples;
             }
             None => {
                 sim.rebuild_now();
@@ -442,9 +456,9 @@ impl Simulation {
     fn one_step(
         &mut self,
         team: &Team,
-        opened: Option<(Real, bool)>,
+        opened: Option<Drift>,
         open_next: bool,
-    ) -> Result<Option<(Real, bool)>> {
+    ) -> Result<Option<Drift>> {
         let dt = self.material.dt;
         let observe = (self.step + 1).is_multiple_of(self.config.sample_interval);
         // The rebuild takes the team of any size (one thread means one);
@@ -453,15 +467,16 @@ impl Simulation {
         let team = Some(team).filter(|t| t.size() > 1);
         let friction = self.config.frictional();
 
+        // 1. Opening half kick and drift, unless the last force pass did them.
         let t0 = Instant::now();
-        let (max_drift2, bad) = match opened {
+        let drift = match opened {
             Some(done) => done,
             None => {
                 self.bx.advance(dt);
                 initial_integrate(&mut self.particles, &self.bx, dt, friction, team)
             }
         };
-        if bad {
+        if drift.non_finite {
             return Err(DemError::Unstable {
                 step: self.step + 1,
                 cause: "non-finite position or velocity".into(),
@@ -470,36 +485,34 @@ impl Simulation {
         let t1 = Instant::now();
         self.timers.add(Stage::Integrate, t1 - t0);
 
+        // 2. A new neighbour list when the old one may have missed a pair.
+        let t_new = self.time + dt;
         if self
             .nlist
-            .needs_rebuild(max_drift2.sqrt(), self.bx.rate, self.reach, self.time + dt)
+            .needs_rebuild(drift.max_u2.sqrt(), self.bx.rate, self.reach, t_new)
         {
-            self.nlist.rebuild_with(
-                &mut self.particles,
-                &self.bx,
-                self.time + dt,
-                friction,
-                rebuild_team,
-            );
+            let (p, bx) = (&mut self.particles, &self.bx);
+            self.nlist
+                .rebuild_with(p, bx, t_new, friction, rebuild_team);
         }
         let t2 = Instant::now();
         self.timers.add(Stage::Neighbors, t2 - t1);
 
+        // 3. Forces and the closing half kick; on a step that takes no sample
+        // also the next step's opening (it then needs the next step's box).
         let mut sums = PairSums::default();
         let next_bx = (open_next && !observe).then(|| {
             let mut b = self.bx.clone();
             b.advance(dt);
             b
         });
-        // Observation steps run serially (the pair sums accumulate in pair
-        // order) and end at the step's end: they open no next step.
+        // Sampling steps run serially (the pair sums accumulate in pair
+        // order) and end at the step's end.
         let (max_ov, next) = if observe {
             self.dispatch::<true>(None, &mut sums, None, true)
         } else {
             self.dispatch::<false>(team, &mut sums, next_bx.as_ref(), true)
         };
-        let t3 = Instant::now();
-        self.timers.add(Stage::Forces, t3 - t2);
         self.check_overlap(max_ov)?;
         if next.is_some() {
             self.bx = next_bx.expect("opened with the next box");
@@ -507,9 +520,10 @@ impl Simulation {
         self.step += 1;
         self.time = self.step as Real * dt;
         self.strain += self.bx.rate * dt;
-        let t4 = Instant::now();
-        self.timers.add(Stage::Integrate, t4 - t3);
+        let t3 = Instant::now();
+        self.timers.add(Stage::Forces, t3 - t2);
 
+        // 4. The observables, on sampling steps.
         if observe {
             let s = self.observe(&sums);
             if !(s.p.is_finite() && s.tau.is_finite()) {
@@ -519,7 +533,7 @@ impl Simulation {
                 });
             }
             self.samples.push(s);
-            self.timers.add(Stage::Observe, t4.elapsed());
+            self.timers.add(Stage::Observe, t3.elapsed());
         }
         Ok(next)
     }
@@ -538,7 +552,7 @@ impl Simulation {
             let worst = self
                 .contacts()
                 .iter()
-                .map(|c| c.2 / (p.radius[c.0 as usize] + p.radius[c.1 as usize]))
+                .map(|c| c.delta / (p.radius[c.i as usize] + p.radius[c.j as usize]))
                 .fold(0.0, Real::max);
             return Err(DemError::Unstable {
                 step: self.step,

@@ -342,7 +342,7 @@ fn restart_continues_bitwise_identically() {
             b.shear_box().offset.to_bits()
         );
         // The histories were really there to be restored.
-        assert!(a.contacts().iter().any(|c| c.4 != Vector::ZERO));
+        assert!(a.contacts().iter().any(|c| c.history != Vector::ZERO));
     }
 }
 

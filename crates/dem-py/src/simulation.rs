@@ -294,31 +294,31 @@ impl PySimulation {
         d.set_item(
             "i",
             c.iter()
-                .map(|t| t.0)
+                .map(|t| t.i)
                 .collect::<Array1<u32>>()
                 .into_pyarray(py),
         )?;
         d.set_item(
             "j",
             c.iter()
-                .map(|t| t.1)
+                .map(|t| t.j)
                 .collect::<Array1<u32>>()
                 .into_pyarray(py),
         )?;
         d.set_item(
             "delta",
             c.iter()
-                .map(|t| t.2)
+                .map(|t| t.delta)
                 .collect::<Array1<Real>>()
                 .into_pyarray(py),
         )?;
         d.set_item(
             "normal",
-            vec3_array(py, &c.iter().map(|t| t.3).collect::<Vec<_>>()),
+            vec3_array(py, &c.iter().map(|t| t.normal).collect::<Vec<_>>()),
         )?;
         d.set_item(
             "history",
-            vec3_array(py, &c.iter().map(|t| t.4).collect::<Vec<_>>()),
+            vec3_array(py, &c.iter().map(|t| t.history).collect::<Vec<_>>()),
         )?;
         Ok(d)
     }
@@ -386,7 +386,11 @@ impl PySimulation {
     fn volume_fraction(&self) -> Real {
         self.inner.volume_fraction()
     }
-    /// Wall seconds spent in each stage: neighbors, forces, integrate, observe.
+    /// Wall seconds spent in each stage: neighbors (rebuild checks and
+    /// rebuilds), forces (the force pass, which also does the closing half
+    /// kick and, within one run call, the next step's opening kick and drift),
+    /// integrate (the opening kick and drift where they are not fused into the
+    /// force pass), observe (sampling).
     #[getter]
     fn stage_times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t = self.inner.stage_times();

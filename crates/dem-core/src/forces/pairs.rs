@@ -7,9 +7,9 @@
 // Unchecked indexing in the pair loops; see `at` and `assert_indexable`.
 #![allow(unsafe_code)]
 
-use crate::contact::{pair_force4, Body4, Material, Mono, Shape};
+use super::BlockIn;
+use crate::contact::{pair_force4, Body4, Mono, Shape};
 use crate::lanes::{per_lane, F4, LANES, V4};
-use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Vector};
 
 /// Unchecked element read.
@@ -43,17 +43,20 @@ pub(super) type Touch = u32;
 /// number and, with `OBS`, the spring energy lost by contacts that opened
 /// (Hooke only).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(super) fn sweep<const FR: bool, const MO: bool, const OBS: bool>(
-    p: &Bodies,
-    mono: &Mono,
-    bx: &ShearBox,
-    pi: &[u32],
-    pj: &[u32],
+    inp: BlockIn,
     hist: &mut [Vector],
     kt_lost: Real,
     out: &mut Vec<Touch>,
 ) -> (usize, Real) {
+    let BlockIn {
+        b: p,
+        mono,
+        bx,
+        pi,
+        pj,
+        ..
+    } = inp;
     // Grow only: no re-zeroing every step.
     if out.len() < pi.len() {
         out.resize(pi.len(), 0);
@@ -117,14 +120,8 @@ pub(super) struct Bodies<'a> {
 /// independent, so how pairs fall into batches never changes a result.
 /// Returns the largest delta - max_overlap (r_i + r_j).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(super) fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
-    mat: &Material,
-    mono: &Mono,
-    b: Bodies,
-    bx: &ShearBox,
-    pi: &[u32],
-    pj: &[u32],
+    inp: BlockIn,
     hist: &mut [Vector],
     touch: &[Touch],
     mut emit: E,
@@ -132,6 +129,15 @@ pub(super) fn batch_forces<S: Shape, const FR: bool, const MO: bool, E>(
 where
     E: FnMut(usize, usize, usize, &Emitted),
 {
+    let BlockIn {
+        mat,
+        mono,
+        b,
+        bx,
+        pi,
+        pj,
+        ..
+    } = inp;
     let Some(&last) = touch.last() else {
         return Real::NEG_INFINITY;
     };
