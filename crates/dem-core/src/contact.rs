@@ -7,7 +7,7 @@
 use crate::config::{ContactModel, Damping, SimConfig};
 use crate::error::{DemError, Result};
 use crate::lanes::{F4, V4};
-use crate::math::{Real, Vector};
+use crate::math::Real;
 
 /// Derived contact constants of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -154,10 +154,9 @@ fn hertz_gamma_for_restitution(e: Real, kh: Real, meff: Real, v0: Real, t_c: Rea
     Ok(0.5 * (lo + hi))
 }
 
-/// f(delta / d_ij) of Eqs. 1-2.
+/// The normal-force shape f(delta / d_ij) of Eqs. 1-2, for four pairs at a
+/// time (`dij` = 4 r_eff).
 pub trait Shape: Copy + Send + Sync + 'static {
-    fn f(delta: Real, dij: Real) -> Real;
-    /// `f` lane by lane.
     fn f4(delta: F4, dij: F4) -> F4;
 }
 
@@ -168,19 +167,11 @@ pub struct HertzShape;
 
 impl Shape for HookeShape {
     #[inline(always)]
-    fn f(_delta: Real, _dij: Real) -> Real {
-        1.0
-    }
-    #[inline(always)]
     fn f4(_delta: F4, _dij: F4) -> F4 {
         F4::splat(1.0)
     }
 }
 impl Shape for HertzShape {
-    #[inline(always)]
-    fn f(delta: Real, dij: Real) -> Real {
-        (delta / dij).sqrt()
-    }
     #[inline(always)]
     fn f4(delta: F4, dij: F4) -> F4 {
         (delta / dij).sqrt()
@@ -198,149 +189,6 @@ pub struct Mono {
     pub m: Real,
 }
 
-/// Everything the kernel needs to know about one particle.
-#[derive(Clone, Copy)]
-pub struct Body {
-    pub x: Vector,
-    pub v: Vector,
-    pub w: Vector,
-    pub r: Real,
-    pub m: Real,
-}
-
-/// Result of one touching pair: force on i (j gets minus it), `c = n x F_t`
-/// and half the overlap, so that torque_k = -(r_k - delta/2) c.
-///
-/// The lever arm r_k - delta/2 puts the contact point in the middle of the
-/// overlap (as LAMMPS's newer `granular` pair style does; `gran/*/history` uses
-/// r_k): the two lever arms then add up to the centre distance, the contact
-/// torques cancel the moment of the pair force, and angular momentum is
-/// conserved exactly.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct PairForce {
-    pub f: Vector,
-    pub c: Vector,
-    pub half_delta: Real,
-}
-
-/// What an observation step wants from a pair besides the force.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct PairExtra {
-    pub delta: Real,
-    /// Normal + tangential dashpot power (>= 0).
-    pub dashpot_power: Real,
-    /// Elastic tangential energy destroyed by the Coulomb cap this step.
-    pub slip_loss: Real,
-}
-
-/// Force of a touching pair. `d` is `r_i - r_j` (minimum image), `dvx` the
-/// Lees-Edwards velocity correction, `rsq = |d|^2 < (r_i + r_j)^2`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)] // the kernel's inputs, kept apart for inlining
-pub fn pair_force<S: Shape, const FRICTION: bool, const MONO: bool>(
-    mat: &Material,
-    mono: &Mono,
-    bi: &Body,
-    bj: &Body,
-    d: Vector,
-    dvx: Real,
-    rsq: Real,
-    hist: &mut Vector,
-) -> (PairForce, PairExtra) {
-    let rinv = 1.0 / rsq.sqrt();
-    let r = rsq * rinv;
-    let n = d * rinv;
-    let radsum = bi.r + bj.r;
-    let delta = radsum - r;
-    let (meff, reff) = if MONO {
-        (mono.meff, mono.reff)
-    } else {
-        // One division for both reduced quantities (reff is dead code for Hooke).
-        let msum = bi.m + bj.m;
-        let inv = 1.0 / (msum * radsum);
-        (bi.m * bj.m * radsum * inv, bi.r * bj.r * msum * inv)
-    };
-    let f = S::f(delta, 4.0 * reff);
-
-    let mut vrel = bi.v - bj.v;
-    vrel.x += dvx;
-    let vn_mag = vrel.dot(n);
-    // Normal force on i (Eq. 1): spring along n, dashpot against v_n. By default
-    // not clamped: like Eq. 1 and LAMMPS, the dashpot may pull during unloading
-    // (that is what makes e = exp(-gamma pi / sqrt(4k/m - gamma^2)) exact).
-    let mut fn_mag = f * (mat.kn * delta - mat.gamma_n * meff * vn_mag);
-    if mat.clamp_normal && fn_mag < 0.0 {
-        fn_mag = 0.0;
-    }
-    let mut force = n * fn_mag;
-    let mut extra = PairExtra {
-        delta,
-        dashpot_power: f * mat.gamma_n * meff * vn_mag * vn_mag,
-        slip_loss: 0.0,
-    };
-    let mut c = Vector::ZERO;
-
-    if FRICTION {
-        // Velocity of i's contact point relative to j's: spins enter through
-        // -(r_i w_i + r_j w_j) x n.
-        let hd = 0.5 * delta;
-        let vt = vrel - n * vn_mag - (bi.w * (bi.r - hd) + bj.w * (bj.r - hd)).cross(n);
-        // Keep the stored displacement in the current tangent plane as the
-        // contact turns, by projection (as LAMMPS gran/*/history does). The
-        // magnitude lost is O((rotation per step)^2) relative, below 1e-8 per
-        // step at dt = t_c/50 here, and saves a division and a sqrt per contact.
-        let u = *hist;
-        let mut u = u - n * u.dot(n);
-        u += vt * mat.dt;
-        // gamma_t = 0 (the paper's choice) is a predictable branch, not 6 flops.
-        let ft = if mat.gamma_t == 0.0 {
-            -(u * (mat.kt * f))
-        } else {
-            -(u * mat.kt + vt * (mat.gamma_t * meff)) * f
-        };
-        let ft2 = ft.length_squared();
-        let cap = mat.mu * fn_mag.abs();
-        let ft = if ft2 > cap * cap {
-            // Coulomb sliding: cap the force and shrink the spring so that it
-            // carries exactly the capped force.
-            let scale = cap / ft2.sqrt();
-            let ftc = ft * scale;
-            let unew = if mat.gamma_t == 0.0 {
-                // F_t = -k_t f u exactly, so the spring shrinks by the same factor.
-                u * scale
-            } else if mat.kt > 0.0 && f > 0.0 {
-                (ftc + vt * (mat.gamma_t * meff * f)) * (-1.0 / (mat.kt * f))
-            } else {
-                Vector::ZERO
-            };
-            // Energy the cap removes from the spring, less the 1/2 k_t |v_t dt|^2
-            // that the trial increment adds and the force never delivered: in
-            // steady sliding this leaves exactly |F_t| |v_t| dt.
-            let inc = vt * mat.dt;
-            extra.slip_loss = 0.5
-                * mat.kt
-                * f
-                * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(0.0);
-            u = unew;
-            ftc
-        } else {
-            extra.dashpot_power += f * mat.gamma_t * meff * vt.length_squared();
-            ft
-        };
-        *hist = u;
-        force += ft;
-        c = n.cross(ft);
-    }
-    (
-        PairForce {
-            f: force,
-            c,
-            half_delta: 0.5 * delta,
-        },
-        extra,
-    )
-}
-
 /// Four particles, one per lane.
 #[derive(Clone, Copy, Default)]
 pub struct Body4 {
@@ -351,41 +199,36 @@ pub struct Body4 {
     pub m: F4,
 }
 
-/// `PairForce` and `PairExtra` of four pairs.
+/// Result of four touching pairs: per lane the force on i (j gets minus it),
+/// `c = n x F_t` and half the overlap, so that torque_k = -(r_k - delta/2) c,
+/// and what an observation step wants besides.
+///
+/// The lever arm r_k - delta/2 puts the contact point in the middle of the
+/// overlap (as LAMMPS's newer `granular` pair style does; `gran/*/history` uses
+/// r_k): the two lever arms then add up to the centre distance, the contact
+/// torques cancel the moment of the pair force, and angular momentum is
+/// conserved exactly.
 #[derive(Clone, Copy, Default)]
 pub struct PairForce4 {
     pub f: V4,
     pub c: V4,
     pub half_delta: F4,
     pub delta: F4,
+    /// Normal + tangential dashpot power (>= 0).
     pub dashpot_power: F4,
+    /// Elastic tangential energy destroyed by the Coulomb cap this step.
     pub slip_loss: F4,
 }
 
-impl PairForce4 {
-    #[inline(always)]
-    pub fn lane(&self, l: usize) -> (PairForce, PairExtra) {
-        (
-            PairForce {
-                f: self.f.lane(l),
-                c: self.c.lane(l),
-                half_delta: self.half_delta.0[l],
-            },
-            PairExtra {
-                delta: self.delta.0[l],
-                dashpot_power: self.dashpot_power.0[l],
-                slip_loss: self.slip_loss.0[l],
-            },
-        )
-    }
-}
-
-/// `pair_force` for four pairs at once: the same operations in the same
-/// order, branches turned into lane selects, so every lane is bitwise what
-/// `pair_force` returns for that pair (a unit test checks it). Only the
-/// material-wide choices (gamma_t = 0, the normal clamp) stay branches.
+/// Forces of four touching pairs, one per lane. `d` is `r_i - r_j` (minimum
+/// image), `dvx` the Lees-Edwards velocity correction, `rsq = |d|^2 <
+/// (r_i + r_j)^2`, `hist` the tangential springs (updated). Per-pair
+/// branches are lane selects, so every lane is bitwise what the plain scalar
+/// law in `contact/reference.rs` gives for that pair (its unit test checks
+/// it); only the material-wide choices (gamma_t = 0, the normal clamp) stay
+/// branches.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments)] // the kernel's inputs, kept apart for inlining
 pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
     mat: &Material,
     mono: &Mono,
@@ -404,6 +247,7 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
     let (meff, reff) = if MONO {
         (F4::splat(mono.meff), F4::splat(mono.reff))
     } else {
+        // One division for both reduced quantities (reff is dead code for Hooke).
         let msum = bi.m + bj.m;
         let inv = F4::splat(1.0) / (msum * radsum);
         (bi.m * bj.m * radsum * inv, bi.r * bj.r * msum * inv)
@@ -413,6 +257,9 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
     let mut vrel = bi.v - bj.v;
     vrel.x = vrel.x + dvx;
     let vn_mag = vrel.dot(n);
+    // Normal force on i (Eq. 1): spring along n, dashpot against v_n. By default
+    // not clamped: like Eq. 1 and LAMMPS, the dashpot may pull during unloading
+    // (that is what makes e = exp(-gamma pi / sqrt(4k/m - gamma^2)) exact).
     let (kn, gn) = (F4::splat(mat.kn), F4::splat(mat.gamma_n));
     let mut fn_mag = f * (kn * delta - gn * meff * vn_mag);
     let zero = F4::splat(0.0);
@@ -428,14 +275,21 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
     };
 
     if FRICTION {
+        // Velocity of i's contact point relative to j's: spins enter through
+        // -(r_i w_i + r_j w_j) x n.
         let hd = F4::splat(0.5) * delta;
         let vt = vrel - n.scale(vn_mag) - (bi.w.scale(bi.r - hd) + bj.w.scale(bj.r - hd)).cross(n);
+        // Keep the stored displacement in the current tangent plane as the
+        // contact turns, by projection (as LAMMPS gran/*/history does). The
+        // magnitude lost is O((rotation per step)^2) relative, below 1e-8 per
+        // step at dt = t_c/50, and saves a division and a sqrt per contact.
         let u = *hist;
         let mut u = u - n.scale(u.dot(n));
         let dt = F4::splat(mat.dt);
         u = u + vt.scale(dt);
         let kt = F4::splat(mat.kt);
         let gt = F4::splat(mat.gamma_t);
+        // gamma_t = 0 (the paper's choice) is a predictable branch, not 6 flops.
         let ft = if mat.gamma_t == 0.0 {
             -(u.scale(kt * f))
         } else {
@@ -444,16 +298,21 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
         let ft2 = ft.length_squared();
         let cap = F4::splat(mat.mu) * fn_mag.abs();
         let slide = ft2.gt(cap * cap);
-        // Sliding lanes: capped force, shrunk spring, slip loss.
+        // Coulomb sliding lanes: cap the force and shrink the spring so that it
+        // carries exactly the capped force.
         let scale = cap / ft2.sqrt();
         let ftc = ft.scale(scale);
         let unew = if mat.gamma_t == 0.0 {
+            // F_t = -k_t f u exactly, so the spring shrinks by the same factor.
             u.scale(scale)
         } else {
             let ok = F4::splat(0.0).lt(kt).and(zero.lt(f));
             let g = (ftc + vt.scale(gt * meff * f)).scale(F4::splat(-1.0) / (kt * f));
             ok.select_v(g, V4::default())
         };
+        // Energy the cap removes from the spring, less the 1/2 k_t |v_t dt|^2
+        // that the trial increment adds and the force never delivered: in
+        // steady sliding this leaves exactly |F_t| |v_t| dt.
         let inc = vt.scale(dt);
         let loss = F4::splat(0.5)
             * kt
@@ -473,152 +332,4 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
 }
 
 #[cfg(test)]
-mod lane_tests {
-    use super::*;
-    use crate::config::ContactModel;
-    use crate::lanes::LANES;
-    use crate::rng::Rng;
-
-    fn random_body(g: &mut Rng, mono: Option<&Mono>) -> Body {
-        let mut v3 = |s: Real| Vector::new(s * g.normal(), s * g.normal(), s * g.normal());
-        let (x, v, w) = (v3(1.0), v3(0.05), v3(0.05));
-        let (r, m) = match mono {
-            Some(mo) => (mo.r, mo.m),
-            None => {
-                let r = 0.5 * (0.7 + 0.6 * g.uniform());
-                (r, std::f64::consts::PI / 6.0 * 8.0 * r * r * r)
-            }
-        };
-        Body { x, v, w, r, m }
-    }
-
-    /// Every lane of `pair_force4` is bitwise `pair_force` of that pair, in
-    /// sticking and sliding, for both shapes, with and without gamma_t and the
-    /// normal clamp, monodisperse or not.
-    #[test]
-    fn four_lanes_equal_the_scalar_kernel_bitwise() {
-        let mut g = Rng::new(7);
-        let mut checked = [0usize; 2]; // [sticking, sliding]
-        for model in [ContactModel::Hooke, ContactModel::Hertz] {
-            for gamma_t in [0.0, 0.3] {
-                for clamp in [false, true] {
-                    for mu in [0.0, 0.5, 1e-3] {
-                        for poly in [false, true] {
-                            let cfg = SimConfig {
-                                contact: model,
-                                gamma_t,
-                                clamp_normal_force: clamp,
-                                mu,
-                                ..SimConfig::default()
-                            };
-                            let mat = Material::from_config(&cfg).unwrap();
-                            let mono = Mono {
-                                meff: 0.25 * std::f64::consts::PI / 6.0 * 2.0,
-                                reff: 0.25,
-                                r: 0.5,
-                                m: std::f64::consts::PI / 6.0,
-                            };
-                            for _ in 0..200 {
-                                let mut bi = [Body {
-                                    x: Vector::ZERO,
-                                    v: Vector::ZERO,
-                                    w: Vector::ZERO,
-                                    r: 0.0,
-                                    m: 0.0,
-                                }; LANES];
-                                let mut bj = bi;
-                                let mut hist = [Vector::ZERO; LANES];
-                                for l in 0..LANES {
-                                    bi[l] = random_body(&mut g, (!poly).then_some(&mono));
-                                    bj[l] = random_body(&mut g, (!poly).then_some(&mono));
-                                    // Place j touching i with an overlap up to 5 % of the pair size.
-                                    let dir =
-                                        Vector::new(g.normal(), g.normal(), g.normal()).normalize();
-                                    let ov = 0.05 * g.uniform() * (bi[l].r + bj[l].r);
-                                    bj[l].x = bi[l].x - dir * (bi[l].r + bj[l].r - ov);
-                                    hist[l] = Vector::new(g.normal(), g.normal(), g.normal())
-                                        * 0.02
-                                        * g.uniform();
-                                }
-                                let pack = |b: &[Body; LANES]| Body4 {
-                                    x: V4::from_lanes(std::array::from_fn(|l| b[l].x)),
-                                    v: V4::from_lanes(std::array::from_fn(|l| b[l].v)),
-                                    w: V4::from_lanes(std::array::from_fn(|l| b[l].w)),
-                                    r: F4(std::array::from_fn(|l| b[l].r)),
-                                    m: F4(std::array::from_fn(|l| b[l].m)),
-                                };
-                                let d: [Vector; LANES] = std::array::from_fn(|l| bi[l].x - bj[l].x);
-                                let dvx = F4(std::array::from_fn(|l| 0.01 * l as Real));
-                                let d4 = V4::from_lanes(d);
-                                let mut h4 = V4::from_lanes(hist);
-                                let fr = mu > 0.0;
-                                macro_rules! both {
-                                    ($s:ty, $mo:literal) => {{
-                                        if fr {
-                                            both!($s, $mo, true)
-                                        } else {
-                                            both!($s, $mo, false)
-                                        }
-                                    }};
-                                    ($s:ty, $mo:literal, $fr:literal) => {{
-                                        let out = pair_force4::<$s, $fr, $mo>(
-                                            &mat,
-                                            &mono,
-                                            &pack(&bi),
-                                            &pack(&bj),
-                                            d4,
-                                            dvx,
-                                            d4.length_squared(),
-                                            &mut h4,
-                                        );
-                                        for l in 0..LANES {
-                                            let mut h = hist[l];
-                                            let (pf, ex) = pair_force::<$s, $fr, $mo>(
-                                                &mat,
-                                                &mono,
-                                                &bi[l],
-                                                &bj[l],
-                                                d[l],
-                                                dvx.0[l],
-                                                d[l].length_squared(),
-                                                &mut h,
-                                            );
-                                            let (pf4, ex4) = out.lane(l);
-                                            let bits = |v: Vector| v.to_array().map(Real::to_bits);
-                                            assert_eq!(bits(pf.f), bits(pf4.f));
-                                            assert_eq!(bits(pf.c), bits(pf4.c));
-                                            assert_eq!(bits(h), bits(h4.lane(l)));
-                                            assert_eq!(
-                                                pf.half_delta.to_bits(),
-                                                pf4.half_delta.to_bits()
-                                            );
-                                            assert_eq!(ex.delta.to_bits(), ex4.delta.to_bits());
-                                            assert_eq!(
-                                                ex.dashpot_power.to_bits(),
-                                                ex4.dashpot_power.to_bits()
-                                            );
-                                            assert_eq!(
-                                                ex.slip_loss.to_bits(),
-                                                ex4.slip_loss.to_bits()
-                                            );
-                                            checked[(ex.slip_loss > 0.0) as usize] += 1;
-                                        }
-                                    }};
-                                }
-                                match (model, poly) {
-                                    (ContactModel::Hooke, false) => both!(HookeShape, true),
-                                    (ContactModel::Hooke, true) => both!(HookeShape, false),
-                                    (ContactModel::Hertz, false) => both!(HertzShape, true),
-                                    (ContactModel::Hertz, true) => both!(HertzShape, false),
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        // Both branches of the Coulomb cap were exercised (mu = 0 runs the
-        // frictionless kernel and counts as sticking).
-        assert!(checked[0] > 1000 && checked[1] > 1000, "{checked:?}");
-    }
-}
+mod reference;

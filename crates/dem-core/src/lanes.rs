@@ -2,10 +2,10 @@
 //!
 //! Every operation is the scalar IEEE operation applied lane by lane, in the
 //! same association as glam's `DVec3`, so a lane computes exactly the bits the
-//! scalar kernel (`contact::pair_force`) computes. LLVM turns the lane loops
-//! into vector instructions: SSE2 pairs by default, four-wide when the caller
-//! is compiled for AVX2 (see `forces::pairs::batch_forces`). Rust never fuses a
-//! multiply and an add on its own, so enabling FMA changes no result.
+//! plain scalar law (`contact/reference.rs`) computes. LLVM turns the lane
+//! loops into vector instructions: SSE2 pairs by default, four-wide when the
+//! caller is compiled for AVX2 (see `forces::block_forces_avx2`). Rust never
+//! fuses a multiply and an add on its own, so enabling FMA changes no result.
 
 use crate::math::{Real, Vector};
 use std::ops::{Add, Mul, Neg, Sub};
