@@ -1,16 +1,7 @@
 //! Lees-Edwards boundaries: image consistency, exact neighbour lists, and the
 //! free-streaming kinetic stress.
 
-mod common;
-use common::*;
 use dem_core::{ContactModel, Damping, SimConfig, Simulation, Vector};
-
-fn cfg_rate(rate: f64) -> SimConfig {
-    SimConfig {
-        shear_rate: rate,
-        ..SimConfig::default()
-    }
-}
 
 #[test]
 fn straddling_pair_sees_bulk_separation_and_relative_velocity() {
