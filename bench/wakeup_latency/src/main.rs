@@ -1,8 +1,11 @@
 //! How long a rayon parallel region takes to start on this machine, back to
-//! back and after the pool has been idle: the latency the step's parallel
-//! phases would pay with fork-join (see `parallel.rs`).
+//! back and after the pool has been idle: the latency the engine's parallel
+//! phases would pay with rayon's fork-join, which is why they run on a
+//! polling team instead (`crates/dem-core/src/parallel.rs`). A property of
+//! the machine and its scheduler, not of the engine.
 //!
-//! cargo run --release -p dem-core --example wakeup_latency
+//! Run from the repository root (a standalone project, outside the workspace):
+//!   cargo run --release --manifest-path bench/wakeup_latency/Cargo.toml
 
 use std::time::Instant;
 
