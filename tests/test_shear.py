@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import jamrheo
+from jamrheo import runstate
 from jamrheo import (InhomogeneousWarning, InvalidParameterError, NotSteadyWarning, OverlapWarning, ShearConfig,
                      ShearResult, Simulation, shear)
 from jamrheo import run as run_mod
@@ -165,8 +166,68 @@ def test_interrupt_saves_the_checkpoint(tmp_path: Path) -> None:
     path = tmp_path / "cut.ckpt"
     with pytest.raises(KeyboardInterrupt):
         shear(progress=stop, checkpoint=path, **QUICK)
-    sim = Simulation.load_checkpoint(path)
+    state, sim = runstate.load(path)
     assert sim.strain == pytest.approx(0.5, abs=1e-3) and sim.n == 300
+    assert state.config["phi"] == QUICK["phi"] and state.steps == sim.step - state.step0
+
+
+def _same_result(a: jamrheo.ShearResult, b: jamrheo.ShearResult) -> None:
+    assert (a.p, a.tau, a.eta, a.z, a.steps, a.strain, a.converged) == (b.p, b.tau, b.eta, b.z, b.steps,
+                                                                         b.strain, b.converged)
+    assert (a.banding_index, a.clustering_index, a.q6) == (b.banding_index, b.clustering_index, b.q6)
+    for k in a.series:
+        assert np.array_equal(a.series[k], b.series[k])
+
+
+@pytest.mark.filterwarnings("ignore::jamrheo.NotSteadyWarning")
+def test_resume_after_interrupts_mid_chunk_is_bitwise(tmp_path: Path) -> None:
+    """Interrupted at random moments (inside chunks too) and resumed, a run gives the same bits."""
+    import random
+    import signal
+
+    kw = {"n": 400, "phi": 0.55, "rate": 1e-2, "seed": 5, "rel_err": 0.05, "max_strain": 3.0,
+          "min_strain": 1.0, "chunk_strain": 0.25}
+    ref = shear(**kw)
+    path = tmp_path / "run.ckpt"
+
+    def alarm(*_: object) -> None:
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    rng = random.Random(7)
+    interrupts, res = 0, None
+    try:
+        while res is None:
+            signal.setitimer(signal.ITIMER_REAL, rng.uniform(0.02, 0.4))
+            try:
+                first = not path.exists()
+                res = (shear(checkpoint=path, checkpoint_every_s=0.0, **kw) if first
+                       else shear(checkpoint=path, checkpoint_every_s=0.0, resume=path))
+            except KeyboardInterrupt:
+                interrupts += 1
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+            assert interrupts < 200
+    finally:
+        signal.signal(signal.SIGALRM, old)
+    assert interrupts >= 2
+    _same_result(ref, res)
+
+
+@pytest.mark.filterwarnings("ignore::jamrheo.NotSteadyWarning")
+def test_resume_refuses_another_state_point(tmp_path: Path) -> None:
+    path = tmp_path / "run.ckpt"
+    shear(checkpoint=path, rel_err=0.5, max_strain=0.5, min_strain=0.5, **QUICK)
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        shear(resume=path, phi=0.51)
+    assert err.value.parameter == "phi"
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        shear(resume=path, rel_err=0.1)
+    assert err.value.parameter == "rel_err"
+    damaged = tmp_path / "bad.ckpt"
+    damaged.write_bytes(path.read_bytes()[:-5])
+    with pytest.raises(jamrheo.CheckpointError, match="truncated|checksum|short"):
+        shear(resume=damaged)
 
 
 # -- physics: Bagnold scaling in the inertial regime (paper Fig. 1, phi = 0.50) ---------------

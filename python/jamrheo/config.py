@@ -26,13 +26,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Literal, Mapping
 
 from . import _core
 from ._core import InvalidParameterError
 
-__all__ = ["ShearConfig", "ENGINE_NAMES", "invalid_parameter"]
+__all__ = ["ShearConfig", "RunControl", "ENGINE_NAMES", "invalid_parameter"]
 
 #: ShearConfig field -> engine keyword, where they differ.
 ENGINE_NAMES: dict[str, str] = {"rate": "shear_rate", "e": "restitution"}
@@ -177,3 +178,58 @@ class ShearConfig:
     def steps_per_strain(self) -> float:
         """Time steps per unit shear strain at this rate (inf at rate 0)."""
         return math.inf if self.rate == 0 else 1.0 / (abs(self.rate) * self.dt)
+
+
+#: Defaults of the run control (see :class:`RunControl`).
+DEFAULT_REL_ERR = 0.02
+DEFAULT_MAX_STRAIN = 20.0
+DEFAULT_MIN_STRAIN = 2.0
+DEFAULT_CHUNK_STRAIN = 0.5
+
+
+def _finite_positive(name: str, x: Any) -> float:
+    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x) or x <= 0:
+        raise invalid_parameter(name, x, "must be a positive finite number")
+    return float(x)
+
+
+@dataclass(frozen=True)
+class RunControl:
+    """How long :func:`jamrheo.shear` runs a state point: its stopping rule and caps.
+
+    A run stops once ``strain >= min_strain`` and the relative standard errors
+    of p and tau are both ``<= rel_err``, or at ``max_strain``, or (checked
+    between chunks) at ``max_wall_s`` seconds.  Convergence is assessed every
+    ``chunk_strain``.  Together with the :class:`ShearConfig` this fixes a
+    run's answer (a wall cap only through where it stops), so a sweep counts
+    it as part of a point's identity.
+    """
+
+    rel_err: float = DEFAULT_REL_ERR
+    max_strain: float = DEFAULT_MAX_STRAIN
+    min_strain: float = DEFAULT_MIN_STRAIN
+    chunk_strain: float = DEFAULT_CHUNK_STRAIN
+    max_wall_s: float | None = None
+
+    def __post_init__(self) -> None:
+        r = self.rel_err
+        if isinstance(r, bool) or not isinstance(r, numbers.Real) or not 0 < r < 1:
+            raise invalid_parameter("rel_err", r, "must lie in (0, 1)")
+        object.__setattr__(self, "rel_err", float(r))
+        for name in ("max_strain", "min_strain", "chunk_strain"):
+            object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
+        if self.max_wall_s is not None:
+            object.__setattr__(self, "max_wall_s", _finite_positive("max_wall_s", self.max_wall_s))
+
+    @classmethod
+    def of(cls, **kw: Any) -> RunControl:
+        """A RunControl from keywords where ``None`` means the default."""
+        return cls(**{k: v for k, v in kw.items() if v is not None})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RunControl:
+        """Inverse of :meth:`to_dict`; unknown keys raise TypeError."""
+        return cls(**d)

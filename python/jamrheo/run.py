@@ -56,9 +56,17 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from . import _core, homogeneity, stats
+from . import _core, homogeneity, runstate, stats
+from ._core import CheckpointError
 from ._json import json_safe
-from .config import ShearConfig, invalid_parameter
+from .config import (
+    DEFAULT_CHUNK_STRAIN,
+    DEFAULT_MAX_STRAIN,
+    DEFAULT_MIN_STRAIN,
+    RunControl,
+    ShearConfig,
+    invalid_parameter,
+)
 
 __all__ = [
     "JamrheoWarning",
@@ -77,9 +85,6 @@ __all__ = [
 
 #: Target number of samples per unit strain when the config does not fix it.
 SAMPLES_PER_STRAIN = 200
-DEFAULT_MAX_STRAIN = 20.0
-DEFAULT_MIN_STRAIN = 2.0
-DEFAULT_CHUNK_STRAIN = 0.5
 #: Largest mean overlap delta/d the paper considers valid (Sec. II).
 MAX_MEAN_OVERLAP = 0.07
 #: Chunk-end snapshots pooled into the velocity profile of the banding check.
@@ -180,6 +185,8 @@ class ShearResult:
     strain: float
     steps: int
     wall_s: float
+    #: CPU seconds of the process (all threads) over every session of the run.
+    cpu_s: float
     particle_steps_per_s: float
     sample_interval: int
     stage_times: Mapping[str, float]
@@ -258,13 +265,6 @@ def _auto_interval(cfg: ShearConfig) -> int:
     return max(1, int(cfg.steps_per_strain() // SAMPLES_PER_STRAIN))
 
 
-def _positive(name: str, v: float | None, default: float) -> float:
-    x = default if v is None else v
-    if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
-        raise invalid_parameter(name, x, "must be a positive finite number")
-    return float(x)
-
-
 def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> stats.SteadyState:
     series = {"p": samples["p"], "tau": samples["tau"]}
     if extra:
@@ -276,10 +276,12 @@ def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> s
     return stats.assess(series, rel_err_target=rel_err)
 
 
-def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strain: float | None = None,
+def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, max_strain: float | None = None,
           min_strain: float | None = None, chunk_strain: float | None = None,
           max_wall_s: float | None = None, progress: Callable[[Progress], None] | None = None,
-          checkpoint: str | Path | None = None, **overrides: Any) -> ShearResult:
+          checkpoint: str | Path | None = None, checkpoint_every_s: float | None = None,
+          resume: str | Path | None = None, control: RunControl | None = None,
+          **overrides: Any) -> ShearResult:
     """Shear one state point until p and tau are known to ``rel_err`` and measure it.
 
     Parameters
@@ -294,69 +296,134 @@ def shear(config: ShearConfig | None = None, *, rel_err: float = 0.02, max_strai
         Strain cap (default 20), minimum strain before stopping (default 2,
         at most the cap) and strain between two convergence checks (0.5).
     max_wall_s
-        Optional wall-time cap (seconds), checked between chunks.
+        Optional wall-time cap (seconds, over every session of the run),
+        checked between chunks.
+    control
+        All of the above as one :class:`RunControl` (the keywords, where
+        given, override it).
     progress
         Called with a :class:`Progress` after every chunk.
     checkpoint
-        If given, the final state is saved there (also when interrupted).
+        If given, a run checkpoint (:mod:`jamrheo.runstate`) is written there
+        at the end, when interrupted, and every ``checkpoint_every_s`` seconds
+        of wall time (at a chunk end) if that is given.
+    resume
+        Continue the run saved in this run checkpoint.  The state point and
+        the run control come from the file (giving different ones is an
+        error, except ``max_wall_s`` and ``threads``); the result is bit for
+        bit the one the run would have given uninterrupted.
 
     Raises :class:`~jamrheo.InvalidParameterError` for a bad parameter,
     :class:`~jamrheo.SimulationError` if the run blows up, and lets
     ``KeyboardInterrupt`` through (the checkpoint, if any, saved first).
     """
-    cfg = config if config is not None else ShearConfig()
-    if overrides:
-        cfg = cfg.replace(**overrides)
-    if cfg.rate == 0:
-        raise invalid_parameter("rate", cfg.rate, "shear() needs a non-zero shear rate")
-    if not (isinstance(rel_err, (int, float)) and 0 < rel_err < 1):
-        raise invalid_parameter("rel_err", rel_err, "must lie in (0, 1)")
-    cap = _positive("max_strain", max_strain, DEFAULT_MAX_STRAIN)
-    least = min(_positive("min_strain", min_strain, DEFAULT_MIN_STRAIN), cap)
-    chunk = _positive("chunk_strain", chunk_strain, DEFAULT_CHUNK_STRAIN)
-    wall_cap = math.inf if max_wall_s is None else _positive("max_wall_s", max_wall_s, 1.0)
+    explicit = {k: v for k, v in (("rel_err", rel_err), ("max_strain", max_strain),
+                                  ("min_strain", min_strain), ("chunk_strain", chunk_strain),
+                                  ("max_wall_s", max_wall_s)) if v is not None}
+    if checkpoint_every_s is not None and not (
+            isinstance(checkpoint_every_s, (int, float)) and math.isfinite(checkpoint_every_s)
+            and checkpoint_every_s >= 0):
+        raise invalid_parameter("checkpoint_every_s", checkpoint_every_s, "must be a finite number >= 0")
+    t0, c0 = time.perf_counter(), time.process_time()
+    if resume is not None:
+        state, sim = runstate.load(resume)
+        cfg, ctl = _resumed_point(state, config, overrides, control, explicit)
+        state.resumed += 1  # threads: the checkpoint's (the count never changes the answer)
+    else:
+        cfg = config if config is not None else ShearConfig()
+        if overrides:
+            cfg = cfg.replace(**overrides)
+        base = control.to_dict() if control is not None else {}
+        ctl = RunControl(**{**base, **explicit})
+        if cfg.rate == 0:
+            raise invalid_parameter("rate", cfg.rate, "shear() needs a non-zero shear rate")
+        kwargs = cfg.engine_kwargs()
+        interval = cfg.sample_interval if cfg.sample_interval is not None else _auto_interval(cfg)
+        kwargs["sample_interval"] = interval
+        sim = _core.Simulation(**kwargs)
+        state = runstate.RunState(config=cfg.to_dict(), control=ctl.to_dict(), step0=sim.step, steps=0,
+                                  interval=interval, wall_s=0.0, cpu_s=0.0)
+    cap = ctl.max_strain
+    least = min(ctl.min_strain, cap)
+    wall_cap = math.inf if ctl.max_wall_s is None else ctl.max_wall_s
+    wall0, cpu0 = state.wall_s, state.cpu_s
 
-    kwargs = cfg.engine_kwargs()
-    interval = cfg.sample_interval if cfg.sample_interval is not None else _auto_interval(cfg)
-    kwargs["sample_interval"] = interval
+    def clocks() -> tuple[float, float]:
+        return wall0 + time.perf_counter() - t0, cpu0 + time.process_time() - c0
 
-    t0 = time.perf_counter()
-    sim = _core.Simulation(**kwargs)
+    def save() -> None:
+        state.wall_s, state.cpu_s = clocks()
+        runstate.save(checkpoint, state, sim)
+
     # Work in whole steps: a strain cap that is not a multiple of the chunk
     # must still end, and end exactly at the cap.
     cap_steps = max(1, sim.steps_for_strain(cap))
     least_steps = sim.steps_for_strain(least)
-    chunk_steps = max(1, sim.steps_for_strain(chunk))
-    steps = 0
-    verdict: stats.SteadyState | None = None
+    chunk_steps = max(1, sim.steps_for_strain(ctl.chunk_strain))
     snapshots: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(
-        maxlen=HOMOGENEITY_SNAPSHOTS)
+        state.snapshots, maxlen=HOMOGENEITY_SNAPSHOTS)
+    verdict: stats.SteadyState | None = None
+    last_save = time.perf_counter()
     try:
-        while steps < cap_steps:
-            k = min(chunk_steps, cap_steps - steps)
-            if cap_steps - steps - k < chunk_steps // 4:  # no sliver of a last chunk
-                k = cap_steps - steps
-            sim.run(k)
-            steps += k
+        while state.steps < cap_steps:
+            k = min(chunk_steps, cap_steps - state.steps)
+            if cap_steps - state.steps - k < chunk_steps // 4:  # no sliver of a last chunk
+                k = cap_steps - state.steps
+            # After a resume the engine may stand inside this chunk (an
+            # interrupted run saves mid-chunk): finish the same chunk.
+            todo = state.steps + k - (sim.step - state.step0)
+            if todo < 0:
+                raise CheckpointError("run checkpoint is inconsistent: the engine is past the chunk schedule")
+            if todo:
+                sim.run(todo)
+            state.steps += k
             snapshots.append((sim.step, sim.positions[:, 2], sim.velocities[:, 0]))
+            state.snapshots = list(snapshots)
             samples = sim.samples
             if samples["p"].size >= 2:
-                verdict = _assess(samples, rel_err, extra=False)
-            wall = time.perf_counter() - t0
+                verdict = _assess(samples, ctl.rel_err, extra=False)
+            wall, _ = clocks()
             if progress is not None:
-                progress(_progress(sim.strain, cap, steps, wall, verdict, samples))
-            if verdict is not None and verdict.converged and steps >= least_steps:
+                progress(_progress(sim.strain, cap, state.steps, wall, verdict, samples))
+            if verdict is not None and verdict.converged and state.steps >= least_steps:
                 break
             if wall >= wall_cap:
                 break
+            if (checkpoint is not None and checkpoint_every_s is not None
+                    and time.perf_counter() - last_save >= checkpoint_every_s):
+                save()
+                last_save = time.perf_counter()
     except KeyboardInterrupt:
         if checkpoint is not None:
-            sim.save_checkpoint(checkpoint)
+            save()
         raise
-    wall = time.perf_counter() - t0
     if checkpoint is not None:
-        sim.save_checkpoint(checkpoint)
-    return _measure(cfg, sim, rel_err, steps, wall, interval, list(snapshots))
+        save()
+    wall, cpu = clocks()
+    return _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(snapshots))
+
+
+def _resumed_point(state: runstate.RunState, config: ShearConfig | None, overrides: Mapping[str, Any],
+                   control: RunControl | None, explicit: Mapping[str, Any]) -> tuple[ShearConfig, RunControl]:
+    """The checkpoint's state point and run control; refuses a different one given alongside."""
+    cfg = ShearConfig.from_dict(state.config)
+    ctl = RunControl.from_dict(state.control)
+    asked_cfg = config.to_dict() if config is not None else {}
+    asked_cfg.update(overrides)
+    asked_ctl = control.to_dict() if control is not None else {}
+    asked_ctl.update(explicit)
+    for name, have, want in ([(k, state.config.get(k), v) for k, v in asked_cfg.items()]
+                             + [(k, state.control.get(k), v) for k, v in asked_ctl.items()]):
+        if name in ("threads", "max_wall_s"):
+            continue
+        if name not in state.config and name not in state.control:
+            raise invalid_parameter(name, want, "not a parameter of a shear run")
+        if have != want:
+            raise invalid_parameter(name, want, f"the run in the resume checkpoint has {name} = {have}; "
+                                                "a resumed run keeps its state point and run control")
+    if "max_wall_s" in asked_ctl:
+        ctl = dataclasses.replace(ctl, max_wall_s=asked_ctl["max_wall_s"])
+    return cfg, ctl
 
 
 def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.SteadyState | None,
@@ -369,7 +436,7 @@ def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.Stead
 
 
 def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int, wall: float,
-             interval: int, snapshots: list[tuple[int, np.ndarray, np.ndarray]]) -> ShearResult:
+             cpu: float, interval: int, snapshots: list[tuple[int, np.ndarray, np.ndarray]]) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:
         raise invalid_parameter("max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval")
@@ -452,6 +519,7 @@ def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int
         strain=sim.strain,
         steps=steps,
         wall_s=wall,
+        cpu_s=cpu,
         particle_steps_per_s=cfg.n * steps / wall if wall > 0 else math.nan,
         sample_interval=interval,
         stage_times=sim.stage_times,
