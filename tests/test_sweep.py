@@ -1,80 +1,301 @@
-"""Sweeps: CSV written point by point, resumable, readable by the analysis."""
+"""Sweeps: points and their identity, plans, the catalog and the CSV, crash safety with real kills."""
+
 from __future__ import annotations
 
 import csv
+import json
 import math
+import os
+import random
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 import jamrheo
-from jamrheo import sweep, table
+from jamrheo import sweep
+from jamrheo.catalog import Catalog, CatalogError
+from jamrheo.sweep.plan import PlanError, parse_plan
 
-FAST = {"n": 200, "max_strain": 1.0, "min_strain": 0.5, "rel_err": 0.5}
-
-
-def _points():
-    return sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed=3)
-
-
-def test_grid_orders_and_validates():
-    pts = sweep.grid([0.5, 0.6], [1e-3, 1e-2], mu=[0.0, 0.5], n=300)
-    assert len(pts) == 8
-    assert pts[0]["rate"] == 1e-2  # cheapest first
-    assert all(p["n"] == 300 for p in pts)
-    with pytest.raises(jamrheo.InvalidParameterError):
-        sweep.run_sweep([{"phi": 0.9}], "unused.csv")
+FAST = {"max_strain": 1.0, "min_strain": 0.5, "rel_err": 0.5}
+#: Points long enough (a few seconds) to be killed in flight, checkpointed every chunk.
+SLOW = {"max_strain": 2.5, "min_strain": 2.5, "rel_err": 0.5, "chunk_strain": 0.25}
 
 
-def test_sweep_writes_a_table_the_analysis_reads_and_resumes(tmp_path):
+def _points(seeds=(3,)):
+    return sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed=list(seeds))
+
+
+def _by_point(rows):
+    return {(r["phi"], r["seed"]): (r["p"], r["tau"], r["steps"], r["z"]) for r in rows}
+
+
+# -- points and plans -------------------------------------------------------------------------
+
+def test_grid_orders_validates_and_keys_identify_measurements():
+    pts = sweep.grid([0.5, 0.6], [1e-3, 1e-2], mu=[0.0, 0.5], n=300, seed=[1, 2])
+    assert len(pts) == 16
+    assert pts[0].config.rate == 1e-2  # cheapest first
+    assert len({p.key for p in pts}) == 16
+    a = sweep.grid(0.5, 1e-2, n=300)[0]
+    assert a.key == sweep.Point(jamrheo.ShearConfig(phi=0.5, rate=1e-2, n=300)).key
+    assert a.key == sweep.grid(0.5, 1e-2, n=300, threads=2)[0].key  # threads never change the bits
+    assert a.key != sweep.grid(0.5, 1e-2, n=300, max_strain=5.0)[0].key  # run control is identity
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        sweep.grid([0.5, 0.9], [1e-2])
+    assert err.value.parameter == "phi"
+
+
+def test_run_settings_are_validated_before_anything_runs(tmp_path):
     out = tmp_path / "s.csv"
-    kw = {k: v for k, v in FAST.items() if k != "n"}
-    rows = sweep.run_sweep(_points(), out, **kw)
-    assert len(rows) == 2
-    t = table.load_csv(out)
-    assert len(t.phi) == 2
-    assert (t.p > 0).all() and (t.tau > 0).all()
-    # Denser is stiffer at the same rate.
-    assert t.p[t.phi.argmax()] > t.p[t.phi.argmin()]
-    # A second call finds both points done and runs nothing.
-    assert sweep.run_sweep(_points(), out, **kw) == []
+    for bad, name in (({"rel_err": 0.0}, "rel_err"), ({"max_strain": -1.0}, "max_strain")):
+        with pytest.raises(jamrheo.InvalidParameterError) as err:
+            sweep.run_sweep(_points(), out, **bad)
+        assert err.value.parameter == name
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        sweep.run_sweep([{"phi": 0.5, "rate": 0.0, "n": 200}], out)
+    assert err.value.parameter == "rate"
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        sweep.run_sweep(_points(), tmp_path / "no" / "such" / "x.csv")
+    assert err.value.parameter == "out"
+    assert not (tmp_path / "no").exists()  # a missing folder is not created
+    with pytest.raises(jamrheo.InvalidParameterError) as err:
+        sweep.run_sweep(_points(), tmp_path / "x.txt")
+    assert err.value.parameter == "out"
+    assert not out.exists()
+
+
+def test_plan_axes_points_and_errors_with_lines():
+    pts = parse_plan(textwrap.dedent("""
+        [config]
+        n = 200
+        [run]
+        rel_err = 0.1
+        [[grid]]
+        phi = [0.5, 0.55]
+        rate = [1e-3, 1e-2]
+        seed = [1, 2]
+        max_strain = 4
+        [[point]]
+        phi = 0.6
+        rate = 1e-4
+        mu = 0.1
+        contact = "hertz"
+    """))
+    assert len(pts) == 9
+    assert pts[0].config.rate == 1e-2 and pts[0].control.max_strain == 4 and pts[0].control.rel_err == 0.1
+    last = pts[-1]
+    assert (last.config.contact, last.config.mu, last.config.n, last.control.max_strain) == ("hertz", 0.1, 200, 20.0)
+    bad = "[[grid]]\nphi = [0.5]\nrate = [1e-2]\nfrction = 0.5\n"
+    with pytest.raises(PlanError) as err:
+        parse_plan(bad, source="p.toml")
+    assert err.value.key == "frction" and err.value.line == 4 and "p.toml:4" in str(err.value)
+    with pytest.raises(PlanError) as err:
+        parse_plan("[run]\nmax_strain = 2\n[[grid]]\nphi = [0.5, 0.95]\nrate = 1e-2\n")
+    assert err.value.key == "phi" and err.value.line == 4
+    with pytest.raises(PlanError) as err:
+        parse_plan("[run]\nrel_err = 2\n[[point]]\nphi = 0.5\n")
+    assert err.value.key == "rel_err" and err.value.line == 2
+    with pytest.raises(PlanError, match="not valid TOML"):
+        parse_plan("[[grid]\nphi = 1")
+
+
+# -- the catalog ------------------------------------------------------------------------------
+
+def test_catalog_sweep_resumes_adds_only_new_points_and_keeps_series(tmp_path):
+    out = tmp_path / "runs.sqlite"
+    rows = sweep.run_sweep(_points(), out, **FAST)
+    assert len(rows) == 2 and all(r["status"] == "done" for r in rows)
+    assert sweep.run_sweep(_points(), out, **FAST) == []  # identical points never run twice
+    as_dicts = [{"phi": 0.5, "rate": 2e-2, "mu": 0.5, "n": 200, "seed": 3}]
+    assert sweep.run_sweep(as_dicts, out, **FAST) == []  # the same point spelled otherwise
+    more = sweep.run_sweep(_points(seeds=(3, 4)), out, **FAST)
+    assert sorted(r["seed"] for r in more) == [4, 4]  # only the new replicates ran
+    again = sweep.run_sweep(_points(), out, rel_err=0.5, max_strain=1.5, min_strain=0.5)
+    assert len(again) == 2  # another strain cap is another measurement
+    with Catalog(out) as cat:
+        assert cat.counts() == {"queued": 0, "running": 0, "done": 6, "failed": 0}
+        cols = cat.columns()
+        assert np.all(cols["p"] > 0) and set(cols["max_strain"]) == {1.0, 1.5}
+        row = cat.rows()[0]
+        assert row["engine_version"] == jamrheo.engine_version() and row["host"] and row["cpu_s"] > 0
+        assert row["started_at"] <= row["ended_at"]
+        s = cat.series(row["key"])
+        assert s["p"].size == s["strain"].size > 10
+        # the series re-blocks to the recorded mean
+        summary = json.loads(row["summary"])
+        steady = s["p"][s["strain"] >= summary["transient_strain"] - 1e-12]
+        assert math.isclose(steady.mean(), row["p"], rel_tol=1e-12)
+    db = sqlite3.connect(out)
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    db.close()
+
+
+def test_catalog_refuses_foreign_damaged_and_newer_files(tmp_path):
+    out = tmp_path / "runs.sqlite"
+    sweep.run_sweep(_points()[:1], out, **FAST)
+    text = tmp_path / "text.sqlite"
+    text.write_text("phi,rate\n0.5,0.01\n")
+    with pytest.raises(CatalogError, match="not an SQLite file"):
+        Catalog(text)
+    other = tmp_path / "other.db"
+    db = sqlite3.connect(other)
+    db.execute("CREATE TABLE t (x)")
+    db.commit()
+    db.close()
+    with pytest.raises(CatalogError, match="not a jamrheo catalog"):
+        Catalog(other)
+    with pytest.raises(jamrheo.JamrheoError):
+        sweep.run_sweep(_points(), other, **FAST)
+    newer = tmp_path / "newer.sqlite"
+    newer.write_bytes(out.read_bytes())
+    db = sqlite3.connect(newer)
+    db.execute("PRAGMA user_version = 99")
+    db.commit()
+    db.close()
+    with pytest.raises(CatalogError, match="newer"):
+        Catalog(newer)
+    cut = tmp_path / "cut.sqlite"
+    data = out.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CatalogError):
+        with Catalog(cut) as cat:
+            cat.rows(None)
+    with pytest.raises(CatalogError, match="no such catalog"):
+        Catalog(tmp_path / "missing.sqlite")
+
+
+def test_failures_are_recorded_and_retried_on_request(tmp_path):
+    out = tmp_path / "runs.sqlite"
+    # rate 1 at dt = t_c/50 blows up (overlaps pass the limit within a few steps)
+    pts = sweep.grid([0.56], [1.0, 2e-2], n=200, seed=3)
+    rows = sweep.run_sweep(pts, out, **FAST)
+    bad = [r for r in rows if r["rate"] == 1.0][0]
+    assert bad["status"] == "failed" and "SimulationError" in bad["error"]
+    assert [r["status"] for r in rows if r["rate"] == 2e-2] == ["done"]
+    assert sweep.run_sweep(pts, out, **FAST) == []
+    again = sweep.run_sweep(pts, out, retry_failed=True, **FAST)
+    assert [r["rate"] for r in again] == [1.0] and again[0]["status"] == "failed"
+    with Catalog(out) as cat:
+        assert cat.counts()["failed"] == 1 and "SimulationError" in cat.rows("failed")[0]["error"]
+
+
+def test_local_pool_and_serial_give_the_same_bits(tmp_path):
+    serial = sweep.run_sweep(_points(), tmp_path / "a.sqlite", **FAST)
+    pooled = sweep.run_sweep(_points(), tmp_path / "b.sqlite", workers=2, **FAST)
+    assert _by_point(serial) == _by_point(pooled)
+
+
+# -- the CSV (today's format, its defects mended) ---------------------------------------------
+
+def test_csv_sweep_skips_failures_in_analysis_and_repairs_a_torn_line(tmp_path):
+    from jamrheo.analysis import table
+
+    out = tmp_path / "s.csv"
+    pts = sweep.grid([0.5, 0.56], [1.0, 2e-2], n=200, seed=3)
+    rows = sweep.run_sweep(pts, out, **FAST)
+    assert sorted(r["status"] for r in rows) == ["done", "done", "failed", "failed"]
+    with pytest.warns(UserWarning, match="2 failed"):
+        t = table.load_csv(out)
+    assert len(t.phi) == 2 and (t.p > 0).all()
+    assert sweep.run_sweep(pts, out, **FAST) == []  # failures are not redone unless asked
+    # a kill mid-write leaves a torn last line: it is cut, not counted, and the point reruns
+    lines = out.read_text().splitlines(keepends=True)
+    good = [ln for ln in lines if ",done," in ln]
+    out.write_text("".join(lines[:1] + good[:1]) + good[1][: len(good[1]) // 2])
+    redo = sweep.run_sweep(pts, out, **FAST)
+    assert [r["status"] for r in redo] == ["done"]
     with out.open() as fh:
-        assert len(list(csv.DictReader(fh))) == 2
+        recs = list(csv.DictReader(fh))
+    assert len(recs) == 2 and all(r["status"] == "done" for r in recs)
 
 
-def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
-    real = sweep._run_one
+# -- crash safety, with real kills ------------------------------------------------------------
 
-    def flaky(kw, shear_kw):
-        if kw["phi"] == 0.50:
-            raise jamrheo.SimulationError("boom")
-        return real(kw, shear_kw)
-
-    monkeypatch.setattr(sweep, "_run_one", flaky)
-    out = tmp_path / "s.csv"
-    kw = {k: v for k, v in FAST.items() if k != "n"}
-    rows = sweep.run_sweep(_points(), out, **kw)
-    bad = [r for r in rows if r["phi"] == 0.50][0]
-    assert math.isnan(bad["p"]) and "SimulationError" in bad["warnings"]
-    good = [r for r in rows if r["phi"] == 0.56][0]
-    assert good["p"] > 0
+def _sweep_script(out: Path, seeds: tuple[int, ...]) -> str:
+    return textwrap.dedent(f"""
+        from jamrheo import sweep
+        pts = sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed={list(seeds)})
+        sweep.run_sweep(pts, {str(out)!r}, workers=2, checkpoint_every_s=0.0, **{SLOW!r})
+    """)
 
 
-def test_worker_processes_give_the_same_numbers(tmp_path):
-    kw = {k: v for k, v in FAST.items() if k != "n"}
-    serial = sweep.run_sweep(_points(), tmp_path / "a.csv", **kw)
-    parallel = sweep.run_sweep(_points(), tmp_path / "b.csv", workers=2, **kw)
-    by = lambda rows: {r["phi"]: (r["p"], r["tau"], r["steps"]) for r in rows}  # noqa: E731
-    assert by(serial) == by(parallel)
+def _workers_of(folder: Path) -> list[int]:
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"jamrheo.sweep.worker" in cmd and any(str(folder).encode() in c for c in cmd):
+            pids.append(int(d.name))
+    return pids
 
 
-def test_cli_sweep_writes_csv_and_names_bad_parameters(tmp_path, capsys):
-    from jamrheo.cli import main
+def _reference(tmp_path: Path, seeds: tuple[int, ...]) -> dict:
+    return _by_point(sweep.run_sweep(sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed=list(seeds)),
+                                     tmp_path / "ref.sqlite", workers=2, **SLOW))
 
-    out = tmp_path / "cli.csv"
-    code = main(["sweep", "--phi", "0.5", "--rate", "2e-2", "--n", "200", "--rel-err", "0.5",
-                 "--strain", "1", "--out", str(out)])
-    assert code == 0
-    assert len(table.load_csv(out).phi) == 1
-    assert main(["sweep", "--phi", "0.9", "--rate", "1e-2", "--out", str(out)]) == 2
-    assert "phi" in capsys.readouterr().err.splitlines()[-1]
-    assert main(["sweep", "--phi", "a,b", "--rate", "1e-2", "--out", str(out)]) == 2
+
+def test_sigkill_of_the_sweep_at_random_moments_loses_nothing(tmp_path):
+    seeds = (3, 4)
+    ref = _reference(tmp_path, seeds)
+    out = tmp_path / "runs.sqlite"
+    work = sweep.work_folder(out)
+    rng = random.Random(11)
+    kills = 0
+    for _ in range(5):
+        proc = subprocess.Popen([sys.executable, "-c", _sweep_script(out, seeds)])
+        time.sleep(rng.uniform(0.5, 4.0))
+        if proc.poll() is not None:
+            break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        kills += 1
+        deadline = time.monotonic() + 10
+        while _workers_of(work) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _workers_of(work) == []  # the workers died with the sweep
+        with Catalog(out) as cat:  # never corrupt, never a duplicate
+            assert len(cat) in (0, 4) and len({r["key"] for r in cat}) == len(cat)
+    assert kills >= 2
+    subprocess.run([sys.executable, "-c", _sweep_script(out, seeds)], check=True, timeout=300)
+    with Catalog(out) as cat:
+        assert cat.counts()["done"] == 4
+        assert _by_point(cat.rows()) == ref  # killed and resumed: the same bits
+        assert max(r["attempts"] for r in cat.rows()) >= 2
+    assert not work.exists()
+
+
+def test_sigkill_of_workers_mid_point_resumes_them_bitwise(tmp_path):
+    seeds = (5,)
+    ref = _reference(tmp_path, seeds)
+    out = tmp_path / "runs.sqlite"
+    work = sweep.work_folder(out)
+    proc = subprocess.Popen([sys.executable, "-c", _sweep_script(out, seeds)])
+    rng = random.Random(5)
+    killed = 0
+    try:
+        while proc.poll() is None and killed < 2:
+            time.sleep(rng.uniform(1.5, 3.0))
+            pids = _workers_of(work)
+            if pids and any((work / d / "run.ckpt").exists() for d in os.listdir(work)):
+                os.kill(rng.choice(pids), signal.SIGKILL)
+                killed += 1
+        proc.wait(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0 and killed >= 1
+    with Catalog(out) as cat:
+        rows = cat.rows()
+        assert cat.counts()["done"] == 2 and _by_point(rows) == ref
+        assert max(r["attempts"] for r in rows) >= 2

@@ -281,6 +281,7 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
           max_wall_s: float | None = None, progress: Callable[[Progress], None] | None = None,
           checkpoint: str | Path | None = None, checkpoint_every_s: float | None = None,
           resume: str | Path | None = None, control: RunControl | None = None,
+          snapshots: str | Path | None = None, snapshot_every: float | None = None,
           **overrides: Any) -> ShearResult:
     """Shear one state point until p and tau are known to ``rel_err`` and measure it.
 
@@ -312,6 +313,10 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
         the run control come from the file (giving different ones is an
         error, except ``max_wall_s`` and ``threads``); the result is bit for
         bit the one the run would have given uninterrupted.
+    snapshots, snapshot_every
+        Write an extended-XYZ frame (:mod:`jamrheo.snapshots`) into the
+        folder ``snapshots`` at every multiple of ``snapshot_every`` strain
+        (strain 0 included).  Frames never change the trajectory.
 
     Raises :class:`~jamrheo.InvalidParameterError` for a bad parameter,
     :class:`~jamrheo.SimulationError` if the run blows up, and lets
@@ -324,6 +329,15 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
             isinstance(checkpoint_every_s, (int, float)) and math.isfinite(checkpoint_every_s)
             and checkpoint_every_s >= 0):
         raise invalid_parameter("checkpoint_every_s", checkpoint_every_s, "must be a finite number >= 0")
+    if (snapshots is None) != (snapshot_every is None):
+        raise invalid_parameter("snapshot_every" if snapshots is not None else "snapshots",
+                                snapshot_every if snapshots is not None else snapshots,
+                                "give both snapshots (a folder) and snapshot_every (a strain), or neither")
+    if snapshots is not None:
+        if not (isinstance(snapshot_every, (int, float)) and math.isfinite(snapshot_every) and snapshot_every > 0):
+            raise invalid_parameter("snapshot_every", snapshot_every, "must be a positive finite strain")
+        if not Path(snapshots).is_dir():
+            raise invalid_parameter("snapshots", snapshots, "folder does not exist")
     t0, c0 = time.perf_counter(), time.process_time()
     if resume is not None:
         state, sim = runstate.load(resume)
@@ -343,6 +357,8 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
         sim = _core.Simulation(**kwargs)
         state = runstate.RunState(config=cfg.to_dict(), control=ctl.to_dict(), step0=sim.step, steps=0,
                                   interval=interval, wall_s=0.0, cpu_s=0.0)
+    if snapshots is not None and sim.steps_for_strain(snapshot_every) < 1:
+        raise invalid_parameter("snapshot_every", snapshot_every, "is less than one time step of strain")
     cap = ctl.max_strain
     least = min(ctl.min_strain, cap)
     wall_cap = math.inf if ctl.max_wall_s is None else ctl.max_wall_s
@@ -360,7 +376,7 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
     cap_steps = max(1, sim.steps_for_strain(cap))
     least_steps = sim.steps_for_strain(least)
     chunk_steps = max(1, sim.steps_for_strain(ctl.chunk_strain))
-    snapshots: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(
+    chunk_ends: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(
         state.snapshots, maxlen=HOMOGENEITY_SNAPSHOTS)
     verdict: stats.SteadyState | None = None
     last_save = time.perf_counter()
@@ -374,11 +390,13 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
             todo = state.steps + k - (sim.step - state.step0)
             if todo < 0:
                 raise CheckpointError("run checkpoint is inconsistent: the engine is past the chunk schedule")
-            if todo:
+            if snapshots is not None:
+                _run_with_frames(sim, state, todo, snapshots, snapshot_every)
+            elif todo:
                 sim.run(todo)
             state.steps += k
-            snapshots.append((sim.step, sim.positions[:, 2], sim.velocities[:, 0]))
-            state.snapshots = list(snapshots)
+            chunk_ends.append((sim.step, sim.positions[:, 2], sim.velocities[:, 0]))
+            state.snapshots = list(chunk_ends)
             samples = sim.samples
             if samples["p"].size >= 2:
                 verdict = _assess(samples, ctl.rel_err, extra=False)
@@ -400,7 +418,29 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
     if checkpoint is not None:
         save()
     wall, cpu = clocks()
-    return _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(snapshots))
+    return _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends))
+
+
+def _run_with_frames(sim: _core.Simulation, state: runstate.RunState, todo: int, folder: str | Path,
+                     every: float) -> None:
+    """Advance ``todo`` steps, stopping to write a frame at each multiple of ``every`` strain."""
+    from .snapshots import write_frame
+
+    now = sim.step - state.step0
+    end = now + todo
+    index = max(0, int(now * abs(sim.shear_rate) * sim.dt / every) - 1)
+    while True:
+        at = sim.steps_for_strain(index * every)
+        if at > end:
+            break
+        if at >= now:
+            if at > now:
+                sim.run(at - now)
+                now = at
+            write_frame(folder, index, sim)
+        index += 1
+    if end > now:
+        sim.run(end - now)
 
 
 def _resumed_point(state: runstate.RunState, config: ShearConfig | None, overrides: Mapping[str, Any],
