@@ -38,6 +38,7 @@ def _by_point(rows):
 
 # -- points and plans -------------------------------------------------------------------------
 
+
 def test_grid_orders_validates_and_keys_identify_measurements():
     pts = sweep.grid([0.5, 0.6], [1e-3, 1e-2], mu=[0.0, 0.5], n=300, seed=[1, 2])
     assert len(pts) == 16
@@ -72,7 +73,8 @@ def test_run_settings_are_validated_before_anything_runs(tmp_path):
 
 
 def test_plan_axes_points_and_errors_with_lines():
-    pts = parse_plan(textwrap.dedent("""
+    pts = parse_plan(
+        textwrap.dedent("""
         [config]
         n = 200
         [run]
@@ -87,7 +89,8 @@ def test_plan_axes_points_and_errors_with_lines():
         rate = 1e-4
         mu = 0.1
         contact = "hertz"
-    """))
+    """)
+    )
     assert len(pts) == 9
     assert pts[0].config.rate == 1e-2 and pts[0].control.max_strain == 4 and pts[0].control.rel_err == 0.1
     last = pts[-1]
@@ -107,6 +110,7 @@ def test_plan_axes_points_and_errors_with_lines():
 
 
 # -- the catalog ------------------------------------------------------------------------------
+
 
 def test_catalog_sweep_resumes_adds_only_new_points_and_keeps_series(tmp_path):
     out = tmp_path / "runs.sqlite"
@@ -194,6 +198,7 @@ def test_local_pool_and_serial_give_the_same_bits(tmp_path):
 
 # -- the CSV (today's format, its defects mended) ---------------------------------------------
 
+
 def test_csv_sweep_skips_failures_in_analysis_and_repairs_a_torn_line(tmp_path):
     from jamrheo.analysis import table
 
@@ -208,15 +213,17 @@ def test_csv_sweep_skips_failures_in_analysis_and_repairs_a_torn_line(tmp_path):
     # a kill mid-write leaves a torn last line: it is cut, not counted, and the point reruns
     lines = out.read_text().splitlines(keepends=True)
     good = [ln for ln in lines if ",done," in ln]
-    out.write_text("".join(lines[:1] + good[:1]) + good[1][: len(good[1]) // 2])
+    failed = [ln for ln in lines if ",failed," in ln]
+    out.write_text("".join(lines[:1] + failed + good[:1]) + good[1][: len(good[1]) // 2])
     redo = sweep.run_sweep(pts, out, **FAST)
     assert [r["status"] for r in redo] == ["done"]
     with out.open() as fh:
         recs = list(csv.DictReader(fh))
-    assert len(recs) == 2 and all(r["status"] == "done" for r in recs)
+    assert [r["status"] for r in recs] == ["failed", "failed", "done", "done"]
 
 
 # -- crash safety, with real kills ------------------------------------------------------------
+
 
 def _sweep_script(out: Path, seeds: tuple[int, ...]) -> str:
     return textwrap.dedent(f"""
@@ -227,7 +234,12 @@ def _sweep_script(out: Path, seeds: tuple[int, ...]) -> str:
 
 
 def _workers_of(folder: Path) -> list[int]:
-    pids = []
+    return [pid for pid, _ in _worker_folders(folder)]
+
+
+def _worker_folders(folder: Path) -> list[tuple[int, Path]]:
+    """(pid, point folder) of the live workers of the sweep whose work folder is ``folder``."""
+    out = []
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
@@ -235,14 +247,22 @@ def _workers_of(folder: Path) -> list[int]:
             cmd = (d / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"jamrheo.sweep.worker" in cmd and any(str(folder).encode() in c for c in cmd):
-            pids.append(int(d.name))
-    return pids
+        if b"jamrheo.sweep.worker" in cmd:
+            mine = [c for c in cmd if str(folder).encode() in c]
+            if mine:
+                out.append((int(d.name), Path(mine[0].decode())))
+    return out
 
 
 def _reference(tmp_path: Path, seeds: tuple[int, ...]) -> dict:
-    return _by_point(sweep.run_sweep(sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed=list(seeds)),
-                                     tmp_path / "ref.sqlite", workers=2, **SLOW))
+    return _by_point(
+        sweep.run_sweep(
+            sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed=list(seeds)),
+            tmp_path / "ref.sqlite",
+            workers=2,
+            **SLOW,
+        )
+    )
 
 
 def test_sigkill_of_the_sweep_at_random_moments_loses_nothing(tmp_path):
@@ -285,11 +305,18 @@ def test_sigkill_of_workers_mid_point_resumes_them_bitwise(tmp_path):
     killed = 0
     try:
         while proc.poll() is None and killed < 2:
-            time.sleep(rng.uniform(1.5, 3.0))
-            pids = _workers_of(work)
-            if pids and any((work / d / "run.ckpt").exists() for d in os.listdir(work)):
-                os.kill(rng.choice(pids), signal.SIGKILL)
-                killed += 1
+            time.sleep(0.1)
+            # a worker in flight: it has checkpointed and not yet finished
+            live = [(pid, f) for pid, f in _worker_folders(work)
+                    if (f / "run.ckpt").exists() and not (f / "result.json").exists()]
+            if live:
+                time.sleep(rng.uniform(0.0, 0.2))
+                try:
+                    os.kill(rng.choice(live)[0], signal.SIGKILL)
+                    killed += 1
+                except ProcessLookupError:
+                    continue
+                time.sleep(1.0)  # let the pool start it again
         proc.wait(timeout=300)
     finally:
         if proc.poll() is None:

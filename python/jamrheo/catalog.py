@@ -44,22 +44,52 @@ _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 #: Configuration fields, as columns. The engine's overlap limit is called
 #: ``max_overlap_limit`` here, since ``max_overlap`` is the measured maximum.
-CONFIG_COLUMNS = {f.name: ("max_overlap_limit" if f.name == "max_overlap" else f.name)
-                  for f in dataclasses.fields(ShearConfig) if f.init}
+CONFIG_COLUMNS = {
+    f.name: ("max_overlap_limit" if f.name == "max_overlap" else f.name)
+    for f in dataclasses.fields(ShearConfig)
+    if f.init
+}
 CONTROL_COLUMNS = tuple(f.name for f in dataclasses.fields(RunControl))
 #: Result columns (the CSV export's, after the identity columns).
 RESULT_COLUMNS = (
-    "p", "p_err", "tau", "tau_err", "eta", "eta_err", "z", "z_err", "p_std", "sigma_p_over_p",
-    "inertial_number", "mean_overlap", "max_overlap", "ke_fluct",
-    "strain", "transient_strain", "steps", "wall_s", "particle_steps_per_s",
-    "converged", "banding_index", "clustering_index", "q6", "warnings",
+    "p",
+    "p_err",
+    "tau",
+    "tau_err",
+    "eta",
+    "eta_err",
+    "z",
+    "z_err",
+    "p_std",
+    "sigma_p_over_p",
+    "inertial_number",
+    "mean_overlap",
+    "max_overlap",
+    "ke_fluct",
+    "strain",
+    "transient_strain",
+    "steps",
+    "wall_s",
+    "particle_steps_per_s",
+    "converged",
+    "banding_index",
+    "clustering_index",
+    "q6",
+    "warnings",
 )
-PROVENANCE_COLUMNS = ("cpu_s", "error", "engine_version", "package_version", "host", "started_at",
-                      "ended_at", "attempts")
+PROVENANCE_COLUMNS = (
+    "cpu_s",
+    "error",
+    "engine_version",
+    "package_version",
+    "host",
+    "started_at",
+    "ended_at",
+    "attempts",
+)
 SERIES_KEYS = ("strain", "p", "tau", "z")
 
-_TEXT = {"contact", "warnings", "error", "engine_version", "package_version", "host", "started_at",
-         "ended_at"}
+_TEXT = {"contact", "warnings", "error", "engine_version", "package_version", "host", "started_at", "ended_at"}
 _INT = {"n", "seed", "threads", "sample_interval", "steps", "converged", "attempts", "clamp_normal_force"}
 
 
@@ -90,9 +120,14 @@ def _now() -> str:
 
 
 def _schema_sql() -> list[str]:
-    cols = ["id INTEGER PRIMARY KEY", "key TEXT NOT NULL UNIQUE",
-            "status TEXT NOT NULL CHECK (status IN ('queued', 'running', 'done', 'failed'))",
-            "config TEXT NOT NULL", "control TEXT NOT NULL", "queued_at TEXT NOT NULL"]
+    cols = [
+        "id INTEGER PRIMARY KEY",
+        "key TEXT NOT NULL UNIQUE",
+        "status TEXT NOT NULL CHECK (status IN ('queued', 'running', 'done', 'failed'))",
+        "config TEXT NOT NULL",
+        "control TEXT NOT NULL",
+        "queued_at TEXT NOT NULL",
+    ]
     cols += [f"{c} {_decl(c)}" for c in CONFIG_COLUMNS.values()]
     cols += [f"{c} {_decl(c)}" for c in CONTROL_COLUMNS]
     cols += [f"{c} {_decl(c)}" for c in RESULT_COLUMNS + PROVENANCE_COLUMNS]
@@ -162,8 +197,10 @@ class Catalog:
             raise CatalogError(f"{self.path}: not a jamrheo catalog (SQLite application_id {app:#x})")
         version = self._db.execute("PRAGMA user_version").fetchone()[0]
         if version > SCHEMA_VERSION:
-            raise CatalogError(f"{self.path}: catalog schema {version} is newer than this jamrheo reads "
-                               f"({SCHEMA_VERSION}); upgrade jamrheo")
+            raise CatalogError(
+                f"{self.path}: catalog schema {version} is newer than this jamrheo reads "
+                f"({SCHEMA_VERSION}); upgrade jamrheo"
+            )
         if version != SCHEMA_VERSION:
             raise CatalogError(f"{self.path}: unknown catalog schema {version}")
         ok = self._db.execute("PRAGMA quick_check").fetchone()[0]
@@ -178,9 +215,14 @@ class Catalog:
                 db.execute(sql)
             from . import __version__
 
-            db.executemany("INSERT INTO meta VALUES (?, ?)",
-                           [("created_at", _now()), ("created_by", f"jamrheo {__version__}"),
-                            ("schema_version", str(SCHEMA_VERSION))])
+            db.executemany(
+                "INSERT INTO meta VALUES (?, ?)",
+                [
+                    ("created_at", _now()),
+                    ("created_by", f"jamrheo {__version__}"),
+                    ("schema_version", str(SCHEMA_VERSION)),
+                ],
+            )
             db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
             db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
             db.execute("COMMIT")
@@ -205,14 +247,22 @@ class Catalog:
     def add(self, points: Iterable[PointLike]) -> int:
         """Queue the points not yet in the catalog (by key); returns how many were new."""
         cols = ["key", "status", "config", "control", "queued_at", *CONFIG_COLUMNS.values(), *CONTROL_COLUMNS]
-        sql = (f"INSERT OR IGNORE INTO points ({', '.join(cols)}) "
-               f"VALUES ({', '.join('?' for _ in cols)})")
+        sql = f"INSERT OR IGNORE INTO points ({', '.join(cols)}) VALUES ({', '.join('?' for _ in cols)})"
         now = _now()
         rows = []
         for pt in points:
             cfg, ctl = pt.config.to_dict(), pt.control.to_dict()
-            rows.append([pt.key, "queued", json.dumps(json_safe(cfg)), json.dumps(json_safe(ctl)), now,
-                         *(_num(cfg[f]) for f in CONFIG_COLUMNS), *(_num(ctl[f]) for f in CONTROL_COLUMNS)])
+            rows.append(
+                [
+                    pt.key,
+                    "queued",
+                    json.dumps(json_safe(cfg)),
+                    json.dumps(json_safe(ctl)),
+                    now,
+                    *(_num(cfg[f]) for f in CONFIG_COLUMNS),
+                    *(_num(ctl[f]) for f in CONTROL_COLUMNS),
+                ]
+            )
         with self._tx():
             before = self._db.total_changes
             self._db.executemany(sql, rows)
@@ -220,9 +270,11 @@ class Catalog:
 
     def mark_running(self, key: str, *, host: str | None = None) -> None:
         with self._tx():
-            self._db.execute("UPDATE points SET status = 'running', host = ?, started_at = COALESCE(started_at, ?), "
-                             "attempts = COALESCE(attempts, 0) + 1 WHERE key = ?",
-                             (host or socket.gethostname(), _now(), key))
+            self._db.execute(
+                "UPDATE points SET status = 'running', host = ?, started_at = COALESCE(started_at, ?), "
+                "attempts = COALESCE(attempts, 0) + 1 WHERE key = ?",
+                (host or socket.gethostname(), _now(), key),
+            )
 
     def requeue(self, key: str) -> None:
         with self._tx():
@@ -241,26 +293,38 @@ class Catalog:
             cur = self._db.execute(
                 f"UPDATE points SET status = 'done', {sets}, cpu_s = ?, error = NULL, engine_version = ?, "
                 "package_version = ?, ended_at = ?, summary = ? WHERE key = ?",
-                [*vals, _num(result.get("cpu_s")), result.get("engine_version"), __version__, _now(),
-                 json.dumps(json_safe(summary), allow_nan=False), key])
+                [
+                    *vals,
+                    _num(result.get("cpu_s")),
+                    result.get("engine_version"),
+                    __version__,
+                    _now(),
+                    json.dumps(json_safe(summary), allow_nan=False),
+                    key,
+                ],
+            )
             if cur.rowcount != 1:
                 raise CatalogError(f"{self.path}: no point with key {key}")
             pid = self._db.execute("SELECT id FROM points WHERE key = ?", (key,)).fetchone()[0]
-            arrays = [np.asarray([math.nan if x is None else x for x in series.get(k, [])], dtype="<f8")
-                      for k in SERIES_KEYS]
+            arrays = [
+                np.asarray([math.nan if x is None else x for x in series.get(k, [])], dtype="<f8") for k in SERIES_KEYS
+            ]
             n = arrays[0].size
             if any(a.size != n for a in arrays):
                 raise CatalogError(f"series of point {key} have unequal lengths")
-            self._db.execute("INSERT OR REPLACE INTO series VALUES (?, ?, ?, ?, ?, ?)",
-                             [pid, n, *(a.tobytes() for a in arrays)])
+            self._db.execute(
+                "INSERT OR REPLACE INTO series VALUES (?, ?, ?, ?, ?, ?)", [pid, n, *(a.tobytes() for a in arrays)]
+            )
 
     def fail(self, key: str, reason: str, *, cpu_s: float | None = None) -> None:
         from . import __version__
 
         with self._tx():
-            self._db.execute("UPDATE points SET status = 'failed', error = ?, cpu_s = ?, ended_at = ?, "
-                             "package_version = ? WHERE key = ?",
-                             (reason, _num(cpu_s), _now(), __version__, key))
+            self._db.execute(
+                "UPDATE points SET status = 'failed', error = ?, cpu_s = ?, ended_at = ?, "
+                "package_version = ? WHERE key = ?",
+                (reason, _num(cpu_s), _now(), __version__, key),
+            )
 
     # ----- reading -------------------------------------------------------------
 
@@ -296,8 +360,9 @@ class Catalog:
     def columns(self, status: str | None = "done") -> dict[str, np.ndarray]:
         """The points' columns as numpy arrays (NULL -> NaN in numeric columns)."""
         rows = self.rows(status)
-        names = [k for k in (rows[0].keys() if rows else self._column_names()) if k not in ("config", "control",
-                                                                                              "summary")]
+        names = [
+            k for k in (rows[0].keys() if rows else self._column_names()) if k not in ("config", "control", "summary")
+        ]
         out: dict[str, np.ndarray] = {}
         for k in names:
             vals = [r[k] for r in rows]
@@ -320,8 +385,9 @@ class Catalog:
 
     def series(self, key: str) -> dict[str, np.ndarray]:
         """The sampled series (strain, p, tau, z) of a done point."""
-        row = self._db.execute("SELECT s.* FROM series s JOIN points p ON p.id = s.point_id WHERE p.key = ?",
-                               (key,)).fetchone()
+        row = self._db.execute(
+            "SELECT s.* FROM series s JOIN points p ON p.id = s.point_id WHERE p.key = ?", (key,)
+        ).fetchone()
         if row is None:
             raise KeyError(f"no series for point {key}")
         return {k: np.frombuffer(row[k], dtype="<f8").copy() for k in SERIES_KEYS}
@@ -331,8 +397,7 @@ class Catalog:
         if row is None:
             raise KeyError(f"no point with key {key}")
         cfg = json.loads(row["config"])
-        return (ShearConfig.from_dict({k: v for k, v in cfg.items()}),
-                RunControl.from_dict(json.loads(row["control"])))
+        return (ShearConfig.from_dict({k: v for k, v in cfg.items()}), RunControl.from_dict(json.loads(row["control"])))
 
 
 class _Tx:
@@ -356,14 +421,28 @@ def result_row(res: Mapping[str, Any]) -> dict[str, Any]:
         return math.nan if v is None else v
 
     return {
-        "p": f("p"), "p_err": f("p_err"), "tau": f("tau"), "tau_err": f("tau_err"),
-        "eta": f("eta"), "eta_err": f("eta_err"), "z": f("z"), "z_err": f("z_err"),
-        "p_std": f("sigma_p_over_p") * f("p"), "sigma_p_over_p": f("sigma_p_over_p"),
-        "inertial_number": f("inertial_number"), "mean_overlap": f("mean_overlap"),
-        "max_overlap": f("max_overlap"), "ke_fluct": f("ke_fluct"),
-        "strain": f("strain"), "transient_strain": f("transient_strain"), "steps": res.get("steps"),
-        "wall_s": f("wall_s"), "particle_steps_per_s": f("particle_steps_per_s"),
-        "converged": int(bool(res.get("converged"))), "banding_index": f("banding_index"),
-        "clustering_index": f("clustering_index"), "q6": f("q6"),
+        "p": f("p"),
+        "p_err": f("p_err"),
+        "tau": f("tau"),
+        "tau_err": f("tau_err"),
+        "eta": f("eta"),
+        "eta_err": f("eta_err"),
+        "z": f("z"),
+        "z_err": f("z_err"),
+        "p_std": f("sigma_p_over_p") * f("p"),
+        "sigma_p_over_p": f("sigma_p_over_p"),
+        "inertial_number": f("inertial_number"),
+        "mean_overlap": f("mean_overlap"),
+        "max_overlap": f("max_overlap"),
+        "ke_fluct": f("ke_fluct"),
+        "strain": f("strain"),
+        "transient_strain": f("transient_strain"),
+        "steps": res.get("steps"),
+        "wall_s": f("wall_s"),
+        "particle_steps_per_s": f("particle_steps_per_s"),
+        "converged": int(bool(res.get("converged"))),
+        "banding_index": f("banding_index"),
+        "clustering_index": f("clustering_index"),
+        "q6": f("q6"),
         "warnings": " | ".join(res.get("warnings") or ()),
     }

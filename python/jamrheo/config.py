@@ -22,13 +22,15 @@ The box-size check (the box must be at least 3 cutoffs wide, i.e. roughly
 :class:`~jamrheo.Simulation` is built; it raises the same error class with
 ``parameter == "n"``.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, Mapping
+from typing import Any, Literal
 
 from . import _core
 from ._core import InvalidParameterError

@@ -23,13 +23,15 @@ Procedure
 
 Cost and default caps
 ---------------------
-At rate 1e-3 one unit of strain is ~31 000 steps; N = 2000 at phi = 0.6 runs
-~4 000 steps/s on one thread, i.e. ~8 s per unit strain.  The paper's default
-point (phi = 0.60, mu = 0.5, rate = 1e-3) meets 2 % after a strain of about 8
-(~75 s).  The default cap :data:`DEFAULT_MAX_STRAIN` = 20 bounds a default run
-at ~3 minutes; lower rates cost proportionally more per unit strain, so pass a
-smaller ``max_strain`` (or ``max_wall_s``) there.  :data:`DEFAULT_MIN_STRAIN`
-= 2 keeps the sequential stopping rule from accepting an early lucky stretch.
+A unit of strain is 1 / (rate dt) steps (~31 000 at rate 1e-3 with the default
+dt = t_c/50) and a step costs in proportion to N, so a run costs ~ N / rate per
+unit strain.  The stopping rule, not the cap, normally ends a run: the paper's
+default point (phi = 0.60, mu = 0.5, rate = 1e-3) meets 2 % after a strain of
+about 8, and the default cap :data:`DEFAULT_MAX_STRAIN` = 20 is the backstop
+for a point that never settles.  Lower rates cost proportionally more per unit
+strain, so pass a smaller ``max_strain`` (or ``max_wall_s``) there.
+:data:`DEFAULT_MIN_STRAIN` = 2 keeps the sequential stopping rule from
+accepting an early lucky stretch.
 
 Warnings
 --------
@@ -42,6 +44,7 @@ in :attr:`ShearResult.warnings`:
 * :class:`InhomogeneousWarning` -- banding, clustering or Q6 above its
   threshold in the final snapshot (see :mod:`jamrheo.homogeneity`).
 """
+
 from __future__ import annotations
 
 import collections
@@ -50,9 +53,10 @@ import json
 import math
 import time
 import warnings
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -246,8 +250,9 @@ class ShearResult:
         kw["config"] = ShearConfig.from_dict(kw["config"])
         kw["stress"] = np.asarray(kw["stress"], dtype=float)
         kw["stress_err"] = np.asarray(kw["stress_err"], dtype=float)
-        kw["series"] = {k: np.asarray([math.nan if x is None else x for x in v], dtype=float)
-                        for k, v in kw["series"].items()}
+        kw["series"] = {
+            k: np.asarray([math.nan if x is None else x for x in v], dtype=float) for k, v in kw["series"].items()
+        }
         kw["reasons"] = tuple(kw["reasons"])
         kw["warnings"] = tuple(kw["warnings"])
         return cls(**kw)
@@ -276,13 +281,23 @@ def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> s
     return stats.assess(series, rel_err_target=rel_err)
 
 
-def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, max_strain: float | None = None,
-          min_strain: float | None = None, chunk_strain: float | None = None,
-          max_wall_s: float | None = None, progress: Callable[[Progress], None] | None = None,
-          checkpoint: str | Path | None = None, checkpoint_every_s: float | None = None,
-          resume: str | Path | None = None, control: RunControl | None = None,
-          snapshots: str | Path | None = None, snapshot_every: float | None = None,
-          **overrides: Any) -> ShearResult:
+def shear(
+    config: ShearConfig | None = None,
+    *,
+    rel_err: float | None = None,
+    max_strain: float | None = None,
+    min_strain: float | None = None,
+    chunk_strain: float | None = None,
+    max_wall_s: float | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    checkpoint: str | Path | None = None,
+    checkpoint_every_s: float | None = None,
+    resume: str | Path | None = None,
+    control: RunControl | None = None,
+    snapshots: str | Path | None = None,
+    snapshot_every: float | None = None,
+    **overrides: Any,
+) -> ShearResult:
     """Shear one state point until p and tau are known to ``rel_err`` and measure it.
 
     Parameters
@@ -322,17 +337,27 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
     :class:`~jamrheo.SimulationError` if the run blows up, and lets
     ``KeyboardInterrupt`` through (the checkpoint, if any, saved first).
     """
-    explicit = {k: v for k, v in (("rel_err", rel_err), ("max_strain", max_strain),
-                                  ("min_strain", min_strain), ("chunk_strain", chunk_strain),
-                                  ("max_wall_s", max_wall_s)) if v is not None}
+    explicit = {
+        k: v
+        for k, v in (
+            ("rel_err", rel_err),
+            ("max_strain", max_strain),
+            ("min_strain", min_strain),
+            ("chunk_strain", chunk_strain),
+            ("max_wall_s", max_wall_s),
+        )
+        if v is not None
+    }
     if checkpoint_every_s is not None and not (
-            isinstance(checkpoint_every_s, (int, float)) and math.isfinite(checkpoint_every_s)
-            and checkpoint_every_s >= 0):
+        isinstance(checkpoint_every_s, (int, float)) and math.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0
+    ):
         raise invalid_parameter("checkpoint_every_s", checkpoint_every_s, "must be a finite number >= 0")
     if (snapshots is None) != (snapshot_every is None):
-        raise invalid_parameter("snapshot_every" if snapshots is not None else "snapshots",
-                                snapshot_every if snapshots is not None else snapshots,
-                                "give both snapshots (a folder) and snapshot_every (a strain), or neither")
+        raise invalid_parameter(
+            "snapshot_every" if snapshots is not None else "snapshots",
+            snapshot_every if snapshots is not None else snapshots,
+            "give both snapshots (a folder) and snapshot_every (a strain), or neither",
+        )
     if snapshots is not None:
         if not (isinstance(snapshot_every, (int, float)) and math.isfinite(snapshot_every) and snapshot_every > 0):
             raise invalid_parameter("snapshot_every", snapshot_every, "must be a positive finite strain")
@@ -355,8 +380,15 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
         interval = cfg.sample_interval if cfg.sample_interval is not None else _auto_interval(cfg)
         kwargs["sample_interval"] = interval
         sim = _core.Simulation(**kwargs)
-        state = runstate.RunState(config=cfg.to_dict(), control=ctl.to_dict(), step0=sim.step, steps=0,
-                                  interval=interval, wall_s=0.0, cpu_s=0.0)
+        state = runstate.RunState(
+            config=cfg.to_dict(),
+            control=ctl.to_dict(),
+            step0=sim.step,
+            steps=0,
+            interval=interval,
+            wall_s=0.0,
+            cpu_s=0.0,
+        )
     if snapshots is not None and sim.steps_for_strain(snapshot_every) < 1:
         raise invalid_parameter("snapshot_every", snapshot_every, "is less than one time step of strain")
     cap = ctl.max_strain
@@ -377,7 +409,8 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
     least_steps = sim.steps_for_strain(least)
     chunk_steps = max(1, sim.steps_for_strain(ctl.chunk_strain))
     chunk_ends: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(
-        state.snapshots, maxlen=HOMOGENEITY_SNAPSHOTS)
+        state.snapshots, maxlen=HOMOGENEITY_SNAPSHOTS
+    )
     verdict: stats.SteadyState | None = None
     last_save = time.perf_counter()
     try:
@@ -407,8 +440,11 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
                 break
             if wall >= wall_cap:
                 break
-            if (checkpoint is not None and checkpoint_every_s is not None
-                    and time.perf_counter() - last_save >= checkpoint_every_s):
+            if (
+                checkpoint is not None
+                and checkpoint_every_s is not None
+                and time.perf_counter() - last_save >= checkpoint_every_s
+            ):
                 save()
                 last_save = time.perf_counter()
     except KeyboardInterrupt:
@@ -421,8 +457,9 @@ def shear(config: ShearConfig | None = None, *, rel_err: float | None = None, ma
     return _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends))
 
 
-def _run_with_frames(sim: _core.Simulation, state: runstate.RunState, todo: int, folder: str | Path,
-                     every: float) -> None:
+def _run_with_frames(
+    sim: _core.Simulation, state: runstate.RunState, todo: int, folder: str | Path, every: float
+) -> None:
     """Advance ``todo`` steps, stopping to write a frame at each multiple of ``every`` strain."""
     from .snapshots import write_frame
 
@@ -443,8 +480,13 @@ def _run_with_frames(sim: _core.Simulation, state: runstate.RunState, todo: int,
         sim.run(end - now)
 
 
-def _resumed_point(state: runstate.RunState, config: ShearConfig | None, overrides: Mapping[str, Any],
-                   control: RunControl | None, explicit: Mapping[str, Any]) -> tuple[ShearConfig, RunControl]:
+def _resumed_point(
+    state: runstate.RunState,
+    config: ShearConfig | None,
+    overrides: Mapping[str, Any],
+    control: RunControl | None,
+    explicit: Mapping[str, Any],
+) -> tuple[ShearConfig, RunControl]:
     """The checkpoint's state point and run control; refuses a different one given alongside."""
     cfg = ShearConfig.from_dict(state.config)
     ctl = RunControl.from_dict(state.control)
@@ -452,34 +494,60 @@ def _resumed_point(state: runstate.RunState, config: ShearConfig | None, overrid
     asked_cfg.update(overrides)
     asked_ctl = control.to_dict() if control is not None else {}
     asked_ctl.update(explicit)
-    for name, have, want in ([(k, state.config.get(k), v) for k, v in asked_cfg.items()]
-                             + [(k, state.control.get(k), v) for k, v in asked_ctl.items()]):
+    for name, have, want in [(k, state.config.get(k), v) for k, v in asked_cfg.items()] + [
+        (k, state.control.get(k), v) for k, v in asked_ctl.items()
+    ]:
         if name in ("threads", "max_wall_s"):
             continue
         if name not in state.config and name not in state.control:
             raise invalid_parameter(name, want, "not a parameter of a shear run")
         if have != want:
-            raise invalid_parameter(name, want, f"the run in the resume checkpoint has {name} = {have}; "
-                                                "a resumed run keeps its state point and run control")
+            raise invalid_parameter(
+                name,
+                want,
+                f"the run in the resume checkpoint has {name} = {have}; "
+                "a resumed run keeps its state point and run control",
+            )
     if "max_wall_s" in asked_ctl:
         ctl = dataclasses.replace(ctl, max_wall_s=asked_ctl["max_wall_s"])
     return cfg, ctl
 
 
-def _progress(strain: float, cap: float, steps: int, wall: float, v: stats.SteadyState | None,
-              samples: Mapping[str, np.ndarray]) -> Progress:
+def _progress(
+    strain: float, cap: float, steps: int, wall: float, v: stats.SteadyState | None, samples: Mapping[str, np.ndarray]
+) -> Progress:
     nan = math.nan
     if v is None:
         return Progress(strain, cap, steps, wall, nan, nan, nan, nan, nan, False)
-    return Progress(strain, cap, steps, wall, v["p"].mean, v["p"].rel_err, v["tau"].mean, v["tau"].rel_err,
-                    float(samples["strain"][v.start]), v.converged)
+    return Progress(
+        strain,
+        cap,
+        steps,
+        wall,
+        v["p"].mean,
+        v["p"].rel_err,
+        v["tau"].mean,
+        v["tau"].rel_err,
+        float(samples["strain"][v.start]),
+        v.converged,
+    )
 
 
-def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int, wall: float,
-             cpu: float, interval: int, snapshots: list[tuple[int, np.ndarray, np.ndarray]]) -> ShearResult:
+def _measure(
+    cfg: ShearConfig,
+    sim: _core.Simulation,
+    rel_err: float,
+    steps: int,
+    wall: float,
+    cpu: float,
+    interval: int,
+    snapshots: list[tuple[int, np.ndarray, np.ndarray]],
+) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:
-        raise invalid_parameter("max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval")
+        raise invalid_parameter(
+            "max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval"
+        )
     v = _assess(samples, rel_err, extra=True)
     start = v.start
     o = v.observables
@@ -502,25 +570,42 @@ def _measure(cfg: ShearConfig, sim: _core.Simulation, rel_err: float, steps: int
     msgs: list[str] = []
     pending: list[tuple[str, type[JamrheoWarning]]] = []
     if o["mean_overlap"].mean > MAX_MEAN_OVERLAP:
-        pending.append((f"mean overlap delta/d = {o['mean_overlap'].mean:.3g} exceeds {MAX_MEAN_OVERLAP}: "
-                        "outside the soft-sphere model's validity (paper Sec. II)", OverlapWarning))
+        pending.append(
+            (
+                f"mean overlap delta/d = {o['mean_overlap'].mean:.3g} exceeds {MAX_MEAN_OVERLAP}: "
+                "outside the soft-sphere model's validity (paper Sec. II)",
+                OverlapWarning,
+            )
+        )
     if not v.converged:
-        pending.append((f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: "
-                        + "; ".join(v.reasons), NotSteadyWarning))
+        pending.append(
+            (
+                f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: " + "; ".join(v.reasons),
+                NotSteadyWarning,
+            )
+        )
     # Clustering and Q6 from the final state; banding from the velocity profile
     # pooled over the last few chunk-end snapshots of the steady part, since a
     # single snapshot's profile is noisy (~0.05 of rate Lz at N = 2000, phi = 0.6).
     box = sim.box
-    h = homogeneity.check_homogeneity(sim.positions, sim.velocities, sim.diameters, box, sim.offset,
-                                      sim.shear_rate, banding_warn=math.inf)
+    h = homogeneity.check_homogeneity(
+        sim.positions, sim.velocities, sim.diameters, box, sim.offset, sim.shear_rate, banding_warn=math.inf
+    )
     steady = [snap for snap in snapshots if snap[0] >= int(samples["step"][start])] or snapshots[-1:]
-    banding = homogeneity.shear_banding_index(np.concatenate([snap[1] for snap in steady]),
-                                              np.concatenate([snap[2] for snap in steady]),
-                                              sim.shear_rate, float(box[2]), h.nbins)
+    banding = homogeneity.shear_banding_index(
+        np.concatenate([snap[1] for snap in steady]),
+        np.concatenate([snap[2] for snap in steady]),
+        sim.shear_rate,
+        float(box[2]),
+        h.nbins,
+    )
     inhomogeneous = list(h.warnings)
     if banding > homogeneity.BANDING_WARN:
-        inhomogeneous.insert(0, f"shear banding: index {banding:.3g} > {homogeneity.BANDING_WARN:g} "
-                                f"(velocity profile of {len(steady)} snapshot(s))")
+        inhomogeneous.insert(
+            0,
+            f"shear banding: index {banding:.3g} > {homogeneity.BANDING_WARN:g} "
+            f"(velocity profile of {len(steady)} snapshot(s))",
+        )
     if inhomogeneous:
         pending.append(("flow not homogeneous: " + "; ".join(inhomogeneous), InhomogeneousWarning))
     for msg, cls in pending:

@@ -114,8 +114,18 @@ def encode(state: RunState, sim: _core.Simulation) -> bytes:
     head = json.dumps(header, allow_nan=False).encode()
     engine = sim.checkpoint_bytes()
     blob = b"".join(a.tobytes() for a in arrays)
-    body = b"".join([MAGIC, struct.pack("<I", FORMAT_VERSION), _u64(len(head)), head,
-                     _u64(len(engine)), engine, _u64(len(blob)), blob])
+    body = b"".join(
+        [
+            MAGIC,
+            struct.pack("<I", FORMAT_VERSION),
+            _u64(len(head)),
+            head,
+            _u64(len(engine)),
+            engine,
+            _u64(len(blob)),
+            blob,
+        ]
+    )
     return body + hashlib.sha256(body).digest()
 
 
@@ -147,7 +157,7 @@ def decode(data: bytes, source: str = "run checkpoint") -> tuple[RunState, _core
         pos += 8
         if pos + n > len(body):
             raise bad("truncated")
-        parts.append(body[pos:pos + n])
+        parts.append(body[pos : pos + n])
         pos += n
     if pos != len(body):
         raise bad("trailing bytes")
@@ -159,15 +169,22 @@ def decode(data: bytes, source: str = "run checkpoint") -> tuple[RunState, _core
         flat = np.frombuffer(blob, dtype="<f8")
         for s in head["snapshots"]:
             n = int(s["len"])
-            z, vx = flat[off:off + n].copy(), flat[off + n:off + 2 * n].copy()
+            z, vx = flat[off : off + n].copy(), flat[off + n : off + 2 * n].copy()
             off += 2 * n
             snaps.append((int(s["step"]), z, vx))
         if off != flat.size:
             raise ValueError("array section does not match the header")
-        state = RunState(config=dict(head["config"]), control=dict(head["control"]),
-                         step0=int(head["step0"]), steps=int(head["steps"]),
-                         interval=int(head["interval"]), wall_s=float(head["wall_s"]),
-                         cpu_s=float(head["cpu_s"]), resumed=int(head["resumed"]), snapshots=snaps)
+        state = RunState(
+            config=dict(head["config"]),
+            control=dict(head["control"]),
+            step0=int(head["step0"]),
+            steps=int(head["steps"]),
+            interval=int(head["interval"]),
+            wall_s=float(head["wall_s"]),
+            cpu_s=float(head["cpu_s"]),
+            resumed=int(head["resumed"]),
+            snapshots=snaps,
+        )
     except (ValueError, KeyError, TypeError) as err:
         raise bad(f"malformed header: {err}") from None
     sim = _core.Simulation.from_checkpoint_bytes(engine)

@@ -32,9 +32,11 @@ def frame_text(sim: Simulation) -> str:
     lattice = f"{lx!r} 0.0 0.0 0.0 {ly!r} 0.0 {off!r} 0.0 {lz!r}"
     x, v, w = sim.positions, sim.velocities, sim.spins
     r = 0.5 * sim.diameters
-    head = (f'Lattice="{lattice}" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:spin:R:3 '
-            f'pbc="T T T" time={sim.time!r} strain={sim.strain!r} step={sim.step} '
-            f'shear_rate={sim.shear_rate!r} le_offset={off!r}')
+    head = (
+        f'Lattice="{lattice}" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:spin:R:3 '
+        f'pbc="T T T" time={sim.time!r} strain={sim.strain!r} step={sim.step} '
+        f"shear_rate={sim.shear_rate!r} le_offset={off!r}"
+    )
     cols = np.column_stack([x, r, v, w])
     body = "\n".join("X " + " ".join(repr(float(c)) for c in row) for row in cols)
     return f"{sim.n}\n{head}\n{body}\n"

@@ -28,8 +28,7 @@ from .points import Point, Snapshots, as_point, grid
 from .sinks import CSV_COLUMNS, open_sink, unique
 from .worker import DEFAULT_CHECKPOINT_EVERY_S
 
-__all__ = ["Point", "Snapshots", "grid", "run_sweep", "CSV_COLUMNS", "work_folder",
-           "DEFAULT_CHECKPOINT_EVERY_S"]
+__all__ = ["Point", "Snapshots", "grid", "run_sweep", "CSV_COLUMNS", "work_folder", "DEFAULT_CHECKPOINT_EVERY_S"]
 
 
 def work_folder(out: str | os.PathLike[str]) -> Path:
@@ -38,12 +37,19 @@ def work_folder(out: str | os.PathLike[str]) -> Path:
     return out.with_name(out.name + ".work")
 
 
-def run_sweep(points: Iterable[Point | Mapping[str, Any]], out: str | os.PathLike[str], *, workers: int = 1,
-              scheduler: str | None = None, retry_failed: bool = False,
-              checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
-              on_row: Callable[[dict[str, Any]], None] | None = None,
-              on_start: Callable[[list[Point]], None] | None = None,
-              control: RunControl | None = None, **control_kw: Any) -> list[dict[str, Any]]:
+def run_sweep(
+    points: Iterable[Point | Mapping[str, Any]],
+    out: str | os.PathLike[str],
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    retry_failed: bool = False,
+    checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+    on_start: Callable[[list[Point]], None] | None = None,
+    control: RunControl | None = None,
+    **control_kw: Any,
+) -> list[dict[str, Any]]:
     """Run every point of ``points`` not yet done in ``out``; returns the rows recorded by this call.
 
     ``out`` ending in ``.sqlite`` or ``.db`` is a catalog, ``.csv`` a CSV file;
@@ -90,13 +96,27 @@ def run_sweep(points: Iterable[Point | Mapping[str, Any]], out: str | os.PathLik
             if scheduler is not None:
                 from .cluster import run_dask
 
-                run_dask(todo, workdir, scheduler, checkpoint_every_s, started=sink.started,
-                         requeued=sink.requeued, finished=finished)
+                run_dask(
+                    todo,
+                    workdir,
+                    scheduler,
+                    checkpoint_every_s,
+                    started=sink.started,
+                    requeued=sink.requeued,
+                    finished=finished,
+                )
             else:
                 from .local import run_local
 
-                run_local(todo, workdir, workers, checkpoint_every_s, started=sink.started,
-                          requeued=sink.requeued, finished=finished)
+                run_local(
+                    todo,
+                    workdir,
+                    workers,
+                    checkpoint_every_s,
+                    started=sink.started,
+                    requeued=sink.requeued,
+                    finished=finished,
+                )
             try:
                 workdir.rmdir()  # empty once every point is recorded
             except OSError:

@@ -29,13 +29,20 @@ def _task(folder: str) -> dict[str, Any]:
     return run_point(folder)
 
 
-def run_dask(todo: Sequence[Point], workdir: Path, scheduler: str, checkpoint_every_s: float, *,
-             started: Callable[[Point], None], requeued: Callable[[Point], None],
-             finished: Callable[[Point, dict[str, Any]], None]) -> None:
+def run_dask(
+    todo: Sequence[Point],
+    workdir: Path,
+    scheduler: str,
+    checkpoint_every_s: float,
+    *,
+    started: Callable[[Point], None],
+    requeued: Callable[[Point], None],
+    finished: Callable[[Point, dict[str, Any]], None],
+) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError as err:
-        raise ImportError("--scheduler needs Dask's distributed package: pip install \"jamrheo[dask]\"") from err
+        raise ImportError('--scheduler needs Dask\'s distributed package: pip install "jamrheo[dask]"') from err
     client = Client(scheduler, timeout="30s")
     try:
         futures = {}

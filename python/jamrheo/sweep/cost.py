@@ -40,8 +40,11 @@ class CostModel:
                 fracs.append(min(1.0, float(s) / float(cap)))
         if not speeds:
             return cls()
-        return cls(speed=_median(speeds), strain_fraction=_median(fracs) if fracs else PRIOR_STRAIN_FRACTION,
-                   measured=len(speeds))
+        return cls(
+            speed=_median(speeds),
+            strain_fraction=_median(fracs) if fracs else PRIOR_STRAIN_FRACTION,
+            measured=len(speeds),
+        )
 
     def strain(self, point: Point) -> float:
         c = point.control

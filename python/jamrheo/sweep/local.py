@@ -49,9 +49,16 @@ def prepare_folder(workdir: Path, point: Point, checkpoint_every_s: float) -> Pa
     return folder
 
 
-def run_local(todo: Sequence[Point], workdir: Path, workers: int, checkpoint_every_s: float, *,
-              started: Callable[[Point], None], requeued: Callable[[Point], None],
-              finished: Callable[[Point, dict[str, Any]], None]) -> None:
+def run_local(
+    todo: Sequence[Point],
+    workdir: Path,
+    workers: int,
+    checkpoint_every_s: float,
+    *,
+    started: Callable[[Point], None],
+    requeued: Callable[[Point], None],
+    finished: Callable[[Point, dict[str, Any]], None],
+) -> None:
     """Run ``todo`` on ``workers`` child processes, reporting each point's fate."""
     queue = deque(todo)
     attempts: dict[str, int] = {}
@@ -70,8 +77,13 @@ def run_local(todo: Sequence[Point], workdir: Path, workers: int, checkpoint_eve
         started(point)
         log = open(folder / "worker.log", "ab")
         try:
-            proc = subprocess.Popen([sys.executable, "-m", "jamrheo.sweep.worker", str(folder), str(os.getpid())],
-                                    stdin=subprocess.DEVNULL, stdout=log, stderr=log, env=env)
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "jamrheo.sweep.worker", str(folder), str(os.getpid())],
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=log,
+                env=env,
+            )
         finally:
             log.close()
         running[point.key] = (proc, point, folder)
@@ -95,8 +107,9 @@ def run_local(todo: Sequence[Point], workdir: Path, workers: int, checkpoint_eve
                 else:
                     how = f"signal {-rc}" if rc < 0 else f"exit code {rc}"
                     tail = _tail(folder / "worker.log")
-                    finished(point, {"key": key, "ok": False,
-                                     "error": f"worker died ({how}) {attempts[key]} times" + tail})
+                    finished(
+                        point, {"key": key, "ok": False, "error": f"worker died ({how}) {attempts[key]} times" + tail}
+                    )
                     shutil.rmtree(folder, ignore_errors=True)
             time.sleep(_POLL_S)
     except BaseException:

@@ -70,11 +70,12 @@ def load_plan(path: str | os.PathLike[str]) -> list[Point]:
 
 def _tables(text: str) -> list[tuple[str, int, int]]:
     """(header name, first line, last line) of each table, in order (1-based lines)."""
-    heads = [(m.group(1).strip(), text.count("\n", 0, m.start()) + 1)
-             for m in re.finditer(r"^\s*\[\[?\s*([A-Za-z_.]+)\s*\]\]?", text, re.M)]
+    heads = [
+        (m.group(1).strip(), text.count("\n", 0, m.start()) + 1)
+        for m in re.finditer(r"^\s*\[\[?\s*([A-Za-z_.]+)\s*\]\]?", text, re.M)
+    ]
     nlines = text.count("\n") + 1
-    return [(name, line, heads[i + 1][1] - 1 if i + 1 < len(heads) else nlines)
-            for i, (name, line) in enumerate(heads)]
+    return [(name, line, heads[i + 1][1] - 1 if i + 1 < len(heads) else nlines) for i, (name, line) in enumerate(heads)]
 
 
 def parse_plan(text: str, *, source: str = "<plan>") -> list[Point]:
@@ -107,8 +108,12 @@ def parse_plan(text: str, *, source: str = "<plan>") -> list[Point]:
 
     for key in doc:
         if key not in _TOP:
-            raise PlanError(source, key, line_of(key, 0, None) or top_line(key),
-                            f"unknown section (expected {', '.join(sorted(_TOP))})")
+            raise PlanError(
+                source,
+                key,
+                line_of(key, 0, None) or top_line(key),
+                f"unknown section (expected {', '.join(sorted(_TOP))})",
+            )
     base_cfg = _section(doc, "config", source, line_of)
     base_run = _section(doc, "run", source, line_of)
     for k in base_cfg:
@@ -116,8 +121,9 @@ def parse_plan(text: str, *, source: str = "<plan>") -> list[Point]:
             raise PlanError(source, k, line_of("config", 0, k), "not a ShearConfig field")
     for k in base_run:
         if k not in CONTROL_FIELDS:
-            raise PlanError(source, k, line_of("run", 0, k),
-                            f"not a run-control setting ({', '.join(sorted(CONTROL_FIELDS))})")
+            raise PlanError(
+                source, k, line_of("run", 0, k), f"not a run-control setting ({', '.join(sorted(CONTROL_FIELDS))})"
+            )
     points: list[Point] = []
     for kind in ("grid", "point"):
         entries = doc.get(kind, [])
@@ -126,14 +132,19 @@ def parse_plan(text: str, *, source: str = "<plan>") -> list[Point]:
         for i, entry in enumerate(entries):
             for k in entry:
                 if k not in CONFIG_FIELDS | CONTROL_FIELDS | _SNAP:
-                    raise PlanError(source, k, line_of(kind, i, k),
-                                    "not a ShearConfig field, a run-control setting or snapshots/snapshot_every")
+                    raise PlanError(
+                        source,
+                        k,
+                        line_of(kind, i, k),
+                        "not a ShearConfig field, a run-control setting or snapshots/snapshot_every",
+                    )
             axes = {k: (v if isinstance(v, list) else [v]) for k, v in entry.items()}
             if kind == "point":
                 for k, v in entry.items():
                     if isinstance(v, list):
-                        raise PlanError(source, k, line_of(kind, i, k), "a [[point]] takes single values "
-                                                                       "(use [[grid]] for axes)")
+                        raise PlanError(
+                            source, k, line_of(kind, i, k), "a [[point]] takes single values (use [[grid]] for axes)"
+                        )
             for k, v in axes.items():
                 if not v:
                     raise PlanError(source, k, line_of(kind, i, k), "an empty axis")
@@ -143,7 +154,7 @@ def parse_plan(text: str, *, source: str = "<plan>") -> list[Point]:
             if "rate" in axes:  # cheapest first: high rates before low ones
                 axes["rate"] = sorted(axes["rate"], key=lambda r: -abs(r) if isinstance(r, (int, float)) else 0)
             for combo in itertools.product(*(axes[k] for k in names)):
-                kw = {**base_cfg, **base_run, **dict(zip(names, combo))}
+                kw = {**base_cfg, **base_run, **dict(zip(names, combo, strict=True))}
                 snap = {k: kw.pop(k) for k in _SNAP if k in kw}
                 try:
                     pt = as_point(kw)
@@ -153,9 +164,17 @@ def parse_plan(text: str, *, source: str = "<plan>") -> list[Point]:
                         pt = Point(pt.config, pt.control, Snapshots(str(snap["snapshots"]), snap["snapshot_every"]))
                 except (ValueError, TypeError) as err:
                     key = getattr(err, "parameter", None)
-                    where = line_of(kind, i, key) if key in entry else (
-                        line_of("config", 0, key) if key in base_cfg else
-                        line_of("run", 0, key) if key in base_run else line_of(kind, i, None))
+                    where = (
+                        line_of(kind, i, key)
+                        if key in entry
+                        else (
+                            line_of("config", 0, key)
+                            if key in base_cfg
+                            else line_of("run", 0, key)
+                            if key in base_run
+                            else line_of(kind, i, None)
+                        )
+                    )
                     raise PlanError(source, key, where, getattr(err, "reason", str(err))) from None
                 points.append(pt)
     if not points:

@@ -63,8 +63,10 @@ class Point:
 
     def label(self) -> str:
         c = self.config
-        return f"phi={c.phi:g} rate={c.rate:g} mu={c.mu:g} e={c.e if c.e is not None else 'gamma_n'} " \
-               f"{c.contact} n={c.n} seed={c.seed}"
+        return (
+            f"phi={c.phi:g} rate={c.rate:g} mu={c.mu:g} e={c.e if c.e is not None else 'gamma_n'} "
+            f"{c.contact} n={c.n} seed={c.seed}"
+        )
 
     def spec(self) -> dict[str, Any]:
         """JSON-ready description (what a worker needs to run the point)."""
@@ -76,8 +78,11 @@ class Point:
     @classmethod
     def from_spec(cls, spec: Mapping[str, Any]) -> Point:
         snaps = spec.get("snapshots")
-        return cls(ShearConfig.from_dict(spec["config"]), RunControl.from_dict(spec["control"]),
-                   Snapshots(**snaps) if snaps else None)
+        return cls(
+            ShearConfig.from_dict(spec["config"]),
+            RunControl.from_dict(spec["control"]),
+            Snapshots(**snaps) if snaps else None,
+        )
 
 
 def as_point(p: Point | Mapping[str, Any], control: RunControl | None = None) -> Point:
@@ -102,10 +107,18 @@ def _seq(name: str, v: Any) -> list[Any]:
     return out
 
 
-def grid(phi: Iterable[float] | float, rate: Iterable[float] | float, *, mu: Iterable[float] | float = (0.5,),
-         e: Iterable[float] | float = (0.7,), contact: Iterable[str] | str = ("hooke",),
-         n: Iterable[int] | int = (2000,), seed: Iterable[int] | int = (1,),
-         control: RunControl | None = None, **common: Any) -> list[Point]:
+def grid(
+    phi: Iterable[float] | float,
+    rate: Iterable[float] | float,
+    *,
+    mu: Iterable[float] | float = (0.5,),
+    e: Iterable[float] | float = (0.7,),
+    contact: Iterable[str] | str = ("hooke",),
+    n: Iterable[int] | int = (2000,),
+    seed: Iterable[int] | int = (1,),
+    control: RunControl | None = None,
+    **common: Any,
+) -> list[Point]:
     """Cartesian product of the axes as a list of points (validated).
 
     ``common`` holds any other :class:`ShearConfig` field (``polydispersity``,
@@ -114,11 +127,21 @@ def grid(phi: Iterable[float] | float, rate: Iterable[float] | float, *, mu: Ite
     Points come cheapest first within each (contact, mu, e): high rates
     before low ones, since a unit of strain costs 1/rate steps.
     """
-    axes = {name: _seq(name, v) for name, v in (("contact", contact), ("mu", mu), ("e", e), ("n", n),
-                                                 ("seed", seed), ("rate", rate), ("phi", phi))}
+    axes = {
+        name: _seq(name, v)
+        for name, v in (
+            ("contact", contact),
+            ("mu", mu),
+            ("e", e),
+            ("n", n),
+            ("seed", seed),
+            ("rate", rate),
+            ("phi", phi),
+        )
+    }
     axes["rate"] = sorted(axes["rate"], key=lambda r: -abs(r))
     pts = []
     for combo in itertools.product(*axes.values()):
-        kw = dict(zip(axes, combo))
+        kw = dict(zip(axes, combo, strict=True))
         pts.append(as_point({**common, **kw}, control))
     return pts

@@ -41,8 +41,15 @@ class Sink(Protocol):
 
 def _identity(point: Point) -> dict[str, Any]:
     c = point.config
-    return {"phi": c.phi, "rate": c.rate, "mu": c.mu, "e": math.nan if c.e is None else c.e,
-            "contact": c.contact, "n": c.n, "seed": c.seed}
+    return {
+        "phi": c.phi,
+        "rate": c.rate,
+        "mu": c.mu,
+        "e": math.nan if c.e is None else c.e,
+        "contact": c.contact,
+        "n": c.n,
+        "seed": c.seed,
+    }
 
 
 def flat_row(point: Point, record: dict[str, Any]) -> dict[str, Any]:
@@ -54,8 +61,13 @@ def flat_row(point: Point, record: dict[str, Any]) -> dict[str, Any]:
         row.update(status="done", cpu_s=res.get("cpu_s"), error="")
     else:
         row.update({c: math.nan for c in RESULT_COLUMNS})
-        row.update(converged=0, warnings="", status="failed", cpu_s=record.get("cpu_s"),
-                   error=record.get("error", "unknown error"))
+        row.update(
+            converged=0,
+            warnings="",
+            status="failed",
+            cpu_s=record.get("cpu_s"),
+            error=record.get("error", "unknown error"),
+        )
     return row
 
 
@@ -102,8 +114,12 @@ class CsvSink:
             with path.open(newline="", encoding="utf-8") as fh:
                 reader = csv.DictReader(fh)
                 if reader.fieldnames is None or "key" not in reader.fieldnames:
-                    raise invalid_parameter("out", str(path), "this CSV has no point keys (written by an older "
-                                                              "jamrheo or another program); write to a new file")
+                    raise invalid_parameter(
+                        "out",
+                        str(path),
+                        "this CSV has no point keys (written by an older "
+                        "jamrheo or another program); write to a new file",
+                    )
                 for row in reader:
                     # a later row of the same key (a retried failure) supersedes an earlier one
                     if self._status.get(row["key"]) != "done":

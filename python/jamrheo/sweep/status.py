@@ -35,12 +35,30 @@ def status(path: str | os.PathLike[str], *, slowest: int = 5) -> dict[str, Any]:
         "total": len(rows),
         "core_hours_spent": spent / 3600.0,
         "core_hours_to_go": to_go / 3600.0,
-        "cost_model": {"particle_steps_per_core_s": model.speed, "strain_fraction_of_cap": model.strain_fraction,
-                       "from_points": model.measured},
-        "slowest": [{"key": r["key"], "phi": r["phi"], "rate": r["rate"], "mu": r["mu"], "e": r["e"],
-                     "contact": r["contact"], "n": r["n"], "seed": r["seed"], "status": r["status"],
-                     "core_s": r["cpu_s"], "strain": None if r["strain"] is None or math.isnan(r["strain"])
-                     else r["strain"]} for r in slow],
-        "failed": [{"key": r["key"], "phi": r["phi"], "rate": r["rate"], "mu": r["mu"], "error": r["error"]}
-                   for r in rows if r["status"] == "failed"],
+        "cost_model": {
+            "particle_steps_per_core_s": model.speed,
+            "strain_fraction_of_cap": model.strain_fraction,
+            "from_points": model.measured,
+        },
+        "slowest": [
+            {
+                "key": r["key"],
+                "phi": r["phi"],
+                "rate": r["rate"],
+                "mu": r["mu"],
+                "e": r["e"],
+                "contact": r["contact"],
+                "n": r["n"],
+                "seed": r["seed"],
+                "status": r["status"],
+                "core_s": r["cpu_s"],
+                "strain": None if r["strain"] is None or math.isnan(r["strain"]) else r["strain"],
+            }
+            for r in slow
+        ],
+        "failed": [
+            {"key": r["key"], "phi": r["phi"], "rate": r["rate"], "mu": r["mu"], "error": r["error"]}
+            for r in rows
+            if r["status"] == "failed"
+        ],
     }

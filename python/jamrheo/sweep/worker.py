@@ -60,8 +60,9 @@ def run_point(folder: str | os.PathLike[str], *, checkpoint_every_s: float | Non
     if done is not None:
         return done
     spec = json.loads((folder / POINT).read_text(encoding="utf-8"))
-    every = spec.get("checkpoint_every_s", DEFAULT_CHECKPOINT_EVERY_S) if checkpoint_every_s is None \
-        else checkpoint_every_s
+    every = (
+        spec.get("checkpoint_every_s", DEFAULT_CHECKPOINT_EVERY_S) if checkpoint_every_s is None else checkpoint_every_s
+    )
     t0, c0 = time.perf_counter(), time.process_time()
     ckpt = folder / CHECKPOINT
     record: dict[str, Any]
@@ -89,9 +90,14 @@ def run_point(folder: str | os.PathLike[str], *, checkpoint_every_s: float | Non
     except (KeyboardInterrupt, SystemExit):
         raise
     except Exception as err:
-        record = {"key": spec.get("key"), "ok": False, "error": f"{type(err).__name__}: {err}",
-                  "traceback": traceback.format_exc(limit=5),
-                  "cpu_s": time.process_time() - c0, "wall_s": time.perf_counter() - t0}
+        record = {
+            "key": spec.get("key"),
+            "ok": False,
+            "error": f"{type(err).__name__}: {err}",
+            "traceback": traceback.format_exc(limit=5),
+            "cpu_s": time.process_time() - c0,
+            "wall_s": time.perf_counter() - t0,
+        }
     atomic_write(folder / RESULT, json.dumps(json_safe(record), allow_nan=False).encode())
     ckpt.unlink(missing_ok=True)
     return record

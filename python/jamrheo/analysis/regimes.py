@@ -8,16 +8,17 @@ relative errors ``p_err / p`` (independent points), otherwise it is NaN.
 
 Classification thresholds.  With the paper's w = +-1 blends the model's local slope is the
 contribution-weighted mean of the asymptotic slopes 0, m* and 2 (see
-``jamrheo.model.local_slope``); two contributions are equal exactly at the midpoints
+``jamrheo.analysis.model.local_slope``); two contributions are equal exactly at the midpoints
 ``m*/2`` and ``(m* + 2)/2``.  So we class
 
 * ``m <  m*/2``              quasi-static  (0.25 for Hookean m* = 1/2),
 * ``m*/2 <= m < (m*+2)/2``   intermediate,
 * ``m >= (m* + 2)/2``        inertial      (1.25 for Hookean),
 
-which for model data agrees with "which contribution dominates" (``jamrheo.model.regime``).
+which for model data agrees with "which contribution dominates" (``jamrheo.analysis.model.regime``).
 Pass ``m_star=0.75`` for Hertzian data.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,8 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from .model import INERTIAL, INTERMEDIATE, QUASI_STATIC
 from .table import StateTable
 
-__all__ = ["UNDETERMINED", "thresholds", "classify_slope", "SlopeResult", "local_slopes",
-           "log_derivative"]
+__all__ = ["UNDETERMINED", "thresholds", "classify_slope", "SlopeResult", "local_slopes", "log_derivative"]
 
 UNDETERMINED = "undetermined"
 
@@ -87,7 +87,7 @@ class SlopeResult:
 
     def counts(self) -> dict[str, int]:
         names, n = np.unique(self.regime, return_counts=True)
-        return {str(k): int(v) for k, v in zip(names, n)}
+        return {str(k): int(v) for k, v in zip(names, n, strict=True)}
 
 
 def local_slopes(table: StateTable, *, m_star: float = 0.5) -> SlopeResult:
@@ -102,5 +102,5 @@ def local_slopes(table: StateTable, *, m_star: float = 0.5) -> SlopeResult:
         slope[idx] = m
         if has_err and idx.size >= 2:
             s = table.p_err[idx] / table.p[idx]
-            err[idx] = np.sqrt((C ** 2) @ (s ** 2))
+            err[idx] = np.sqrt((C**2) @ (s**2))
     return SlopeResult(slope=slope, slope_err=err, regime=classify_slope(slope, m_star), m_star=m_star)

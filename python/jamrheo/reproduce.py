@@ -1,0 +1,216 @@
+"""The reproduction of Chialvo, Sun & Sundaresan (2012): its sweep, resumable over days.
+
+``python -m jamrheo.reproduce --full [--workers 2] [--stage A]`` runs the
+paper's state points (stages below, cheapest first) into the catalog
+``bench/results/reproduction/runs.sqlite`` and writes every finished point as
+a record ``bench/results/reproduction/points/<key>.json.gz`` (the result with
+its series).  The records are what the repository keeps: they are small,
+written once, and a fresh checkout rebuilds the catalog from them before it
+runs anything, so the sweep resumes across machines and sessions.
+
+Stages (N = 2000, Hookean, e = 0.7 unless said; phi on a grid with spacing
+0.005 within 0.02 of the paper's phi_c(mu), coarser outside, from 0.45 to
+phi_c + 0.05):
+
+* ``A``: mu = 0.5, 0, 0.1, 0.3, 1.0 at gamma_hat = 1e-1 ... 1e-3;
+* ``B``: the same at 3.2e-4 and 1e-4 (strain caps 10 and 6);
+* ``C``: finite size, N = 1000 and 4000 at mu = 0.5 and 0 near phi_c;
+* ``D``: e = 0.5 and 0.9 at mu = 0, 0.1, 0.5 near phi_c, gamma_hat = 1e-4;
+* ``E``: Hertzian contacts at mu = 0.5;
+* ``F``: gamma_hat = 3.2e-5 near phi_c (strain cap 4), mu = 0.5, 0.1, 0, for Figs. 3-4.
+
+``--quick`` runs a small grid end to end (sweep, fit, phi_c, plots) in a
+temporary folder in a few minutes; the test suite runs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import sys
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from ._json import json_safe
+from .catalog import Catalog
+from .config import RunControl
+from .sweep import Point, grid, run_sweep
+
+__all__ = ["PAPER_PHI_C", "phi_grid", "stages", "import_records", "write_record", "main"]
+
+#: Table I of the paper.
+PAPER_PHI_C = {0.0: 0.636, 0.1: 0.613, 0.3: 0.596, 0.5: 0.587, 1.0: 0.581}
+ROOT = Path("bench/results/reproduction")
+HIGH_RATES = (1e-1, 3.2e-2, 1e-2, 3.2e-3, 1e-3)
+
+
+def phi_grid(
+    phi_c: float, *, fine: float = 0.005, near: float = 0.02, low: float = 0.45, above: float = 0.05
+) -> list[float]:
+    """Volume fractions resolving phi_c: ``fine`` spacing within ``near`` of it, coarser outside."""
+    out = {round(phi_c + k * fine, 4) for k in range(-int(near / fine), int(near / fine) + 1)}
+    x = low
+    while x < phi_c - near - 1e-9:
+        out.add(round(x, 4))
+        x += 0.05 if x < phi_c - 0.1 else 0.03
+    out.update({round(phi_c + near + 0.015, 4), round(phi_c + above, 4)})
+    return sorted(out)
+
+
+def _near(phi_c: float, half: float = 0.015, step: float = 0.005) -> list[float]:
+    return [round(phi_c + k * step, 4) for k in range(-int(half / step), int(half / step) + 1)]
+
+
+def stages() -> dict[str, list[Point]]:
+    """The reproduction's points, stage by stage."""
+    ctl = {"rel_err": 0.02, "min_strain": 2.0}
+    mus = (0.5, 0.0, 0.1, 0.3, 1.0)
+    a: list[Point] = []
+    b: list[Point] = []
+    for mu in mus:
+        phis = phi_grid(PAPER_PHI_C[mu])
+        a += grid(phis, HIGH_RATES, mu=mu, n=2000, control=RunControl(max_strain=20.0, **ctl))
+        b += grid(phis, [3.2e-4], mu=mu, n=2000, control=RunControl(max_strain=10.0, **ctl))
+        b += grid(phis, [1e-4], mu=mu, n=2000, control=RunControl(max_strain=6.0, **ctl))
+    c: list[Point] = []
+    for mu in (0.5, 0.0):
+        near = [round(PAPER_PHI_C[mu] + d, 4) for d in (-0.03, -0.01, 0.0, 0.01, 0.03)]
+        c += grid(near, [1e-3, 1e-4], mu=mu, n=[1000, 4000], control=RunControl(max_strain=10.0, **ctl))
+    d: list[Point] = []
+    for mu in (0.0, 0.1, 0.5):
+        d += grid(
+            _near(PAPER_PHI_C[mu]), [1e-4], mu=mu, e=[0.5, 0.9], n=2000, control=RunControl(max_strain=6.0, **ctl)
+        )
+    e = grid(
+        phi_grid(PAPER_PHI_C[0.5]),
+        [1e-2, 1e-3, 1e-4],
+        mu=0.5,
+        contact="hertz",
+        n=2000,
+        control=RunControl(max_strain=10.0, **ctl),
+    )
+    f: list[Point] = []
+    for mu in (0.5, 0.1, 0.0):
+        f += grid(_near(PAPER_PHI_C[mu]), [3.2e-5], mu=mu, n=2000, control=RunControl(max_strain=4.0, **ctl))
+    return {"A": a, "B": b, "C": c, "D": d, "E": e, "F": f}
+
+
+# ----- records: what the repository keeps --------------------------------------------------
+
+
+def write_record(folder: Path, key: str, cat: Catalog) -> Path:
+    """Write the record of the done point ``key`` (its result and series) into ``folder``."""
+    row = next(r for r in cat.rows() if r["key"] == key)
+    rec = {
+        "key": key,
+        "config": json.loads(row["config"]),
+        "control": json.loads(row["control"]),
+        "result": json.loads(row["summary"]),
+        "series": {k: v.tolist() for k, v in cat.series(key).items()},
+        "provenance": {
+            k: row[k]
+            for k in ("engine_version", "package_version", "host", "started_at", "ended_at", "cpu_s", "attempts")
+        },
+    }
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{key}.json.gz"
+    tmp = path.with_suffix(".tmp")
+    with gzip.open(tmp, "wt", encoding="utf-8") as fh:
+        json.dump(json_safe(rec), fh, allow_nan=False)
+    tmp.replace(path)
+    return path
+
+
+def import_records(folder: Path, cat: Catalog) -> int:
+    """Record in ``cat`` every point of ``folder`` it does not have as done; returns how many."""
+    have = cat.statuses()
+    n = 0
+    for path in sorted(folder.glob("*.json.gz")):
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            rec = json.load(fh)
+        if have.get(rec["key"]) == "done":
+            continue
+        pt = Point.from_spec(rec)
+        if pt.key != rec["key"]:
+            raise ValueError(f"{path}: key does not match its config and control")
+        cat.add([pt])
+        cat.finish(pt.key, {**rec["result"], "series": rec["series"]})
+        n += 1
+    return n
+
+
+def run_full(root: Path, stage_names: Iterable[str], workers: int) -> None:
+    root.mkdir(parents=True, exist_ok=True)
+    db = root / "runs.sqlite"
+    records = root / "points"
+    with Catalog(db, create=True) as cat:
+        n = import_records(records, cat) if records.exists() else 0
+    if n:
+        print(f"imported {n} recorded points into {db}", file=sys.stderr)
+    all_stages = stages()
+    pts = [p for s in stage_names for p in all_stages[s]]
+    reader = Catalog(db)
+
+    def on_row(row: dict[str, Any]) -> None:
+        if row["status"] == "done":
+            write_record(records, row["key"], reader)
+        print(
+            f"[{row['status']}] phi={row['phi']} rate={row['rate']:g} mu={row['mu']} n={row['n']} "
+            f"p={row['p']:.4g} strain={row['strain']:.3g} cpu={row['cpu_s'] or 0:.0f}s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    try:
+        run_sweep(pts, db, workers=workers, on_row=on_row)
+    finally:
+        reader.close()
+
+
+def run_quick(folder: Path) -> dict[str, Any]:
+    """A small reproduction end to end: sweep, fit, phi_c, plots (minutes)."""
+    from .analysis import fitting, phic, plots, table
+
+    pts = grid(
+        [0.52, 0.56, 0.58, 0.60, 0.62],
+        [1e-2, 1e-3],
+        mu=0.5,
+        n=250,
+        control=RunControl(rel_err=0.1, max_strain=3.0, min_strain=1.0),
+    )
+    db = folder / "quick.sqlite"
+    run_sweep(pts, db, workers=2)
+    t = table.load(db)
+    fit = fitting.fit(t)
+    pc = phic.compare(t)
+    figs = plots.plot_all(t, folder / "figures", params=fit.params)
+    return {"points": len(t.phi), "fit": fit, "phic": pc, "figures": figs}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m jamrheo.reproduce", description=__doc__.split("\n")[0])
+    mode = ap.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--full", action="store_true", help="the real sweep (resumable)")
+    mode.add_argument("--quick", action="store_true", help="a small grid end to end, in a temporary folder")
+    ap.add_argument("--stage", default="ABCDEF", help="stages to run, e.g. AB (default: all, in order)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--root", default=str(ROOT), help="where the catalog and the records live")
+    args = ap.parse_args(argv)
+    if args.quick:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = run_quick(Path(tmp))
+            print(f"quick reproduction: {out['points']} points, phi_c {out['phic']}", file=sys.stderr)
+        return 0
+    bad = set(args.stage) - set(stages())
+    if bad:
+        print(f"error: invalid parameter `stage` = {args.stage!r}: unknown stage(s) {sorted(bad)}", file=sys.stderr)
+        return 2
+    run_full(Path(args.root), list(args.stage), args.workers)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
