@@ -8,13 +8,17 @@ deviation of p, Fig. 3b).  A missing optional column is ``None``; inside a prese
 column NaN marks a missing value.
 
 Tables come from CSV files (header line with column names, any order, extra columns
-ignored), from a list of dicts, or from a list of objects with those attributes.
+ignored), from a sweep catalog (``.sqlite``/``.db``, its done points), from a list of
+dicts, or from a list of objects with those attributes.  Failed points of a sweep (a
+``status`` of ``failed``, or empty results in a sweep's CSV) are skipped with a
+:class:`SkippedPointsWarning` that says how many.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -225,23 +229,53 @@ def from_records(records: Iterable[Mapping[str, Any] | Any]) -> StateTable:
     return StateTable(**{k: np.asarray(v) for k, v in cols.items()})
 
 
+class SkippedPointsWarning(UserWarning):
+    """Some rows of a sweep's output were failed points and were left out."""
+
+
 def as_table(data: StateTable | Iterable[Mapping[str, Any] | Any] | str | Path) -> StateTable:
-    """Accept a table, a CSV path, or records."""
+    """Accept a table, a CSV or catalog path, or records."""
     if isinstance(data, StateTable):
         return data
     if isinstance(data, (str, Path)):
-        return load_csv(data)
+        return load(data)
     return from_records(data)
+
+
+def load(path: str | Path) -> StateTable:
+    """A table from a CSV file or, by its suffix ``.sqlite``/``.db``, a sweep catalog."""
+    if Path(path).suffix.lower() in (".sqlite", ".db"):
+        return load_catalog(path)
+    return load_csv(path)
+
+
+def load_catalog(path: str | Path) -> StateTable:
+    """The done points of a sweep catalog as a table."""
+    from ..catalog import Catalog, CatalogError
+
+    try:
+        with Catalog(path) as cat:
+            cols = cat.columns("done")
+            failed = cat.counts()["failed"]
+    except CatalogError as exc:
+        raise TableError(None, str(exc)) from None
+    if failed:
+        warnings.warn(f"{path}: skipped {failed} failed point(s)", SkippedPointsWarning, stacklevel=3)
+    if cols["phi"].size == 0:
+        raise TableError(None, f"{path} has no done points")
+    return StateTable(**{k: cols[k] for k in REQUIRED + OPTIONAL if k in cols})
 
 
 def load_csv(path: str | Path) -> StateTable:
     """Read a comma-separated table with a header line naming the columns."""
     path = Path(path)
     try:
-        with path.open(newline="") as fh:
+        with path.open(newline="", encoding="utf-8") as fh:
             rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
     except OSError as exc:
         raise TableError(None, f"cannot read {path}: {exc.strerror}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise TableError(None, f"{path} is not a text table ({exc})") from None
     if not rows:
         raise TableError(None, f"{path} is empty (expected a header line with {', '.join(REQUIRED)})")
     header = [h.strip() for h in rows[0]]
@@ -251,6 +285,12 @@ def load_csv(path: str | Path) -> StateTable:
     data = rows[1:]
     if not data:
         raise TableError(None, f"{path} has a header but no data rows")
+    if "status" in header or "warnings" in header:  # a sweep's output: leave its failed points out
+        data, skipped = _drop_failed(header, data)
+        if skipped:
+            warnings.warn(f"{path}: skipped {skipped} failed point(s)", SkippedPointsWarning, stacklevel=3)
+        if not data:
+            raise TableError(None, f"{path} holds no done points")
     cols: dict[str, NDArray[np.float64]] = {}
     for name in REQUIRED + OPTIONAL:
         if name not in header:
@@ -270,6 +310,19 @@ def load_csv(path: str | Path) -> StateTable:
                 raise TableError(name, f"non-numeric value {s!r} in data row {i + 1} of {path}") from None
         cols[name] = vals
     return StateTable(**cols)
+
+
+def _drop_failed(header: list[str], data: list[list[str]]) -> tuple[list[list[str]], int]:
+    st = header.index("status") if "status" in header else None
+    req = [header.index(n) for n in REQUIRED]
+
+    def failed(r: list[str]) -> bool:
+        if st is not None and st < len(r) and r[st].strip() == "failed":
+            return True
+        return any(j >= len(r) or r[j].strip().lower() in ("", "nan") for j in req)
+
+    kept = [r for r in data if not failed(r)]
+    return kept, len(data) - len(kept)
 
 
 def save_csv(table: StateTable, path: str | Path) -> Path:

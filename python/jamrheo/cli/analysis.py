@@ -10,12 +10,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..analysis import model
-from ..analysis.table import StateTable, TableError, load_csv
+from ..analysis.table import SkippedPointsWarning, StateTable, TableError, load
 from .common import EXIT_OK, EXIT_USAGE, print_json
 
 __all__ = ["register"]
@@ -57,7 +58,12 @@ def _table(path: str) -> StateTable:
     p = Path(path)
     if not p.is_file():
         raise _CliError("data", f"no such file: {path}")
-    return load_csv(p)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SkippedPointsWarning)
+        t = load(p)
+    for w in caught:
+        print(f"note: {w.message}", file=sys.stderr)
+    return t
 
 
 # -- model ------------------------------------------------------------------------------

@@ -50,11 +50,23 @@ def register(sub: Any) -> None:
         "--rel-err",
         dest="rel_err",
         type=float,
-        default=0.02,
+        default=None,
         help="target relative standard error of p and tau (default 0.02)",
     )
     r.add_argument("--max-wall", dest="max_wall_s", type=float, help="wall-time cap in seconds")
-    r.add_argument("--checkpoint", help="save the final (or interrupted) state to this file")
+    r.add_argument(
+        "--checkpoint",
+        help="save a run checkpoint here at the end, when interrupted and (with --checkpoint-every) while running",
+    )
+    r.add_argument(
+        "--checkpoint-every",
+        dest="checkpoint_every_s",
+        type=float,
+        help="wall seconds between checkpoints while running",
+    )
+    r.add_argument("--resume", help="continue the run saved in this run checkpoint (same result, bit for bit)")
+    r.add_argument("--snapshots", help="folder for extended-XYZ frames of the particles")
+    r.add_argument("--snapshot-every", dest="snapshot_every", type=float, help="strain between two frames")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--series", action="store_true", help="with --json: include the time series")
@@ -157,12 +169,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     show = args.progress if args.progress is not None else sys.stderr.isatty()
     line = _ProgressLine(sys.stderr) if show else None
     try:
-        cfg = ShearConfig(**overrides)
+        # With --resume the state point is the checkpoint's; flags given must agree with it.
+        cfg = None if args.resume else ShearConfig(**overrides)
+        extra = overrides if args.resume else {}
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", JamrheoWarning)
             try:
                 res = shear(
                     cfg,
+                    **extra,
+                    resume=args.resume,
+                    checkpoint_every_s=args.checkpoint_every_s,
+                    snapshots=args.snapshots,
+                    snapshot_every=args.snapshot_every,
                     rel_err=args.rel_err,
                     max_strain=args.strain,
                     min_strain=args.min_strain,
