@@ -100,7 +100,7 @@ macro_rules! run_block {
 impl Simulation {
     /// The force pass (see `forces_blocks`) in the build for this run's
     /// contact law, friction and monodispersity.
-    pub(crate) fn dispatch<const OBS: bool>(
+    pub(crate) fn force_pass<const OBS: bool>(
         &mut self,
         team: Option<&Team>,
         sums: &mut PairSums,
@@ -237,8 +237,9 @@ pub(crate) struct Share {
 }
 
 /// Phase 1 of the force pass for one particle block (see `BlockIn`,
-/// `BlockOut`): forces of the touching pairs in ascending pair order. A pair inside the block is
-/// scattered to both particles; a cross pair leaves its partner's share.
+/// `BlockOut`): forces of the touching pairs in ascending pair order. A pair
+/// inside the block is scattered to both particles; a cross pair leaves its
+/// partner's share.
 /// Particle j thus ends with f_j = (in-block incoming forces, then its own
 /// row's sum, in ascending pair order) + (cross-block incoming, ascending,
 /// added in phase 2): an association fixed by the blocks, which depend on

@@ -55,11 +55,10 @@ pub struct PairSums {
 impl PairSums {
     #[inline(always)]
     pub fn add_virial(&mut self, d: Vector, f: Vector) {
-        let da = d.to_array();
         let fa = f.to_array();
-        for a in 0..3 {
-            for b in 0..3 {
-                self.virial[a][b] += da[a] * fa[b];
+        for (row, da) in self.virial.iter_mut().zip(d.to_array()) {
+            for (v, fb) in row.iter_mut().zip(fa) {
+                *v += da * fb;
             }
         }
     }

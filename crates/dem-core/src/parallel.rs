@@ -1,22 +1,23 @@
-//! The team that runs a step's parallel phases.
+//! The team that runs a step's parallel phases, and the helpers that cut the
+//! particle arrays into the pieces a phase hands out.
 //!
 //! A step has two short parallel phases (the pair forces of each particle
-//! block, then each block's cross-block shares, kicks and drift), tens of us
-//! each at N = 2000. Rayon parks an idle worker after a few dozen
-//! yields, and waking it on this 2-vCPU VM takes tens of us (example
-//! `wakeup_latency`), so the second thread often joined a phase late. A
-//! `Team` instead holds the rayon pool's workers for the length of one
-//! `Simulation::run` call; they poll an epoch counter between phases, so a
-//! phase starts in well under a microsecond.
+//! block, then each block's cross-block shares, kicks and drift). Rayon parks
+//! an idle worker after a few dozen yields, and waking a parked thread can
+//! take as long as a whole phase (`bench/wakeup_latency` measures it on a
+//! given machine), so with fork-join the second thread would often join a
+//! phase late. A `Team` instead holds the rayon pool's workers for the length
+//! of one `Simulation::run` call; they poll an epoch counter between phases,
+//! so a phase starts as soon as the leader opens it.
 //!
-//! Within a phase, members claim items (particle blocks or chunks) from the two ends of a shared range
-//! (see `Team::map`), so the leader
-//! (the caller's thread) never waits for a member that the OS has not
-//! scheduled: it takes the remaining chunks itself, and waits only for chunks
-//! a member has already started. A static split would stall every phase for a
-//! whole scheduler slice whenever another process holds a core
-//! (`bench/threads_under_load.sh`). Chunks are independent and results come back
-//! in chunk order, so who runs which never changes a result.
+//! Within a phase, members claim items (particle blocks or chunks) from the
+//! two ends of a shared range (see `Team::map`), so the leader (the caller's
+//! thread) never waits for a member that the OS has not scheduled: it takes
+//! the remaining items itself, and waits only for items a member has already
+//! started. A static split would stall every phase for a whole scheduler
+//! slice whenever another process holds a core (`bench/threads_under_load.sh`
+//! shows the effect). Items are independent and results come back in item
+//! order, so who runs which never changes a result.
 
 // Lifetime-erased job pointer behind an open/active handshake; see the SAFETY notes.
 #![allow(unsafe_code)]
@@ -60,7 +61,8 @@ unsafe impl Sync for Team {}
 struct Backoff(u32);
 
 impl Backoff {
-    /// About 10 us of spinning before yielding.
+    /// Spins before yielding: enough to catch a phase that opens or closes
+    /// at once, few enough that a descheduled partner soon gets its core.
     const SPINS: u32 = 256;
 
     #[inline]
@@ -317,9 +319,9 @@ pub fn split_by_or_empty<'a, T>(on: bool, s: &'a mut [T], bounds: &[usize]) -> V
 /// from the front to the leader and from the back to the others, so with two
 /// threads the leader gets the first and the last block. The first block owns
 /// the pairs that wrap round the z faces (the most pairs) and the last block
-/// the fewest, so the two threads get about equal work (at N = 2000:
-/// 3983 and 3949 pairs, against 4306 and 3626 in plain order). Only who runs
-/// what changes, never a result.
+/// the fewest, so pairing them evens out the two threads' work
+/// (`shear_bench` prints the pairs per block). Only who runs what changes,
+/// never a result.
 pub fn ends_first<T>(items: Vec<T>) -> Vec<T> {
     let n = items.len();
     let mut slots: Vec<Option<T>> = items.into_iter().map(Some).collect();

@@ -4,11 +4,12 @@
 //! neighbour list (with the tangential contact histories), the step counters
 //! and the samples, plus the thread pool, the stage timers and the force
 //! pass's cross-block shares. Its constructors build a state and check it;
-//! `run` advances it. One step is, in order: the opening half kick and drift
-//! (`integrate`), a neighbour rebuild when the list may have gone stale
-//! (`neighbor`), the force pass with the closing half kick (`forces`), and on
-//! sampling steps the observables (`observe`). `diagnostics` looks at a state
-//! from outside the step.
+//! `run` advances it. One step (`one_step`) is, in order: the opening half
+//! kick and drift (`integrate`), a neighbour rebuild when the list may have
+//! gone stale (`neighbor`), the force pass with the closing half kick
+//! (`forces`), and on sampling steps the observables (`observe`). Within one
+//! `run` call a step's force pass usually does the next step's opening too.
+//! `diagnostics` looks at a state from outside the step.
 
 use crate::config::SimConfig;
 use crate::contact::{Material, Mono};
@@ -27,8 +28,8 @@ use std::time::{Duration, Instant};
 /// The stages of one step, as [`StageTimes`] counts them. The kicks and the
 /// drift mostly run inside the force pass (its second phase sweeps each
 /// block's particles once for the cross-block forces, the closing half kick
-/// and the next step's opening), so they are counted under `Forces`; timing
-/// them apart would cost a clock read per block and phase.
+/// and the next step's opening), so their time is counted under `Forces`,
+/// not clocked apart inside that sweep.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
     /// The rebuild check and, when due, the neighbour-list rebuild.
@@ -283,7 +284,7 @@ impl Simulation {
                 sim.rebuild_now();
                 let mut sums = PairSums::default();
                 // Forces only: the state stays at the start of step 0.
-                let (max_ov, _) = sim.dispatch::<false>(None, &mut sums, None, false);
+                let (max_ov, _) = sim.force_pass::<false>(None, &mut sums, None, false);
                 // A fresh state has no tangential history yet.
                 sim.nlist.history.iter_mut().for_each(|u| *u = Vector::ZERO);
                 sim.check_overlap(max_ov)?;
@@ -509,9 +510,9 @@ impl Simulation {
         // Sampling steps run serially (the pair sums accumulate in pair
         // order) and end at the step's end.
         let (max_ov, next) = if observe {
-            self.dispatch::<true>(None, &mut sums, None, true)
+            self.force_pass::<true>(None, &mut sums, None, true)
         } else {
-            self.dispatch::<false>(team, &mut sums, next_bx.as_ref(), true)
+            self.force_pass::<false>(team, &mut sums, next_bx.as_ref(), true)
         };
         self.check_overlap(max_ov)?;
         if next.is_some() {

@@ -12,9 +12,9 @@ use pyo3::types::{PyBytes, PyDict, PyType};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-/// Particle-steps per chunk between two `check_signals` calls: about 50 ms of
-/// work at ~1e7 particle-steps/s, so Ctrl-C answers promptly while the
-/// detach/attach round trip stays negligible.
+/// Particle-steps per chunk between two `check_signals` calls: tens of
+/// milliseconds of work, so Ctrl-C answers promptly while the detach/attach
+/// round trip per chunk stays negligible.
 const CHUNK_PARTICLE_STEPS: u64 = 500_000;
 
 /// Run engine code without the GIL, turning a panic into [`Error::Panic`].
