@@ -184,9 +184,13 @@ def run_quick(folder: Path) -> dict[str, Any]:
     db = folder / "quick.sqlite"
     run_sweep(pts, db, workers=2)
     t = table.load(db)
-    fit = fitting.fit(t)
+    try:
+        fit: Any = fitting.fit(t)
+        params = fit.model_params()
+    except fitting.FitError as err:  # a small grid may not pin every constant: say so, go on
+        fit, params = err, None
     pc = phic.compare(t)
-    figs = plots.plot_all(t, folder / "figures", params=fit.params)
+    figs = plots.plot_all(t, folder / "figures", params=params)
     return {"points": len(t.phi), "fit": fit, "phic": pc, "figures": figs}
 
 
@@ -202,7 +206,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         with tempfile.TemporaryDirectory() as tmp:
             out = run_quick(Path(tmp))
-            print(f"quick reproduction: {out['points']} points, phi_c {out['phic']}", file=sys.stderr)
+            print(
+                f"quick reproduction: {out['points']} points, {len(out['figures'])} figures\n"
+                f"fit: {out['fit']}\nphi_c: {out['phic']}",
+                file=sys.stderr,
+            )
         return 0
     bad = set(args.stage) - set(stages())
     if bad:
