@@ -22,13 +22,22 @@ use std::path::Path;
 const MAGIC: &[u8; 8] = b"JAMRHEO\0";
 const VERSION: u32 = 1;
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+/// FNV-1a-64 offset basis: the hash of no bytes.
+pub const FNV1A_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a-64 continued over `bytes` from the hash `h` (start at
+/// [`FNV1A_OFFSET`]). The one implementation: checkpoints and
+/// `Simulation::state_hash` both use it.
+pub fn fnv1a_extend(mut h: u64, bytes: &[u8]) -> u64 {
     for &b in bytes {
         h ^= b as u64;
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
     h
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    fnv1a_extend(FNV1A_OFFSET, bytes)
 }
 
 #[derive(Default)]
@@ -107,19 +116,46 @@ impl Reader<'_> {
     }
 }
 
+/// The configuration in format version 1: every field in `SimConfig` order,
+/// the two enums as a tag (then the damping's value). `SimConfig` is
+/// destructured without `..`, so a new field does not compile until it is
+/// written here (and `read_config` builds the struct by name, so it must be
+/// read too); `every_field_round_trips` then checks the pair.
 fn write_config(w: &mut Writer, c: &SimConfig) {
-    w.u64(c.n as u64);
-    w.f64(c.phi);
-    w.f64(c.polydispersity);
-    w.f64(c.diameter);
-    w.f64(c.density);
-    w.u64(match c.contact {
+    let SimConfig {
+        n,
+        phi,
+        polydispersity,
+        diameter,
+        density,
+        contact,
+        kn,
+        kt_over_kn,
+        damping,
+        gamma_t,
+        mu,
+        shear_rate,
+        dt_over_tc,
+        skin,
+        hertz_ref_overlap,
+        sample_interval,
+        max_overlap,
+        seed,
+        threads,
+        clamp_normal_force,
+    } = *c;
+    w.u64(n as u64);
+    w.f64(phi);
+    w.f64(polydispersity);
+    w.f64(diameter);
+    w.f64(density);
+    w.u64(match contact {
         ContactModel::Hooke => 0,
         ContactModel::Hertz => 1,
     });
-    w.f64(c.kn);
-    w.f64(c.kt_over_kn);
-    match c.damping {
+    w.f64(kn);
+    w.f64(kt_over_kn);
+    match damping {
         Damping::Restitution(e) => {
             w.u64(0);
             w.f64(e);
@@ -129,17 +165,17 @@ fn write_config(w: &mut Writer, c: &SimConfig) {
             w.f64(g);
         }
     }
-    w.f64(c.gamma_t);
-    w.f64(c.mu);
-    w.f64(c.shear_rate);
-    w.f64(c.dt_over_tc);
-    w.f64(c.skin);
-    w.f64(c.hertz_ref_overlap);
-    w.u64(c.sample_interval);
-    w.f64(c.max_overlap);
-    w.u64(c.seed);
-    w.u64(c.threads as u64);
-    w.u64(c.clamp_normal_force as u64);
+    w.f64(gamma_t);
+    w.f64(mu);
+    w.f64(shear_rate);
+    w.f64(dt_over_tc);
+    w.f64(skin);
+    w.f64(hertz_ref_overlap);
+    w.u64(sample_interval);
+    w.f64(max_overlap);
+    w.u64(seed);
+    w.u64(threads as u64);
+    w.u64(clamp_normal_force as u64);
 }
 
 fn read_config(r: &mut Reader) -> Result<SimConfig> {
@@ -338,5 +374,86 @@ impl Simulation {
 
     pub fn load_checkpoint(path: impl AsRef<Path>) -> Result<Self> {
         Self::from_checkpoint_bytes(&std::fs::read(path)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::FIELDS;
+
+    fn round_trip(c: &SimConfig) -> SimConfig {
+        let mut w = Writer::default();
+        write_config(&mut w, c);
+        let mut r = Reader { b: &w.0, pos: 0 };
+        let back = read_config(&mut r).expect("a valid configuration reads back");
+        assert_eq!(
+            r.pos,
+            w.0.len(),
+            "read_config reads what write_config wrote"
+        );
+        back
+    }
+
+    /// Every field set away from its default (no `..`: a new field must be
+    /// given here), written and read back.
+    #[test]
+    fn every_field_round_trips() {
+        let d = SimConfig::default();
+        for damping in [Damping::GammaN(0.25), Damping::Restitution(0.9)] {
+            let c = SimConfig {
+                n: 777,
+                phi: 0.55,
+                polydispersity: 0.2,
+                diameter: 1.5,
+                density: 2.5,
+                contact: ContactModel::Hertz,
+                kn: 3.0,
+                kt_over_kn: 0.5,
+                damping,
+                gamma_t: 0.125,
+                mu: 0.75,
+                shear_rate: -2e-4,
+                dt_over_tc: 0.03,
+                skin: 0.2,
+                hertz_ref_overlap: 0.02,
+                sample_interval: 7,
+                max_overlap: 0.4,
+                seed: 99,
+                threads: 3,
+                clamp_normal_force: true,
+            };
+            let (cv, dv) = (c.values(), d.values());
+            assert_eq!(cv.len(), FIELDS.len());
+            for ((name, v), (_, dflt)) in cv.iter().zip(&dv) {
+                // The damping is one field spelled as two keywords: one differs.
+                if !matches!(*name, "restitution" | "gamma_n") {
+                    assert_ne!(v, dflt, "`{name}` is not set away from its default");
+                }
+            }
+            assert_ne!(c.damping, d.damping);
+            assert_eq!(round_trip(&c), c);
+        }
+        assert_eq!(round_trip(&d), d);
+    }
+
+    /// Format version 1 is unchanged: the default configuration encodes to
+    /// the 21 words (n, phi, ..., clamp_normal_force; the enums as tags) it
+    /// always did. The hash was computed independently, from that layout.
+    #[test]
+    fn config_encoding_is_version_1() {
+        let mut w = Writer::default();
+        write_config(&mut w, &SimConfig::default());
+        assert_eq!(VERSION, 1);
+        assert_eq!(w.0.len(), 21 * 8);
+        assert_eq!(fnv1a(&w.0), 0x61f4_5fd8_fb61_c335);
+    }
+
+    #[test]
+    fn fnv1a_known_values() {
+        // Published FNV-1a-64 test vectors.
+        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a_extend(fnv1a(b"fo"), b"obar"), fnv1a(b"foobar"));
     }
 }

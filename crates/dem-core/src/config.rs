@@ -42,6 +42,8 @@ pub enum Damping {
     GammaN(Real),
 }
 
+/// Every field must also be listed in [`FIELDS`] and [`SimConfig::values`]
+/// (a compile error until it is) and in [`SimConfig::set`] (a test fails).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimConfig {
     /// Number of spheres.
@@ -83,6 +85,273 @@ pub struct SimConfig {
     /// (Eq. 1 and LAMMPS do not clamp, and the paper's e(gamma_n) assumes no
     /// clamp); on, Coulomb's law holds for impulses exactly (see the tests).
     pub clamp_normal_force: bool,
+}
+
+/// What kind of value a configuration keyword takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// A non-negative integer.
+    Int,
+    /// A real number.
+    Float,
+    Bool,
+    /// A name (`contact`: "hooke" or "hertz").
+    Str,
+    /// A real number or none (`restitution`, `gamma_n`: give at most one).
+    OptFloat,
+}
+
+impl Kind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Int => "int",
+            Kind::Float => "float",
+            Kind::Bool => "bool",
+            Kind::Str => "str",
+            Kind::OptFloat => "optional float",
+        }
+    }
+}
+
+/// One value of a configuration keyword.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Value {
+    Int(u64),
+    Float(Real),
+    Bool(bool),
+    Str(&'static str),
+    /// An `OptFloat` that is not given.
+    None,
+}
+
+impl std::fmt::Display for Value {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Value::Int(i) => write!(f, "{i}"),
+            Value::Float(x) => write!(f, "{x}"),
+            Value::Bool(b) => write!(f, "{b}"),
+            Value::Str(s) => write!(f, "{s}"),
+            Value::None => write!(f, "None"),
+        }
+    }
+}
+
+/// One configuration keyword: the schema entry every binding, stub, checkpoint
+/// and command line is derived from or checked against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Field {
+    pub name: &'static str,
+    pub kind: Kind,
+    /// The value in `SimConfig::default()` (checked by a test).
+    pub default: Value,
+    /// One line.
+    pub doc: &'static str,
+}
+
+const fn field(name: &'static str, kind: Kind, default: Value, doc: &'static str) -> Field {
+    Field {
+        name,
+        kind,
+        default,
+        doc,
+    }
+}
+
+/// THE configuration schema: every keyword of a run, in `SimConfig` order.
+/// `damping` is spelled as two keywords, `restitution` and `gamma_n` (at most
+/// one given). [`SimConfig::values`] lists a configuration in this order and
+/// destructures `SimConfig` exhaustively, so a new field does not compile
+/// until it is listed there, and the tests then demand it here.
+pub const FIELDS: &[Field] = &[
+    field("n", Kind::Int, Value::Int(2000), "number of spheres"),
+    field("phi", Kind::Float, Value::Float(0.60), "solid volume fraction"),
+    field(
+        "polydispersity",
+        Kind::Float,
+        Value::Float(0.0),
+        "relative half-width w of the uniform diameter distribution d in [1-w, 1+w] (0 = monodisperse)",
+    ),
+    field("diameter", Kind::Float, Value::Float(1.0), "mean diameter (length unit)"),
+    field("density", Kind::Float, Value::Float(1.0), "solid density rho_s"),
+    field(
+        "contact",
+        Kind::Str,
+        Value::Str("hooke"),
+        "normal force law: 'hooke' (linear spring-dashpot) or 'hertz'",
+    ),
+    field("kn", Kind::Float, Value::Float(1.0), "normal stiffness k_n"),
+    field("kt_over_kn", Kind::Float, Value::Float(2.0 / 7.0), "k_t / k_n (paper: 2/7)"),
+    field(
+        "restitution",
+        Kind::OptFloat,
+        Value::Float(0.7),
+        "normal coefficient of restitution in (0, 1]; none when gamma_n is given",
+    ),
+    field(
+        "gamma_n",
+        Kind::OptFloat,
+        Value::None,
+        "normal damping per unit effective mass, instead of restitution",
+    ),
+    field(
+        "gamma_t",
+        Kind::Float,
+        Value::Float(0.0),
+        "tangential damping per unit effective mass (paper: 0)",
+    ),
+    field("mu", Kind::Float, Value::Float(0.5), "interparticle friction coefficient"),
+    field("shear_rate", Kind::Float, Value::Float(1e-3), "imposed shear rate d v_x / d z"),
+    field(
+        "dt_over_tc",
+        Kind::Float,
+        Value::Float(1.0 / 50.0),
+        "time step as a fraction of the binary collision time t_c",
+    ),
+    field(
+        "skin",
+        Kind::Float,
+        Value::Float(0.1),
+        "Verlet skin as a fraction of the mean diameter",
+    ),
+    field(
+        "hertz_ref_overlap",
+        Kind::Float,
+        Value::Float(0.01),
+        "Hertz only: overlap delta/d of the reference collision that defines t_c and e",
+    ),
+    field("sample_interval", Kind::Int, Value::Int(100), "steps between observations"),
+    field(
+        "max_overlap",
+        Kind::Float,
+        Value::Float(0.3),
+        "a run stops as unstable when an overlap exceeds this fraction of the pair diameter",
+    ),
+    field("seed", Kind::Int, Value::Int(1), "seed of the random initial packing"),
+    field(
+        "threads",
+        Kind::Int,
+        Value::Int(1),
+        "worker threads (0 = all cores); never changes the answer",
+    ),
+    field(
+        "clamp_normal_force",
+        Kind::Bool,
+        Value::Bool(false),
+        "clamp the normal force at zero so the dashpot never pulls",
+    ),
+];
+
+/// The schema entry of a keyword.
+pub fn field_named(name: &str) -> Option<&'static Field> {
+    FIELDS.iter().find(|f| f.name == name)
+}
+
+impl SimConfig {
+    /// Every keyword's value, in [`FIELDS`] order. Destructures `SimConfig`
+    /// without `..`: a field added to the struct is a compile error here.
+    pub fn values(&self) -> Vec<(&'static str, Value)> {
+        let SimConfig {
+            n,
+            phi,
+            polydispersity,
+            diameter,
+            density,
+            contact,
+            kn,
+            kt_over_kn,
+            damping,
+            gamma_t,
+            mu,
+            shear_rate,
+            dt_over_tc,
+            skin,
+            hertz_ref_overlap,
+            sample_interval,
+            max_overlap,
+            seed,
+            threads,
+            clamp_normal_force,
+        } = *self;
+        let (restitution, gamma_n) = match damping {
+            Damping::Restitution(e) => (Value::Float(e), Value::None),
+            Damping::GammaN(g) => (Value::None, Value::Float(g)),
+        };
+        vec![
+            ("n", Value::Int(n as u64)),
+            ("phi", Value::Float(phi)),
+            ("polydispersity", Value::Float(polydispersity)),
+            ("diameter", Value::Float(diameter)),
+            ("density", Value::Float(density)),
+            ("contact", Value::Str(contact.name())),
+            ("kn", Value::Float(kn)),
+            ("kt_over_kn", Value::Float(kt_over_kn)),
+            ("restitution", restitution),
+            ("gamma_n", gamma_n),
+            ("gamma_t", Value::Float(gamma_t)),
+            ("mu", Value::Float(mu)),
+            ("shear_rate", Value::Float(shear_rate)),
+            ("dt_over_tc", Value::Float(dt_over_tc)),
+            ("skin", Value::Float(skin)),
+            ("hertz_ref_overlap", Value::Float(hertz_ref_overlap)),
+            ("sample_interval", Value::Int(sample_interval)),
+            ("max_overlap", Value::Float(max_overlap)),
+            ("seed", Value::Int(seed)),
+            ("threads", Value::Int(threads as u64)),
+            ("clamp_normal_force", Value::Bool(clamp_normal_force)),
+        ]
+    }
+
+    /// Sets one keyword (not validated). `restitution` and `gamma_n` each set
+    /// the damping; `Value::None` for them leaves it alone. A value of the
+    /// wrong kind, or an unknown name, is an error naming the keyword.
+    pub fn set(&mut self, name: &'static str, v: Value) -> Result<()> {
+        let bad = |why: &str| DemError::param(name, v, why.to_string());
+        let size = |i: u64| usize::try_from(i).map_err(|_| bad("too large"));
+        match (name, v) {
+            ("n", Value::Int(i)) => self.n = size(i)?,
+            ("phi", Value::Float(x)) => self.phi = x,
+            ("polydispersity", Value::Float(x)) => self.polydispersity = x,
+            ("diameter", Value::Float(x)) => self.diameter = x,
+            ("density", Value::Float(x)) => self.density = x,
+            ("contact", Value::Str(s)) => self.contact = ContactModel::from_name(s)?,
+            ("kn", Value::Float(x)) => self.kn = x,
+            ("kt_over_kn", Value::Float(x)) => self.kt_over_kn = x,
+            ("restitution", Value::Float(x)) => self.damping = Damping::Restitution(x),
+            ("gamma_n", Value::Float(x)) => self.damping = Damping::GammaN(x),
+            ("restitution" | "gamma_n", Value::None) => {}
+            ("gamma_t", Value::Float(x)) => self.gamma_t = x,
+            ("mu", Value::Float(x)) => self.mu = x,
+            ("shear_rate", Value::Float(x)) => self.shear_rate = x,
+            ("dt_over_tc", Value::Float(x)) => self.dt_over_tc = x,
+            ("skin", Value::Float(x)) => self.skin = x,
+            ("hertz_ref_overlap", Value::Float(x)) => self.hertz_ref_overlap = x,
+            ("sample_interval", Value::Int(i)) => self.sample_interval = i,
+            ("max_overlap", Value::Float(x)) => self.max_overlap = x,
+            ("seed", Value::Int(i)) => self.seed = i,
+            ("threads", Value::Int(i)) => self.threads = size(i)?,
+            ("clamp_normal_force", Value::Bool(b)) => self.clamp_normal_force = b,
+            _ => {
+                return Err(match field_named(name) {
+                    Some(f) => bad(&format!("expected {}", f.kind.name())),
+                    None => bad("unknown parameter"),
+                })
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The one box-size refusal: a periodic box side `l` (called `label` in the
+/// message, e.g. "L" or "L_x") must be at least `cells` cutoffs `reach` wide.
+pub fn check_box_side(n: usize, label: &str, l: Real, cells: Real, reach: Real) -> Result<()> {
+    if l < cells * reach {
+        return Err(DemError::param(
+            "n",
+            n,
+            format!("box too small for the cutoff: {label} = {l:.3} < {cells} x (2 r_max + skin) = {:.3}; use more particles", cells * reach),
+        ));
+    }
+    Ok(())
 }
 
 impl Default for SimConfig {
@@ -253,14 +522,7 @@ impl SimConfig {
         let solid = self.n as Real * std::f64::consts::PI / 6.0 * d * d * d * (1.0 + w * w);
         let l = (solid / self.phi).cbrt();
         let reach = (1.0 + w) * d + self.skin * d;
-        if l < 3.0 * reach {
-            return Err(DemError::param(
-                "n",
-                self.n,
-                format!("box too small for the cutoff: L = {l:.3} < 3 x (2 r_max + skin) = {:.3}; use more particles", 3.0 * reach),
-            ));
-        }
-        Ok(())
+        check_box_side(self.n, "L", l, 3.0, reach)
     }
 
     /// True when the run needs tangential springs and rotation at all.

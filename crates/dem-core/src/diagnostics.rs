@@ -86,12 +86,10 @@ impl Simulation {
     /// builds and checkpoint restarts.
     pub fn state_hash(&self) -> u64 {
         let p = &self.particles;
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut h = crate::checkpoint::FNV1A_OFFSET;
         let mut eat = |a: Vector| {
             for x in a.to_array() {
-                for b in x.to_bits().to_le_bytes() {
-                    h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-                }
+                h = crate::checkpoint::fnv1a_extend(h, &x.to_bits().to_le_bytes());
             }
         };
         for i in 0..p.len() {

@@ -42,13 +42,7 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
     let mut bx = ShearBox::new(Vector::splat(l), 0.0);
     let mut p = Particles::new(&d, config.density);
     let reach_full = 2.0 * p.max_radius() + config.skin * config.diameter;
-    if l < 3.0 * reach_full {
-        return Err(DemError::param(
-            "n",
-            config.n,
-            format!("box too small for the cutoff: L = {l:.3} < 3 x (2 r_max + skin) = {:.3}; use more particles", 3.0 * reach_full),
-        ));
-    }
+    crate::config::check_box_side(config.n, "L", l, 3.0, reach_full)?;
     for x in p.x.iter_mut() {
         *x = Vector::new(rng.uniform() * l, rng.uniform() * l, rng.uniform() * l);
     }

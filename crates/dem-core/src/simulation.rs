@@ -215,13 +215,7 @@ impl Simulation {
         bx.rate = config.shear_rate;
         let reach = NeighborList::reach(&particles, config.skin * config.diameter);
         for (axis, l) in [("x", bx.l.x), ("y", bx.l.y), ("z", bx.l.z)] {
-            if l < MIN_CELLS * reach {
-                return Err(DemError::param(
-                    "n",
-                    config.n,
-                    format!("box too small for the cutoff: L_{axis} = {l:.3} < {MIN_CELLS} x (2 r_max + skin) = {:.3}; use more particles", MIN_CELLS * reach),
-                ));
-            }
+            crate::config::check_box_side(config.n, &format!("L_{axis}"), l, MIN_CELLS, reach)?;
         }
         let threads = if config.threads == 0 {
             std::thread::available_parallelism()

@@ -5,35 +5,41 @@
 //! checks Python types and signs so that the core sees well-formed values.
 
 use crate::errors::{invalid_parameter, Error, Result};
-use dem_core::{ContactModel, Damping, Material, SimConfig};
+use dem_core::config::{Kind, Value, FIELDS};
+use dem_core::{ContactModel, Material, SimConfig};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList};
 
-/// Every accepted keyword, in `SimConfig` order.
-pub const KEYS: [&str; 21] = [
-    "n",
-    "phi",
-    "polydispersity",
-    "diameter",
-    "density",
-    "contact",
-    "kn",
-    "kt_over_kn",
-    "restitution",
-    "gamma_n",
-    "gamma_t",
-    "mu",
-    "shear_rate",
-    "dt_over_tc",
-    "skin",
-    "hertz_ref_overlap",
-    "sample_interval",
-    "max_overlap",
-    "seed",
-    "threads",
-    "clamp_normal_force",
-];
+/// Every accepted keyword, in `SimConfig` order (the names of the schema).
+pub fn keys() -> Vec<&'static str> {
+    FIELDS.iter().map(|f| f.name).collect()
+}
+
+fn value_to_py(py: Python<'_>, v: Value) -> PyResult<Bound<'_, PyAny>> {
+    Ok(match v {
+        Value::Int(i) => i.into_pyobject(py)?.into_any(),
+        Value::Float(x) => x.into_pyobject(py)?.into_any(),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Str(s) => s.into_pyobject(py)?.into_any(),
+        Value::None => py.None().into_bound(py),
+    })
+}
+
+/// The schema as Python data (`_core.CONFIG_SCHEMA`): one dict per keyword
+/// with its name, kind, default and a one-line doc.
+pub fn schema<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    let out = PyList::empty(py);
+    for f in FIELDS {
+        let d = PyDict::new(py);
+        d.set_item("name", f.name)?;
+        d.set_item("kind", f.kind.name())?;
+        d.set_item("default", value_to_py(py, f.default)?)?;
+        d.set_item("doc", f.doc)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
 
 fn type_error(name: &str, want: &str, v: &Bound<'_, PyAny>) -> Error {
     let got = v
@@ -74,10 +80,6 @@ fn flag(name: &'static str, v: &Bound<'_, PyAny>) -> Result<bool> {
     Ok(v.extract()?)
 }
 
-fn static_key(k: &str) -> Option<&'static str> {
-    KEYS.iter().copied().find(|s| *s == k)
-}
-
 /// `SimConfig::default()` with the given keywords applied (not yet validated).
 pub fn from_kwargs(kwargs: Option<&Bound<'_, PyDict>>) -> Result<SimConfig> {
     let mut c = SimConfig::default();
@@ -85,54 +87,41 @@ pub fn from_kwargs(kwargs: Option<&Bound<'_, PyDict>>) -> Result<SimConfig> {
     if let Some(kw) = kwargs {
         for (k, v) in kw.iter() {
             let key: String = k.extract()?;
-            let Some(name) = static_key(&key) else {
+            let Some(field) = FIELDS.iter().find(|f| f.name == key) else {
                 return Err(Error::Py(PyTypeError::new_err(format!(
                     "unexpected keyword argument `{key}` (accepted: {})",
-                    KEYS.join(", ")
+                    keys().join(", ")
                 ))));
             };
             // None means "the default", so that a dataclass can pass every field.
             if v.is_none() {
                 continue;
             }
-            match name {
-                "n" => {
-                    c.n = usize::try_from(count(name, &v)?)
-                        .map_err(|_| invalid_parameter(name, &v, "too large"))?
-                }
-                "phi" => c.phi = real(name, &v)?,
-                "polydispersity" => c.polydispersity = real(name, &v)?,
-                "diameter" => c.diameter = real(name, &v)?,
-                "density" => c.density = real(name, &v)?,
-                "contact" => {
+            let name = field.name;
+            let value = match field.kind {
+                Kind::Int => Value::Int(count(name, &v)?),
+                Kind::Float => Value::Float(real(name, &v)?),
+                Kind::Bool => Value::Bool(flag(name, &v)?),
+                Kind::Str => {
+                    // The only name-valued keyword is `contact`.
                     let s: String = v
                         .extract()
                         .map_err(|_| type_error(name, "'hooke' or 'hertz'", &v))?;
-                    c.contact = ContactModel::from_name(&s.to_ascii_lowercase())?;
+                    Value::Str(ContactModel::from_name(&s.to_ascii_lowercase())?.name())
                 }
-                "kn" => c.kn = real(name, &v)?,
-                "kt_over_kn" => c.kt_over_kn = real(name, &v)?,
-                "restitution" => restitution = Some(real(name, &v)?),
-                "gamma_n" => gamma_n = Some(real(name, &v)?),
-                "gamma_t" => c.gamma_t = real(name, &v)?,
-                "mu" => c.mu = real(name, &v)?,
-                "shear_rate" => c.shear_rate = real(name, &v)?,
-                "dt_over_tc" => c.dt_over_tc = real(name, &v)?,
-                "skin" => c.skin = real(name, &v)?,
-                "hertz_ref_overlap" => c.hertz_ref_overlap = real(name, &v)?,
-                "sample_interval" => c.sample_interval = count(name, &v)?,
-                "max_overlap" => c.max_overlap = real(name, &v)?,
-                "seed" => c.seed = count(name, &v)?,
-                "threads" => {
-                    c.threads = usize::try_from(count(name, &v)?)
-                        .map_err(|_| invalid_parameter(name, &v, "too large"))?
+                Kind::OptFloat => {
+                    let x = real(name, &v)?;
+                    match name {
+                        "restitution" => restitution = Some(x),
+                        _ => gamma_n = Some(x),
+                    }
+                    continue;
                 }
-                "clamp_normal_force" => c.clamp_normal_force = flag(name, &v)?,
-                _ => unreachable!("every key of KEYS is handled"),
-            }
+            };
+            c.set(name, value)?;
         }
     }
-    c.damping = match (restitution, gamma_n) {
+    match (restitution, gamma_n) {
         (Some(e), Some(g)) => {
             return Err(invalid_parameter(
                 "gamma_n",
@@ -140,45 +129,19 @@ pub fn from_kwargs(kwargs: Option<&Bound<'_, PyDict>>) -> Result<SimConfig> {
                 format!("give either restitution (here {e}) or gamma_n, not both"),
             ))
         }
-        (_, Some(g)) => Damping::GammaN(g),
-        (Some(e), None) => Damping::Restitution(e),
-        (None, None) => c.damping,
-    };
+        (_, Some(g)) => c.set("gamma_n", Value::Float(g))?,
+        (Some(e), None) => c.set("restitution", Value::Float(e))?,
+        (None, None) => {}
+    }
     Ok(c)
 }
 
 /// The configuration as keyword arguments (the inverse of [`from_kwargs`]).
 pub fn to_dict<'py>(py: Python<'py>, c: &SimConfig) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("n", c.n)?;
-    d.set_item("phi", c.phi)?;
-    d.set_item("polydispersity", c.polydispersity)?;
-    d.set_item("diameter", c.diameter)?;
-    d.set_item("density", c.density)?;
-    d.set_item("contact", c.contact.name())?;
-    d.set_item("kn", c.kn)?;
-    d.set_item("kt_over_kn", c.kt_over_kn)?;
-    match c.damping {
-        Damping::Restitution(e) => {
-            d.set_item("restitution", e)?;
-            d.set_item("gamma_n", py.None())?;
-        }
-        Damping::GammaN(g) => {
-            d.set_item("restitution", py.None())?;
-            d.set_item("gamma_n", g)?;
-        }
+    for (name, v) in c.values() {
+        d.set_item(name, value_to_py(py, v)?)?;
     }
-    d.set_item("gamma_t", c.gamma_t)?;
-    d.set_item("mu", c.mu)?;
-    d.set_item("shear_rate", c.shear_rate)?;
-    d.set_item("dt_over_tc", c.dt_over_tc)?;
-    d.set_item("skin", c.skin)?;
-    d.set_item("hertz_ref_overlap", c.hertz_ref_overlap)?;
-    d.set_item("sample_interval", c.sample_interval)?;
-    d.set_item("max_overlap", c.max_overlap)?;
-    d.set_item("seed", c.seed)?;
-    d.set_item("threads", c.threads)?;
-    d.set_item("clamp_normal_force", c.clamp_normal_force)?;
     Ok(d)
 }
 

@@ -26,7 +26,8 @@ mod core_module {
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         crate::errors::register(m)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-        m.add("CONFIG_KEYS", crate::config::KEYS.to_vec())?;
+        m.add("CONFIG_KEYS", crate::config::keys())?;
+        m.add("CONFIG_SCHEMA", crate::config::schema(m.py())?)?;
         Ok(())
     }
 }
