@@ -12,6 +12,17 @@ __version__: Final[str]
 #: Every keyword accepted by ``Simulation(**config)``, in engine order.
 CONFIG_KEYS: Final[list[str]]
 
+class SchemaField(TypedDict):
+    """One entry of :data:`CONFIG_SCHEMA` (dem-core's ``config::FIELDS``)."""
+
+    name: str
+    kind: Literal["int", "float", "bool", "str", "optional float"]
+    default: int | float | bool | str | None
+    doc: str
+
+#: The configuration schema: every keyword with its kind, default and doc, in engine order.
+CONFIG_SCHEMA: Final[list[SchemaField]]
+
 F64 = npt.NDArray[np.float64]
 
 class EngineConfig(TypedDict, total=False):

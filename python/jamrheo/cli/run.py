@@ -43,6 +43,27 @@ def register(sub: Any) -> None:
     )
     g.add_argument("--seed", type=int, help="seed of the initial packing (default 1)")
     g.add_argument("--threads", type=int, help="worker threads, 0 = all cores (default 1); never changes the answer")
+    g.add_argument("--gamma-t", dest="gamma_t", type=float, help="tangential damping (default 0)")
+    g.add_argument("--skin", type=float, help="Verlet skin, fraction of d (default 0.1)")
+    g.add_argument(
+        "--hertz-ref-overlap",
+        dest="hertz_ref_overlap",
+        type=float,
+        help="hertz only: overlap delta/d of the reference collision defining t_c and e (default 0.01)",
+    )
+    g.add_argument(
+        "--max-overlap",
+        dest="max_overlap",
+        type=float,
+        help="stop as unstable when an overlap exceeds this fraction of d (default 0.3)",
+    )
+    g.add_argument(
+        "--clamp-normal-force",
+        dest="clamp_normal_force",
+        action="store_true",
+        default=None,
+        help="clamp the normal force at zero so the dashpot never pulls (default off)",
+    )
     r = p.add_argument_group("run control")
     r.add_argument("--strain", type=float, help="strain cap (default 20)")
     r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (default 2)")
@@ -83,6 +104,8 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_cmd_run)
 
 
+#: The ShearConfig fields the flags above set (every field of the schema,
+#: _core.CONFIG_SCHEMA, except NOT_EXPOSED; tests/test_schema.py checks both).
 _CONFIG_ARGS = (
     "phi",
     "mu",
@@ -97,7 +120,16 @@ _CONFIG_ARGS = (
     "sample_interval",
     "seed",
     "threads",
+    "gamma_t",
+    "skin",
+    "hertz_ref_overlap",
+    "max_overlap",
+    "clamp_normal_force",
 )
+
+#: Fields deliberately without a flag: they fix the units (d = rho_s = k_n = 1),
+#: in which --rate is the dimensionless shear rate gamma_hat.
+NOT_EXPOSED = ("diameter", "density", "kn")
 
 
 class _ProgressLine:
