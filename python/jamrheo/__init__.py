@@ -38,7 +38,8 @@ from ._core import (
     engine_version,
 )
 from ._core import __version__ as _core_version
-from .config import ShearConfig
+from .catalog import Catalog, CatalogError
+from .config import RunControl, ShearConfig
 from .run import (
     InhomogeneousWarning,
     JamrheoWarning,
@@ -60,6 +61,9 @@ __all__ = [
     "ShearResult",
     "Progress",
     "shear",
+    "RunControl",
+    "Catalog",
+    "CatalogError",
     "JamrheoError",
     "InvalidParameterError",
     "InvalidStateError",
