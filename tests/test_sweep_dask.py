@@ -214,3 +214,25 @@ def test_scheduler_without_distributed_says_what_to_install(
     )
     err = capsys.readouterr().err
     assert rc != 0 and "distributed" in err and 'pip install "jamrheo[dask]"' in err
+
+
+def test_a_worker_that_cannot_see_the_sweep_folder_runs_the_point_in_its_own(tmp_path: Path) -> None:
+    import tempfile
+    import warnings
+
+    import jamrheo
+    from jamrheo.sweep.cluster import _task
+    from jamrheo.sweep.local import prepare_folder
+
+    point = sweep.grid(0.56, 2e-2, n=200, seed=3, max_strain=1.0, min_strain=1.0, rel_err=0.5)[0]
+    spec = json.loads((prepare_folder(tmp_path / "client.work", point, 0.0) / "point.json").read_text())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jamrheo.JamrheoWarning)
+        want = jamrheo.shear(point.config, control=point.control)
+    # the client's path does not exist on the worker (creatable there, or not: /proc refuses)
+    for folder in (tmp_path / "elsewhere" / "runs.sqlite.work" / point.key, Path("/proc/jamrheo") / point.key):
+        rec = _task(str(folder), spec)
+        assert rec["ok"], rec
+        got = rec["result"]
+        assert (got["p"], got["tau"], got["z"], got["steps"]) == (want.p, want.tau, want.z, want.steps)
+        assert not folder.exists() and not (Path(tempfile.gettempdir()) / "jamrheo-sweep" / point.key).exists()
