@@ -307,8 +307,11 @@ def test_sigkill_of_workers_mid_point_resumes_them_bitwise(tmp_path):
         while proc.poll() is None and killed < 2:
             time.sleep(0.1)
             # a worker in flight: it has checkpointed and not yet finished
-            live = [(pid, f) for pid, f in _worker_folders(work)
-                    if (f / "run.ckpt").exists() and not (f / "result.json").exists()]
+            live = [
+                (pid, f)
+                for pid, f in _worker_folders(work)
+                if (f / "run.ckpt").exists() and not (f / "result.json").exists()
+            ]
             if live:
                 time.sleep(rng.uniform(0.0, 0.2))
                 try:
