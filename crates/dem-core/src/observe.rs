@@ -1,4 +1,7 @@
-//! Observables of Eq. 3 and friends, sampled every `sample_interval` steps.
+//! Observables of Eq. 3 and friends, sampled every `sample_interval` steps
+//! (`Sample`, built from the pair sums of that step's force pass and the
+//! kinetic sums), and the whole-state totals the conservation checks use
+//! (`Simulation::momentum`, `Simulation::total_energy`).
 //!
 //! Sign convention: `stress` is Eq. 3 as written, sigma_ab = (1/V) [sum_pairs
 //! r_ij,a F_ij,b + sum_i m_i v'_i,a v'_i,b], which is positive in compression
