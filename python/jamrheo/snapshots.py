@@ -2,10 +2,15 @@
 
 One file per frame (``frame_000003.xyz`` is the third multiple of the
 snapshot strain), so a resumed run that writes a frame again writes the same
-file.  Each frame holds positions, radii, velocities and spins, and the
-sheared box as a lattice: the Lees-Edwards image above is displaced by the
-offset along x, which is the periodic cell with third vector
-``(offset, 0, L_z)``.  Flow is along x, the gradient along z.
+file.  Each frame holds positions, radii, velocities and spins (angular
+velocities), and the sheared box as a lattice: the Lees-Edwards image above
+is displaced by the offset along x, which is the periodic cell with third
+vector ``(offset, 0, L_z)``.  Flow is along x, the gradient along z.
+
+Columns are named as OVITO maps them: ``pos``, ``radius``, ``velo``
+(Velocity) and ``omega`` (Angular Velocity; OVITO reads a ``spin`` column
+as its magnetic Spin).  ASE keeps ``radius``, ``velo`` and ``omega`` as
+``atoms.arrays`` entries.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ def frame_text(sim: Simulation) -> str:
     x, v, w = sim.positions, sim.velocities, sim.spins
     r = 0.5 * sim.diameters
     head = (
-        f'Lattice="{lattice}" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:spin:R:3 '
+        f'Lattice="{lattice}" Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3:omega:R:3 '
         f'pbc="T T T" time={sim.time!r} strain={sim.strain!r} step={sim.step} '
         f"shear_rate={sim.shear_rate!r} le_offset={off!r}"
     )
