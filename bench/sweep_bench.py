@@ -72,7 +72,8 @@ def quiet_shear(*args, **kw) -> jamrheo.ShearResult:
 # ---------------------------------------------------------------------------- (a) the catalog
 
 
-def catalog_overhead(tmp: Path, reps: int) -> None:
+def catalog_overhead(tmp: Path, reps: int) -> float:
+    """Prints part (a); returns the realistic point's CPU seconds."""
     print("\n(a) catalog operations per point, against a realistic point's run")
     point = sweep.grid(0.60, 1e-2, n=2000, seed=1, max_strain=3.0, min_strain=3.0, rel_err=0.5)[0]
     t0, c0 = time.perf_counter(), time.process_time()
@@ -138,6 +139,7 @@ def catalog_overhead(tmp: Path, reps: int) -> None:
     verdict = "under" if worst / run_wall < 0.01 else "NOT under"
     print(f"  -> the catalog's overhead is {verdict} 1 % of a point (worst case); a point at the paper's")
     print("     20-strain cap or lower rate runs longer still, so the fraction only shrinks.")
+    return run_cpu
 
 
 # ---------------------------------------------------------------------------- (b) the local pool
@@ -201,7 +203,7 @@ def import_profile() -> list[tuple[str, float]]:
     return [(label, cum[m]) for m, label in want.items() if m in cum]
 
 
-def pool(tmp: Path, n_points: int, workers: int) -> None:
+def pool(tmp: Path, n_points: int, workers: int, big_cpu: float) -> None:
     print(f"\n(b) a {n_points}-point sweep of short points on {workers} local worker processes")
     phis = [0.50, 0.52, 0.54, 0.56, 0.58]
     seeds = list(range(1, 1 + -(-n_points // len(phis))))
@@ -253,17 +255,27 @@ def pool(tmp: Path, n_points: int, workers: int) -> None:
     )
     print(
         f"  -> wall per point in a slot: {1e3 * slot:.0f} ms against {1e3 * (sw + run_wall):.0f} ms for a "
-        "start-up and a run on an idle core: the rest is the other jobs on this 2-core machine (the sweep "
-        "process included) and the pool's 50 ms poll"
+        "start-up and a run measured one at a time: the rest is waiting for a core, with the other jobs on "
+        "this 2-core machine (and the sweep process), and the pool's 50 ms poll"
+    )
+    ideal = 60 * workers / per_cpu
+    print(
+        f"  -> with {workers} cores to itself the pool would be CPU-bound at about {ideal:.0f} points per minute "
+        f"({workers} x 60 s / {1e3 * per_cpu:.0f} ms); measured here: {60 * n_points / wall:.0f}"
     )
     print("  what a worker spends importing (cumulative at first import, -X importtime):")
     for mod, sec in import_profile():
-        print(f"    {mod:52s} {1e3 * sec:6.0f} ms")
+        print(f"    {mod:56s} {1e3 * sec:6.0f} ms")
     print(
         "  What dominates: for points this short, the process start-up, almost all of it importing scipy "
-        "(scipy.stats via jamrheo.stats, scipy.spatial via jamrheo.homogeneity); not the catalog, not the "
-        "simulation.  It is paid once per point: for a point of a few seconds or more it is a small share, and "
-        "for N = 2000 points of minutes well under 1 %."
+        "(scipy.stats via jamrheo.stats, scipy.spatial via jamrheo.homogeneity); not the catalog (a few ms), "
+        "not the simulation."
+    )
+    print(
+        f"  The start-up ({1e3 * sc_:.0f} ms CPU) is paid once per point: {100 * sc_ / big_cpu:.0f} % of the "
+        f"N = 2000, 3-strain point of (a) ({big_cpu:.1f} s CPU), about {100 * sc_ / (big_cpu * 20 / 3):.1f} % at "
+        f"the 20-strain cap, {100 * sc_ / (big_cpu * 200 / 3):.2f} % at rate 1e-3 (10x the steps per strain); "
+        f"under 1 % for any point of more than {sc_ / 0.01:.0f} s of CPU."
     )
 
 
@@ -279,8 +291,8 @@ def main() -> None:
     print("# the machine is shared: other jobs (builds, a reproduction sweep) run at the same time")
     tmp = Path(tempfile.mkdtemp(prefix="sweep-bench-", dir=args.tmp))
     try:
-        catalog_overhead(tmp, args.reps)
-        pool(tmp, args.points, args.workers)
+        big_cpu = catalog_overhead(tmp, args.reps)
+        pool(tmp, args.points, args.workers, big_cpu)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"\n{machine().splitlines()[0].replace('# machine', '# at the end')}")
