@@ -286,7 +286,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=30, help="catalog operations timed per kind")
     ap.add_argument("--tmp", default=None, help="folder for the catalogs (default: the system's temp)")
     args = ap.parse_args()
-    print("# python bench/sweep_bench.py " + " ".join(sys.argv[1:]))
+    print(" ".join(["# python bench/sweep_bench.py", *sys.argv[1:]]))
     print(machine())
     print("# the machine is shared: other jobs (builds, a reproduction sweep) run at the same time")
     tmp = Path(tempfile.mkdtemp(prefix="sweep-bench-", dir=args.tmp))
