@@ -173,6 +173,16 @@ def test_catalog_refuses_foreign_damaged_and_newer_files(tmp_path):
             cat.rows(None)
     with pytest.raises(CatalogError, match="no such catalog"):
         Catalog(tmp_path / "missing.sqlite")
+    # a creation cut short (an SQLite file with nothing in it yet) is taken as new, not refused
+    blank = tmp_path / "blank.sqlite"
+    db = sqlite3.connect(blank)
+    db.execute("CREATE TABLE t (x)")
+    db.execute("DROP TABLE t")
+    db.commit()
+    db.close()
+    assert blank.stat().st_size > 0
+    with Catalog(blank, create=True) as cat:
+        assert len(cat) == 0
 
 
 def test_failures_are_recorded_and_retried_on_request(tmp_path):
@@ -284,8 +294,9 @@ def test_sigkill_of_the_sweep_at_random_moments_loses_nothing(tmp_path):
         while _workers_of(work) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert _workers_of(work) == []  # the workers died with the sweep
-        with Catalog(out) as cat:  # never corrupt, never a duplicate
-            assert len(cat) in (0, 4) and len({r["key"] for r in cat}) == len(cat)
+        if out.exists():  # (a kill during start-up may come before the catalog exists)
+            with Catalog(out, create=True) as cat:  # never corrupt, never a duplicate
+                assert len(cat) in (0, 4) and len({r["key"] for r in cat}) == len(cat)
     assert kills >= 2
     subprocess.run([sys.executable, "-c", _sweep_script(out, seeds)], check=True, timeout=300)
     with Catalog(out) as cat:

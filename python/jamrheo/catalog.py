@@ -179,6 +179,8 @@ class Catalog:
             self._db = sqlite3.connect(self.path, isolation_level=None, timeout=60.0)
             self._db.row_factory = sqlite3.Row
             self._db.execute("PRAGMA busy_timeout = 60000")
+            if exists and self._is_blank():
+                exists = False  # killed while it was being created: nothing was in it yet
             if exists:
                 self._check()
             else:
@@ -190,6 +192,14 @@ class Catalog:
             raise CatalogError(f"{self.path}: not a usable catalog: {err}") from None
 
     # ----- opening ----------------------------------------------------------
+
+    def _is_blank(self) -> bool:
+        """An SQLite file with no schema and no identity (a creation cut short by a kill)."""
+        db = self._db
+        app = db.execute("PRAGMA application_id").fetchone()[0]  # reading rolls back a hot journal
+        version = db.execute("PRAGMA user_version").fetchone()[0]
+        tables = db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]
+        return app == 0 and version == 0 and tables == 0
 
     def _check(self) -> None:
         app = self._db.execute("PRAGMA application_id").fetchone()[0]

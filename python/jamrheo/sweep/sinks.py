@@ -111,6 +111,7 @@ class CsvSink:
         self._status: dict[str, str] = {}
         if path.exists() and path.stat().st_size > 0:
             self._repair_torn_tail()
+        if path.exists() and path.stat().st_size > 0:
             with path.open(newline="", encoding="utf-8") as fh:
                 reader = csv.DictReader(fh)
                 if reader.fieldnames is None or "key" not in reader.fieldnames:
