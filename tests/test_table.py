@@ -100,3 +100,35 @@ def test_length_mismatch_and_grouping() -> None:
     assert len(t.for_mu(0.5)) == 3
     with pytest.raises(TableError):
         t.for_mu(0.3)
+
+
+def test_eta_err_column_from_csv_and_catalog(tmp_path: Path) -> None:
+    """The measured eta_err (correlated p, tau) is a column; the uncorrelated combination stays available."""
+    t = synthetic_table(phis=[0.58, 0.6], rates=[1e-5, 1e-3], seed=3)
+    assert t.eta_err is None  # no column: not silently replaced by the combination
+    comb = t.eta_err_uncorrelated
+    assert comb is not None
+    np.testing.assert_allclose(comb, t.eta * np.hypot(t.p_err / t.p, t.tau_err / t.tau))
+    t2 = t.replace(eta_err=comb / 4)
+    assert "eta_err" in t2.columns and t2.has("eta_err")
+    back = load_csv(save_csv(t2, tmp_path / "e.csv"))
+    np.testing.assert_array_equal(back.eta_err, t2.eta_err)
+    assert back.select([0]).eta_err.size == 1
+    with pytest.raises(TableError) as info:
+        t.replace(eta_err=-comb)
+    assert info.value.column == "eta_err"
+    # a sweep catalog carries eta_err
+    from jamrheo.analysis.table import load
+    from jamrheo.catalog import Catalog
+    from jamrheo.sweep.points import grid
+
+    pts = list(grid([0.58, 0.6], [1e-3], mu=0.5))
+    db = tmp_path / "c.sqlite"
+    with Catalog(db, create=True) as cat:
+        cat.add(pts)
+        for i, pt in enumerate(pts):
+            cat.finish(
+                pt.key, {"p": 0.01 + i, "p_err": 1e-3, "tau": 0.004, "tau_err": 4e-4, "eta": 0.4, "eta_err": 1e-3}
+            )
+    ct = load(db)
+    np.testing.assert_array_equal(ct.eta_err, [1e-3, 1e-3])

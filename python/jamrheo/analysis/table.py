@@ -3,9 +3,12 @@
 A table is a small dataclass of equal-length numpy columns.  Required columns are
 ``phi, rate, mu, p, tau`` (dimensionless, d = rho_s = k_n = 1: ``rate`` is gamma_hat and
 ``p``, ``tau`` are in units of k/d).  Optional columns are ``p_err, tau_err`` (standard
-errors of the time averages), ``z`` (coordination number) and ``p_std`` (temporal standard
-deviation of p, Fig. 3b).  A missing optional column is ``None``; inside a present optional
-column NaN marks a missing value.
+errors of the time averages), ``z`` (coordination number), ``p_std`` (temporal standard
+deviation of p, Fig. 3b) and ``eta_err`` (the measured standard error of the stress ratio,
+from the time series of tau/p: p and tau are strongly correlated in dense flows, so it is
+much smaller than the uncorrelated combination :attr:`StateTable.eta_err_uncorrelated`).
+A missing optional column is ``None``; inside a present optional column NaN marks a
+missing value.
 
 Tables come from CSV files (header line with column names, any order, extra columns
 ignored), from a sweep catalog (``.sqlite``/``.db``, its done points), from a list of
@@ -39,7 +42,7 @@ __all__ = [
 ]
 
 REQUIRED = ("phi", "rate", "mu", "p", "tau")
-OPTIONAL = ("p_err", "tau_err", "z", "p_std")
+OPTIONAL = ("p_err", "tau_err", "z", "p_std", "eta_err")
 
 
 class TableError(ValueError):
@@ -64,6 +67,7 @@ class StateTable:
     tau_err: Array | None = None
     z: Array | None = None
     p_std: Array | None = None
+    eta_err: Array | None = None
 
     def __post_init__(self) -> None:
         n = None
@@ -132,8 +136,8 @@ class StateTable:
         return self.rate / np.sqrt(self.p)
 
     @property
-    def eta_err(self) -> Array | None:
-        """Standard error of eta from p_err and tau_err (uncorrelated), or None."""
+    def eta_err_uncorrelated(self) -> Array | None:
+        """Standard error of eta from p_err and tau_err as if uncorrelated (an upper bound in dense flows), or None."""
         if self.p_err is None or self.tau_err is None:
             return None
         return np.abs(self.eta) * np.hypot(
