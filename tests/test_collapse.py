@@ -100,3 +100,25 @@ def test_eta_star_and_tensor_reduce_to_simple_shear() -> None:
     t = from_records(rows)
     I, es = eta_star(t, P)
     np.testing.assert_allclose(es, eta_star_model(I, P), rtol=1e-10)
+
+
+def test_collapse_exponents_reported_with_the_paper_values_and_phic_sensitivity() -> None:
+    from jamrheo.analysis.collapse import collapse_exponents
+
+    P = ModelParams.paper(0.5)
+    t = synthetic_table(P, seed=1, rates=RATES)
+    r = collapse_exponents(t, P.phi_c, 0.001)
+    assert abs(r.a - P.a) < 3 * r.a_err and abs(r.b - P.b) < 3 * r.b_err
+    assert r.a_paper == pytest.approx(2 / 3) and r.b_paper == pytest.approx(4 / 3)
+    # Moving phi_c by its error moves the exponents: reported separately.
+    assert r.a_phic_err > 0 and r.b_phic_err > 0
+    d = r.to_dict()
+    for k in ("phi_c", "phi_c_err", "a", "a_err", "a_phic_err", "b", "b_err", "b_phic_err", "a_paper", "b_paper"):
+        assert isinstance(d[k], float), k
+    assert d["method"].startswith("collapse quality")
+    # Without a phi_c error there is no phi_c contribution.
+    assert collapse_exponents(t, P.phi_c).a_phic_err == 0.0
+    hz = collapse_exponents(
+        synthetic_table(ModelParams.paper(0.5, "hertz"), seed=3, rates=RATES), P.phi_c, contact="hertz"
+    )
+    assert hz.a_paper == 1.0

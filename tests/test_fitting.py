@@ -175,3 +175,112 @@ def test_unknown_fixed_parameter_and_multiple_mu() -> None:
     both = t.replace(mu=np.where(np.arange(len(t)) % 2 == 0, 0.5, 0.1))
     with pytest.raises(ValueError, match="mu"):
         fit(both)
+
+
+# -- a part the data cannot determine does not sink the other -------------------------------
+NEAR = PAPER.phi_c + np.array([-0.01, -0.007, -0.004, -0.002, 0.002, 0.004, 0.007, 0.01, 0.02])
+
+
+def test_stress_ratio_that_never_reaches_I0_leaves_the_pressure_fit() -> None:
+    """Isochores within 0.01 of phi_c at low rates: I stays below 0.08, far under I0 = 0.32."""
+    t = synthetic_table(PAPER.replace(alpha_2=0.0), phis=NEAR, rates=np.logspace(-6, -3, 7), seed=1)
+    assert t.inertial_number.max() < PAPER.I0 / 4
+    with pytest.raises(FitError) as info:
+        fit_stress_ratio(t)
+    assert info.value.parameter == "I0"
+    res = fit(t, systematics=False, collapse=False)
+    assert res.stress_ratio is None and res.pressure is not None
+    assert res.determined == ("pressure",)
+    assert set(res.undetermined) == {"stress_ratio"}
+    assert res.undetermined["stress_ratio"].parameter == "I0"
+    assert "never reach the transition" in res.undetermined["stress_ratio"].reason
+    assert abs(res.pressure.values["phi_c"] - PAPER.phi_c) < 3 * res.pressure.errors["phi_c"]
+    d = res.to_dict()
+    for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert"):
+        assert isinstance(d[k], float) and d[k + "_err"] > 0
+    for k in ("eta_s", "I0", "alpha_1", "beta_1", "gamma_0", "alpha_2", "beta_2"):
+        assert d[k] is None and d[k + "_err"] is None
+    assert d["undetermined"]["stress_ratio"]["parameter"] == "I0"
+    assert d["chi2_red"] == res.pressure.chi2_red
+    with pytest.raises(FitError) as info:
+        res.model_params()
+    assert info.value.parameter == "I0"
+
+
+def test_degenerate_softness_constants_leave_the_pressure_fit() -> None:
+    """All rates far below gamma_0: alpha_2 and gamma_0 enter only as one combination."""
+    t = synthetic_table(PAPER.replace(alpha_2=0.1, gamma_0=1.0), rates=np.logspace(-6, -0.5, 9), seed=1)
+    with pytest.raises(FitError, match="degenerate with alpha_2") as info:
+        fit_stress_ratio(t)
+    assert info.value.parameter == "gamma_0"
+    res = fit(t, systematics=False, collapse=False)
+    assert res.determined == ("pressure",)
+    assert "degenerate with alpha_2" in res.undetermined["stress_ratio"].reason
+    for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert"):
+        assert abs(res.pressure.values[k] - getattr(PAPER, k)) < 3 * res.pressure.errors[k], k
+
+
+def test_undetermined_pressure_leaves_the_stress_ratio_fit() -> None:
+    t = synthetic_table(PAPER, seed=3, phis=PAPER.phi_c + DEFAULT_OFFSETS[DEFAULT_OFFSETS < 0])
+    res = fit(t, systematics=False, collapse=False)
+    assert res.determined == ("stress_ratio",)
+    assert res.undetermined["pressure"].parameter == "alpha_qs"
+    assert res.to_dict()["phi_c"] is None
+
+
+def test_nothing_determined_raises() -> None:
+    t = synthetic_table(PAPER.replace(alpha_2=0.0), seed=1, phis=NEAR[NEAR < PAPER.phi_c], rates=np.logspace(-6, -3, 7))
+    with pytest.raises(FitError) as info:
+        fit(t)
+    assert info.value.parameter == "alpha_qs"
+    assert "stress ratio" in str(info.value)
+
+
+# -- phi_c held -------------------------------------------------------------------------------
+def test_phi_c_can_be_held() -> None:
+    t = synthetic_table(OTHER, seed=7)
+    r = fit_pressure(t, fixed={"phi_c": OTHER.phi_c})
+    assert r.values["phi_c"] == OTHER.phi_c and r.errors["phi_c"] == 0.0
+    assert "phi_c" not in r.free and r.fixed == ("phi_c",)
+    for k in ("alpha_qs", "alpha_int", "alpha_inert"):
+        assert abs(r.values[k] - getattr(OTHER, k)) < 3 * r.errors[k], k
+    res = fit(t, fixed={"phi_c": OTHER.phi_c}, systematics=False, collapse=False)
+    d = res.to_dict()
+    assert d["phi_c"] == OTHER.phi_c and d["phi_c_err"] == 0.0 and d["fixed"] == ["phi_c"]
+    # with the exponents free too
+    r2 = fit_pressure(t, fixed={"phi_c": OTHER.phi_c}, free_exponents=True)
+    assert abs(r2.values["a"] - 2 / 3) < 3 * r2.errors["a"]
+
+
+# -- the measured eta_err -----------------------------------------------------------------------
+def _correlated(seed: int) -> tuple[object, float]:
+    """p and tau with a common 2 % fluctuation, eta with only a 0.5 % one (as in dense flows)."""
+    t = synthetic_table(OTHER, seed=seed, noise=0.0, with_errors=False)
+    rng = np.random.default_rng(seed)
+    common = np.exp(0.02 * rng.standard_normal(len(t)))
+    s_eta = 0.005
+    eta = t.eta * np.exp(s_eta * rng.standard_normal(len(t)))
+    p = t.p * common
+    tau = eta * p
+    return t.replace(p=p, tau=tau, p_err=0.02 * p, tau_err=0.02 * tau, eta_err=s_eta * eta), s_eta
+
+
+def test_stress_ratio_fit_uses_measured_eta_err() -> None:
+    t, _ = _correlated(4)
+    r = fit_stress_ratio(t)
+    assert r.error_source == "eta_err"
+    assert 0.6 < r.chi2_red < 1.5
+    for k in ("eta_s", "I0", "alpha_1", "beta_1", "gamma_0", "alpha_2", "beta_2"):
+        assert abs(r.values[k] - getattr(OTHER, k)) < 3.5 * r.errors[k], k
+    # Without the column the uncorrelated combination (5.7x too large here) is used, and says so.
+    r_unc = fit_stress_ratio(t.replace(eta_err=None))
+    assert r_unc.error_source == "p_err+tau_err (uncorrelated)"
+    assert r_unc.chi2_red < 0.1
+    assert r_unc.errors["eta_s"] > 3 * r.errors["eta_s"]
+    # NaN in the column: fall back to the combination as well.
+    nan_one = t.eta_err.copy()
+    nan_one[0] = np.nan
+    assert fit_stress_ratio(t.replace(eta_err=nan_one)).error_source == "p_err+tau_err (uncorrelated)"
+    assert fit_stress_ratio(t.replace(eta_err=None, p_err=None)).error_source == "none"
+    d = fit(t, systematics=False, collapse=False).to_dict()
+    assert d["stress_ratio_error_source"] == "eta_err"

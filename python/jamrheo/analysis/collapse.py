@@ -22,6 +22,12 @@ noise) or ``max(1, S_min)`` with errors; ``cov = 2 H^-1`` from a quadratic fitte
 small grid around the minimum.  Counting each point once (not each pair) is an
 approximation, stated as such.
 
+Reported exponents (``collapse_exponents``).  a, b at a given phi_c with the curvature
+errors above, plus their sensitivity to phi_c (the paper: "the values are sensitive to the
+choice of phi_c"): the collapse is refitted at ``phi_c -+ phi_c_err`` and the larger change
+of each exponent is ``a_phic_err``, ``b_phic_err``.  The paper's fixed values (2/3, 4/3
+Hookean; 1, 4/3 Hertzian) are carried alongside.
+
 Stress-ratio collapse (Fig. 8b).  ``eta* = eta - eta_s + eta_soft(gamma)`` against I, which
 by Eq. 13 equals ``eta_hard(I) - eta_s = alpha_1 / ((I0/I)^beta_1 + 1)`` for model data.
 """
@@ -47,6 +53,8 @@ __all__ = [
     "collapse_quality",
     "CollapseFit",
     "fit_collapse",
+    "CollapseExponents",
+    "collapse_exponents",
     "eta_star",
     "eta_star_model",
     "eta_collapse_rms",
@@ -190,15 +198,7 @@ def fit_collapse(
     if not np.any(np.isfinite(grid)):
         raise CollapseError("phi", "isochores never overlap in scaled variables: no collapse to measure")
     i, j = np.unravel_index(np.argmin(grid), grid.shape)
-
-    def f(x: Array) -> float:
-        q = prep.quality(float(x[0]), float(x[1]))[0]
-        return q if np.isfinite(q) else 1e300
-
-    res = minimize(
-        f, np.array([A[i], B[j]]), method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-12, "maxiter": 2000}
-    )
-    a, b = float(res.x[0]), float(res.x[1])
+    a, b = _minimise(prep, float(A[i]), float(B[j]))
     s_min, nover = prep.quality(a, b)
     scale = max(1.0, s_min) if prep.has_err else s_min
     a_err, b_err = _errors(prep, a, b, s_min, nover, scale)
@@ -212,6 +212,102 @@ def fit_collapse(
         n_overlap=int(nover),
         branch=branch,
     )
+
+
+@dataclass(frozen=True)
+class CollapseExponents:
+    """a, b found by the collapse at ``phi_c`` (see module docstring), next to the paper's fixed values."""
+
+    fit: CollapseFit
+    phi_c_err: float
+    a_phic_err: float
+    b_phic_err: float
+    a_paper: float
+    b_paper: float
+    contact: str
+
+    @property
+    def a(self) -> float:
+        return self.fit.a
+
+    @property
+    def b(self) -> float:
+        return self.fit.b
+
+    @property
+    def a_err(self) -> float:
+        return self.fit.a_err
+
+    @property
+    def b_err(self) -> float:
+        return self.fit.b_err
+
+    def to_dict(self) -> dict[str, float | str | int]:
+        f = self.fit
+        return {
+            "phi_c": f.phi_c,
+            "phi_c_err": self.phi_c_err,
+            "a": f.a,
+            "a_err": f.a_err,
+            "a_phic_err": self.a_phic_err,
+            "a_paper": self.a_paper,
+            "b": f.b,
+            "b_err": f.b_err,
+            "b_phic_err": self.b_phic_err,
+            "b_paper": self.b_paper,
+            "m_star": f.m_star,
+            "quality": f.quality,
+            "n_overlap": f.n_overlap,
+            "branch": f.branch,
+            "contact": self.contact,
+            "method": "collapse quality (Eq. 4) minimised at the fitted phi_c; a_err, b_err from its "
+            "curvature; a_phic_err, b_phic_err from refits at phi_c -+ phi_c_err",
+        }
+
+
+def collapse_exponents(
+    table: StateTable,
+    phi_c: float,
+    phi_c_err: float = 0.0,
+    *,
+    contact: model.Contact = "hooke",
+    branch: Branch = "both",
+) -> CollapseExponents:
+    """The collapse exponents at ``phi_c`` with curvature errors and their phi_c sensitivity."""
+    t = table.for_mu(None)
+    f0 = fit_collapse(t, phi_c, branch=branch)
+    da, db = 0.0, 0.0
+    if phi_c_err > 0 and np.isfinite(phi_c_err):
+        for pc in (phi_c - phi_c_err, phi_c + phi_c_err):
+            prep = _Prepared(t, pc, branch)
+            a1, b1 = _minimise(prep, f0.a, f0.b)  # a small shift of phi_c: start from the exponents found
+            if not np.isfinite(prep.quality(a1, b1)[0]):
+                da, db = float("nan"), float("nan")
+                break
+            da, db = max(da, abs(a1 - f0.a)), max(db, abs(b1 - f0.b))
+    P = ModelParams.paper(float(np.clip(t.mu[0], 0.0, 1.0)), contact)
+    return CollapseExponents(
+        fit=f0,
+        phi_c_err=float(phi_c_err),
+        a_phic_err=float(da),
+        b_phic_err=float(db),
+        a_paper=float(P.a),
+        b_paper=float(P.b),
+        contact=contact,
+    )
+
+
+def _minimise(prep: _Prepared, a0: float, b0: float) -> tuple[float, float]:
+    """Nelder-Mead on the quality S from (a0, b0)."""
+
+    def f(x: Array) -> float:
+        q = prep.quality(float(x[0]), float(x[1]))[0]
+        return q if np.isfinite(q) else 1e300
+
+    res = minimize(
+        f, np.array([a0, b0]), method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-12, "maxiter": 2000}
+    )
+    return float(res.x[0]), float(res.x[1])
 
 
 def _errors(prep: _Prepared, a: float, b: float, s_min: float, nover: int, scale: float) -> tuple[float, float]:
