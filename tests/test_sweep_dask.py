@@ -229,10 +229,14 @@ def test_a_worker_that_cannot_see_the_sweep_folder_runs_the_point_in_its_own(tmp
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", jamrheo.JamrheoWarning)
         want = jamrheo.shear(point.config, control=point.control)
+    private = Path(tempfile.gettempdir()) / "jamrheo-sweep"
+    ours = not private.exists()
     # the client's path does not exist on the worker (creatable there, or not: /proc refuses)
     for folder in (tmp_path / "elsewhere" / "runs.sqlite.work" / point.key, Path("/proc/jamrheo") / point.key):
         rec = _task(str(folder), spec)
         assert rec["ok"], rec
         got = rec["result"]
         assert (got["p"], got["tau"], got["z"], got["steps"]) == (want.p, want.tau, want.z, want.steps)
-        assert not folder.exists() and not (Path(tempfile.gettempdir()) / "jamrheo-sweep" / point.key).exists()
+        assert not folder.exists() and not (private / point.key).exists()
+    if ours:
+        private.rmdir()  # empty: the point's folder was removed
