@@ -101,9 +101,92 @@ def test_fit_bad_data(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     bad.write_text("phi,rate,mu,p\n0.6,1e-3,0.5,0.01\n")
     assert run(["fit", str(bad)]) == 2
     _one_line_error(capsys, "tau")
-    below = save_csv(synthetic_table(phis=0.587 + DEFAULT_OFFSETS[DEFAULT_OFFSETS < 0]), tmp_path / "below.csv")
-    assert run(["fit", str(below)]) == 2
+    # Nothing determined (no rows above phi_c, inertial numbers far below I0): exit 2, one line.
+    none = synthetic_table(
+        model.ModelParams.paper(0.5).replace(alpha_2=0.0),
+        seed=1,
+        phis=0.587 + np.array([-0.01, -0.007, -0.004, -0.002]),
+        rates=np.logspace(-6, -3, 7),
+    )
+    assert run(["fit", str(save_csv(none, tmp_path / "none.csv"))]) == 2
     _one_line_error(capsys, "alpha_qs")
+
+
+def test_fit_reports_the_determined_part(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Rows below phi_c only: the pressure is undetermined, the stress ratio is still fitted (exit 0).
+
+    (This exited 2 before: one undeterminable part sank the whole fit.)
+    """
+    below = save_csv(synthetic_table(phis=0.587 + DEFAULT_OFFSETS[DEFAULT_OFFSETS < 0]), tmp_path / "below.csv")
+    assert run(["fit", str(below), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["determined"] == ["stress_ratio"]
+    assert d["undetermined"]["pressure"]["parameter"] == "alpha_qs"
+    assert d["phi_c"] is None and isinstance(d["eta_s"], float)
+    assert "collapse" in d and "note" in d["collapse"]
+    assert run(["fit", str(below)]) == 0
+    out = capsys.readouterr().out
+    assert "undetermined" in out and "alpha_qs" in out and "eta_s" in out
+
+
+def test_fit_stress_ratio_undetermined(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    t = synthetic_table(
+        model.ModelParams.paper(0.5).replace(alpha_2=0.0),
+        seed=1,
+        phis=0.587 + np.array([-0.01, -0.007, -0.004, -0.002, 0.002, 0.004, 0.007, 0.01, 0.02]),
+        rates=np.logspace(-6, -3, 7),
+    )
+    path = save_csv(t, tmp_path / "dense.csv")
+    assert run(["fit", str(path), "--json", "--no-systematics", "--no-collapse"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["determined"] == ["pressure"] and d["undetermined"]["stress_ratio"]["parameter"] == "I0"
+    assert isinstance(d["phi_c"], float) and d["I0"] is None
+    assert "systematics" not in d and "collapse" not in d
+    assert run(["fit", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "stress ratio: undetermined" in out and "I0" in out
+
+
+def test_fit_reports_collapse_exponents_and_systematics(data_csv: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["fit", str(data_csv), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    c = d["collapse"]
+    assert c["a_paper"] == pytest.approx(2 / 3) and c["b_paper"] == pytest.approx(4 / 3)
+    assert abs(c["a"] - 2 / 3) < 3 * np.hypot(c["a_err"], c["a_phic_err"])
+    assert abs(c["b"] - 4 / 3) < 3 * np.hypot(c["b_err"], c["b_phic_err"])
+    for k in ("phi_c", "alpha_qs", "alpha_int", "alpha_inert"):
+        assert d[k + "_model_err"] >= 0 and d[k + "_total_err"] >= d[k + "_err"]
+    assert d["phi_c_method_err"] > 0
+    assert set(d["systematics"]["phi_c_methods"]) == {"joint_fit", "fluctuation_peak", "separatrix"}
+    assert "pressure:free_blend" in d["systematics"]["variants"]
+    assert d["pressure_model_limited"] is False
+    assert run(["fit", str(data_csv)]) == 0
+    out = capsys.readouterr().out
+    assert "a = " in out and "paper 2/3" in out and "paper 4/3" in out
+    assert "model form" in out and "phi_c methods" in out
+
+
+def test_fit_says_when_the_model_limits_the_precision(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A sharper quasi-static blend than the paper's w = 1: the paper's form misfits.
+    t = synthetic_table(model.ModelParams.paper(0.5).replace(w_qs=3.0), seed=2, noise=0.01)
+    path = save_csv(t, tmp_path / "w3.csv")
+    assert run(["fit", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["chi2_red_pressure"] > 10 and d["pressure_model_limited"] is True
+    assert d["pressure_error_scale"] == pytest.approx(np.sqrt(d["chi2_red_pressure"]))
+    assert any("the model, not the data, limits the precision" in n for n in d["notes"])
+    assert run(["fit", str(path)]) == 0
+    assert "the model, not the data, limits the precision" in capsys.readouterr().out
+
+
+def test_fit_with_phi_c_held(data_csv: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["fit", str(data_csv), "--fix", "phi_c=0.587", "--json", "--no-systematics"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["phi_c"] == 0.587 and d["phi_c_err"] == 0.0 and d["fixed"] == ["phi_c"]
+    assert run(["fit", str(data_csv), "--fix", "phi_c=0.587", "--no-systematics"]) == 0
+    assert "held" in capsys.readouterr().out
+    assert run(["fit", str(data_csv), "--fix", "phi_c"]) == 2
+    _one_line_error(capsys, "fix")
 
 
 def test_regimes_json(data_csv: Path, capsys: pytest.CaptureFixture[str]) -> None:

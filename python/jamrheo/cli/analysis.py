@@ -93,25 +93,110 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 
 # -- fit --------------------------------------------------------------------------------
+def _fixed(args: argparse.Namespace) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in args.fix or []:
+        name, sep, raw = item.partition("=")
+        if not sep or not name.strip():
+            raise _CliError("fix", f"expected NAME=VALUE, got {item!r}")
+        try:
+            v = float(raw)
+        except ValueError:
+            raise _CliError("fix", f"{name.strip()}: not a number: {raw!r}") from None
+        if not math.isfinite(v):
+            raise _CliError("fix", f"{name.strip()}: must be finite, got {raw!r}")
+        out[name.strip()] = v
+    return out
+
+
+def _g(v: object, spec: str = ".4g") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _fraction(v: float) -> str:
+    for num, den in ((2, 3), (4, 3), (1, 1), (1, 2), (3, 4)):
+        if abs(v - num / den) < 1e-12:
+            return f"{num}/{den}" if den != 1 else str(num)
+    return f"{v:.4g}"
+
+
+def _print_fit(res: Any, d: dict[str, Any]) -> None:
+    from ..analysis.fitting import PART_KEYS
+
+    titles = {"pressure": "pressure (Eqs. 7-10)", "stress_ratio": "stress ratio (Eqs. 11-13)"}
+    print(f"mu = {res.mu:g}")
+    sy = res.systematics
+    for part in ("pressure", "stress_ratio"):
+        f = getattr(res, part)
+        if f is None:
+            u = res.undetermined[part]
+            print(f"{part.replace('_', ' ')}: undetermined ({u.parameter}: {u.reason})")
+            print(f"  not fitted: {', '.join(PART_KEYS[part])}")
+            continue
+        print(
+            f"{titles[part]}: chi2_red = {f.chi2_red:.4g} on {f.dof} dof, weighted by {f.error_source}"
+            + (f"; statistical errors x{f.error_scale:.3g} (sqrt chi2_red)" if f.error_scale > 1 else "")
+        )
+        head = f"  {'constant':12s} {'value':>11s} {'statistical':>11s}"
+        if sy is not None:
+            head += f" {'model form':>11s}" + (f" {'phi_c methods':>13s}" if part == "pressure" else "")
+            head += f" {'total':>11s}  dominant"
+        print(head)
+        keys = list(PART_KEYS[part])
+        if part == "pressure":
+            keys += [k for k in ("a", "b", "m_star", "w_qs", "w_inert") if k in d and k + "_err" in d]
+        for k in keys:
+            held = " (held)" if k in f.fixed else ""
+            line = f"  {k:12s} {f.values[k]:11.6g} {f.errors[k]:11.2g}"
+            if sy is not None:
+                line += f" {_g(sy.model_err.get(k), '11.2g'):>11s}"
+                if part == "pressure":
+                    line += f" {_g(sy.phi_c_method_err if k == 'phi_c' else None, '13.2g'):>13s}"
+                if k in PART_KEYS[part]:
+                    line += f" {_g(res.total_error(k), '11.2g'):>11s}  {res.dominant_error(k)}"
+            print(line + held)
+    if sy is not None:
+        if sy.phi_c_methods:
+            meth = ", ".join(f"{k} {_g(v, '.5f')}" for k, v in sy.phi_c_methods.items())
+            print(f"phi_c methods: {meth}")
+        ran = ", ".join(k for k in sy.variants)
+        print(f"model-form variants refitted: {ran}")
+        for k, why in sy.failed.items():
+            print(f"  variant {k} undetermined: {why}")
+    c = res.collapse
+    if c is not None:
+        print(
+            f"collapse exponents (Eq. 4) at phi_c = {c.fit.phi_c:.5f}: "
+            f"a = {c.a:.3f} +- {c.a_err:.2g} (+- {_g(c.a_phic_err, '.2g')} from phi_c) [paper {_fraction(c.a_paper)}], "
+            f"b = {c.b:.3f} +- {c.b_err:.2g} (+- {_g(c.b_phic_err, '.2g')} from phi_c) [paper {_fraction(c.b_paper)}]"
+        )
+    elif res.collapse_note:
+        print(f"collapse exponents: not found ({res.collapse_note})")
+    print(f"{'chi2_red':12s} {res.chi2_red:.4g} (pooled over the determined parts)")
+    for n in res.notes():
+        print(f"note: {n}")
+
+
 def _cmd_fit(args: argparse.Namespace) -> int:
     from ..analysis.fitting import fit
 
     t = _table(args.data)
     if args.mu is not None:
         t = t.for_mu(_number(args, "mu"))
-    res = fit(t, free_exponents=args.free_exponents, contact=args.contact)
+    res = fit(
+        t,
+        free_exponents=args.free_exponents,
+        free_blend=args.free_blend,
+        fixed=_fixed(args),
+        contact=args.contact,
+        systematics=not args.no_systematics,
+        collapse=not args.no_collapse,
+    )
     d = res.to_dict()
     if args.json:
         print_json(d)
     else:
-        print(f"mu = {res.mu:g}")
-        keys = [k for k in d if not k.endswith("_err") and k + "_err" in d]
-        for k in keys:
-            print(f"{k:12s} {d[k]:.6g} +- {d[k + '_err']:.2g}")
-        print(
-            f"{'chi2_red':12s} {d['chi2_red']:.4g}  (pressure {d['chi2_red_pressure']:.4g}, "
-            f"stress ratio {d['chi2_red_stress_ratio']:.4g})"
-        )
+        _print_fit(res, d)
     return EXIT_OK
 
 
@@ -152,7 +237,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     if args.fit:
         from ..analysis.fitting import fit
 
-        params = fit(t.for_mu(None), contact=args.contact).model_params()
+        params = fit(t.for_mu(None), contact=args.contact, systematics=False, collapse=False).model_params()
     for p in plot_all(t, args.out, params):
         print(p)
     return EXIT_OK
@@ -195,6 +280,19 @@ def register(subparsers: Any) -> None:
     p.add_argument("data", help="CSV with columns phi, rate, mu, p, tau [, p_err, tau_err, z, p_std]")
     p.add_argument("--mu", default=None, help="use only rows at this friction coefficient")
     p.add_argument("--free-exponents", action="store_true", help="also fit a and b (m* = a/b)")
+    p.add_argument("--free-blend", action="store_true", help="also fit the blend exponents w_qs, w_inert")
+    p.add_argument(
+        "--fix",
+        action="append",
+        metavar="NAME=VALUE",
+        help="hold a constant (e.g. phi_c=0.587 from the fluctuation peak); repeatable",
+    )
+    p.add_argument(
+        "--no-systematics",
+        action="store_true",
+        help="skip the model-form refits and the other phi_c methods (statistical errors only)",
+    )
+    p.add_argument("--no-collapse", action="store_true", help="skip the collapse exponents a, b")
     p.add_argument("--contact", **contact_kw)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_run("fit", _cmd_fit))
