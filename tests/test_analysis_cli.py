@@ -214,3 +214,11 @@ def test_plot(data_csv: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert run(["plot", str(data_csv), "--out", str(out)]) == 0
     printed = capsys.readouterr().out.split()
     assert len(printed) == 6 and all(Path(p).is_file() for p in printed)
+
+
+def test_phic_reports_the_method_spread(data_csv: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["phic", str(data_csv), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["spread"] > 0 and abs(d["mean"] - 0.587) < 0.005
+    assert run(["phic", str(data_csv)]) == 0
+    assert "method spread" in capsys.readouterr().out

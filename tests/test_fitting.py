@@ -284,3 +284,38 @@ def test_stress_ratio_fit_uses_measured_eta_err() -> None:
     assert fit_stress_ratio(t.replace(eta_err=None, p_err=None)).error_source == "none"
     d = fit(t, systematics=False, collapse=False).to_dict()
     assert d["stress_ratio_error_source"] == "eta_err"
+
+
+# -- systematic (model-form and phi_c-method) errors --------------------------------------------
+def test_systematics_on_data_the_paper_form_fits() -> None:
+    t = synthetic_table(PAPER, seed=11, rates=np.logspace(-6, 0, 7))
+    res = fit(t, collapse=False)
+    sy = res.systematics
+    assert sy is not None
+    assert {f"pressure:{k}" for k in ("paper", "free_blend", "free_a_b", "free_a_b_m_star", "free_all")} <= set(
+        sy.variants
+    )
+    # The paper's form is right here: freeing exponents moves phi_c by no more than a few sigma.
+    assert sy.model_err["phi_c"] < 4 * res.pressure.errors["phi_c"]
+    assert not res.pressure.model_limited and res.pressure.error_scale == pytest.approx(1.0, abs=0.2)
+    assert set(sy.phi_c_methods) == {"joint_fit", "fluctuation_peak", "separatrix"}
+    assert all(abs(v - PAPER.phi_c) < 0.005 for v in sy.phi_c_methods.values())
+    assert sy.phi_c_method_err == max(abs(v - res.pressure.values["phi_c"]) for v in sy.phi_c_methods.values())
+    for k in KEYS:
+        assert res.total_error(k) >= res.to_dict()[k + "_err"]
+    assert not any("limits the precision" in n for n in res.notes())
+    bare = fit(t, systematics=False, collapse=False).to_dict()
+    assert "phi_c_model_err" not in bare and "systematics" not in bare and "collapse" not in bare
+
+
+def test_wrong_model_form_is_reported_as_model_limited() -> None:
+    t = synthetic_table(PAPER.replace(w_qs=3.0), seed=2, noise=0.01, rates=np.logspace(-6, 0, 7))
+    res = fit(t, collapse=False)
+    p = res.pressure
+    assert p.model_limited and p.chi2_red > 10
+    assert p.error_scale == pytest.approx(np.sqrt(p.chi2_red))
+    # The free-blend variant recovers the sharper blend and fits; its phi_c and prefactors differ.
+    fb = res.systematics.variants["pressure:free_blend"]
+    assert fb["chi2_red"] < 2 and fb["w_qs"] == pytest.approx(3.0, rel=0.2)
+    assert res.dominant_error("alpha_qs") == "model form"
+    assert any("the model, not the data, limits the precision" in n for n in res.notes())

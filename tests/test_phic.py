@@ -86,3 +86,17 @@ def test_compare_keeps_going_when_a_method_fails() -> None:
     peak = cmp.by_method("fluctuation_peak")
     assert not peak.ok and "p_std" in peak.note
     assert cmp.by_method("joint_fit").ok
+
+
+def test_compare_reports_the_method_spread() -> None:
+    t = synthetic_table(PAPER, seed=7)
+    cmp = phic.compare(t)
+    v = [e.value for e in cmp.estimates]
+    assert cmp.spread == pytest.approx(0.5 * (max(v) - min(v)))
+    assert cmp.mean == pytest.approx(np.mean(v))
+    d = cmp.to_dict()
+    assert d["spread"] == cmp.spread and d["mean"] == cmp.mean
+    # One method failing: the spread of the other two.
+    one_off = phic.compare(synthetic_table(PAPER, seed=7, with_fluctuations=False))
+    v2 = [e.value for e in one_off.estimates if e.ok]
+    assert len(v2) == 2 and one_off.spread == pytest.approx(0.5 * abs(v2[0] - v2[1]))

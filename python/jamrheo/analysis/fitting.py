@@ -822,6 +822,13 @@ class FitResult:
                         else "; the model-form spread is smaller than the scaled statistical errors"
                     )
                 out.append(msg)
+            sy = self.systematics
+            if sy is not None and all(sy.model_err.get(k) is None for k in PART_KEYS[part]):
+                why = [f"{k} ({r})" for k, r in sy.failed.items() if k.startswith(part + ":")]
+                out.append(
+                    f"{_LABEL[part]}: model-form spread not assessed"
+                    + (f": variant {'; '.join(why)} undetermined" if why else "")
+                )
             if part == "stress_ratio" and f.error_source == ETA_ERR_UNCORRELATED:
                 out.append(
                     "stress ratio weighted with p_err and tau_err combined as if uncorrelated (no eta_err column): "

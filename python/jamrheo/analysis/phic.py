@@ -18,6 +18,9 @@
     ``bracket / sqrt(12)`` for the unknown shape of m(phi) inside the bracket.  Several
     crossings (noise) give their median, with half their spread added in quadrature.
 (c) ``joint_fit``: phi_c from the model fit of ``jamrheo.analysis.fitting.fit_pressure``.
+
+``compare`` runs all three; its ``spread`` (half the range of the estimates that ran) is a
+method-to-method systematic error, to be read next to each method's own 1-sigma error.
 """
 
 from __future__ import annotations
@@ -184,8 +187,25 @@ class PhicComparison:
     mu: float
     estimates: tuple[PhicEstimate, ...]
 
+    @property
+    def spread(self) -> float | None:
+        """Half the range of the estimates that ran (a method-to-method systematic error); None if < 2 ran."""
+        v = [e.value for e in self.estimates if e.value is not None]
+        return 0.5 * (max(v) - min(v)) if len(v) >= 2 else None
+
+    @property
+    def mean(self) -> float | None:
+        """Unweighted mean of the estimates that ran (None if none did)."""
+        v = [e.value for e in self.estimates if e.value is not None]
+        return float(np.mean(v)) if v else None
+
     def to_dict(self) -> dict[str, object]:
-        return {"mu": self.mu, "estimates": [e.to_dict() for e in self.estimates]}
+        return {
+            "mu": self.mu,
+            "estimates": [e.to_dict() for e in self.estimates],
+            "mean": self.mean,
+            "spread": self.spread,
+        }
 
     def by_method(self, method: str) -> PhicEstimate:
         for e in self.estimates:

@@ -260,6 +260,11 @@ def _cmd_phic(args: argparse.Namespace) -> int:
                 print(f"{e.method:18s} {e.value:.5f} +- {e.err:.5f}   {e.note}")
             else:
                 print(f"{e.method:18s} {'n/a':>7s}              {e.note}")
+        if cmp.spread is not None:
+            print(
+                f"{'method spread':18s} {cmp.spread:.5f}   half the range of the methods (a systematic error; "
+                f"mean {cmp.mean:.5f})"
+            )
     return EXIT_OK
 
 
