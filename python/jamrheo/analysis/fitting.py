@@ -33,6 +33,20 @@ and the half-width of the profile interval ``chi2(phi_c) - chi2_min <= scale``; 
 profile does not rise by ``scale`` inside the searched window the error is at least the
 window half-width.  ``chi2_red = sum(r**2) / (n - k)``.
 
+Both parts (``fit``).  The two fits are independent: a part the data cannot determine is
+``None`` in the :class:`FitResult` and listed in ``undetermined`` with the refusal's
+parameter and reason; ``fit`` raises only when neither part is determined.
+
+Systematic errors (``fit(systematics=True)``).  The pressure is refitted in the forms of
+:data:`PRESSURE_VARIANTS` (paper's w = +1/-1 and exponents; blend free; a, b free; a, b, m*
+free; all free) and the stress ratio with beta_1, beta_2 at Table II; ``model_err`` is the
+largest distance of a variant's constant from the base fit.  phi_c also gets the largest
+distance of the fluctuation-peak and separatrix estimates (:mod:`.phic`) from the fitted
+value.  A part whose chi2 is far beyond its stated errors (p-value < ``MODEL_LIMITED_P``) is
+``model_limited``: the notes say plainly that the model, not the data, limits the precision,
+that the statistical errors are scaled by sqrt(chi2_red), and where the model-form spread
+is larger still.
+
 Refusals (``FitError`` naming the parameter): too few points; no rows on one side of
 the fitted phi_c (alpha_QS or alpha_Inert undetermined); a contribution that never
 carries ``MIN_SHARE`` of p at any row (data from too few regimes: its prefactor is
