@@ -24,9 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from ..config import RunControl, invalid_parameter
-from .points import Point, Snapshots, as_point, grid
+from .points import DEFAULT_CHECKPOINT_EVERY_S, Point, Snapshots, as_point, grid
 from .sinks import CSV_COLUMNS, open_sink, unique
-from .worker import DEFAULT_CHECKPOINT_EVERY_S
 
 __all__ = ["Point", "Snapshots", "grid", "run_sweep", "CSV_COLUMNS", "work_folder", "DEFAULT_CHECKPOINT_EVERY_S"]
 

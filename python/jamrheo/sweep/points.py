@@ -18,6 +18,9 @@ __all__ = ["Point", "Snapshots", "grid", "as_point", "CONFIG_FIELDS", "CONTROL_F
 
 CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(ShearConfig) if f.init)
 CONTROL_FIELDS = frozenset(f.name for f in dataclasses.fields(RunControl))
+#: Wall seconds between two run checkpoints of a point in flight (it lives here, not in
+#: ``worker``, so that importing the package does not import the module ``python -m`` runs).
+DEFAULT_CHECKPOINT_EVERY_S = 180.0
 #: Configuration fields that never change a run's answer (not part of its identity).
 _NOT_IDENTITY = frozenset({"threads"})
 

@@ -26,11 +26,10 @@ from typing import Any
 
 from .._json import json_safe
 from ..runstate import atomic_write
+from .points import DEFAULT_CHECKPOINT_EVERY_S
 
 __all__ = ["run_point", "read_result", "DEFAULT_CHECKPOINT_EVERY_S"]
 
-#: Wall seconds between two run checkpoints of a point in flight.
-DEFAULT_CHECKPOINT_EVERY_S = 180.0
 POINT, CHECKPOINT, RESULT = "point.json", "run.ckpt", "result.json"
 
 
