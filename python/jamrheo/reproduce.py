@@ -194,6 +194,14 @@ def run_quick(folder: Path) -> dict[str, Any]:
     return {"points": len(t.phi), "fit": fit, "phic": pc, "figures": figs}
 
 
+def _fit_notes(fit: Any) -> str:
+    """What a fit determined, in its own words (or why it failed)."""
+    if isinstance(fit, Exception):
+        return str(fit)
+    notes = fit.to_dict().get("notes") or []
+    return "; ".join(notes) if notes else "every constant determined"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m jamrheo.reproduce", description=__doc__.split("\n")[0])
     mode = ap.add_mutually_exclusive_group(required=True)
@@ -208,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
             out = run_quick(Path(tmp))
             print(
                 f"quick reproduction: {out['points']} points, {len(out['figures'])} figures\n"
-                f"fit: {out['fit']}\nphi_c: {out['phic']}",
+                f"fit: {_fit_notes(out['fit'])}\nphi_c: {out['phic']}",
                 file=sys.stderr,
             )
         return 0
