@@ -2,6 +2,7 @@
 
 ``jamrheo run``       shear one state point to steady state (:func:`jamrheo.shear`)
 ``jamrheo sweep``     a grid of state points into a resumable CSV (:mod:`jamrheo.sweep`)
+``jamrheo tradeoff``  speed against accuracy (:mod:`jamrheo.tradeoff`)
 ``jamrheo version``   package and engine versions
 ``jamrheo model|fit|regimes|plot|phic``   analysis of tables (:mod:`jamrheo.analysis`)
 
@@ -25,7 +26,7 @@ import json
 import sys
 from collections.abc import Sequence
 
-from . import analysis, run, sweep
+from . import analysis, run, sweep, tradeoff
 from .common import EXIT_OK, EXIT_USAGE
 
 __all__ = ["main", "build_parser"]
@@ -57,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=_cmd_version)
     analysis.register(sub)
+    tradeoff.register(sub)
     return parser
 
 

@@ -1,0 +1,79 @@
+"""Speed against accuracy: bias against a reference from seed means, Pareto fronts, the quick study."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from jamrheo import tradeoff as t
+from jamrheo.cli import main
+
+STATE = {"phi": 0.5, "rate": 1e-2, "mu": 0.5}
+BASE = {"n": 250, "dt_over_tc": 0.02, "skin": 0.1}
+
+
+def _row(dt, seed, p, tau, z=4.0, cpu=1.0):
+    return {
+        "phi": 0.5,
+        "rate": 1e-2,
+        "mu": 0.5,
+        "n": 250,
+        "skin": 0.1,
+        "dt_over_tc": dt,
+        "seed": seed,
+        "rel_err": 0.5,
+        "max_strain": 3.0,
+        "min_strain": 3.0,
+        "p": p,
+        "tau": tau,
+        "eta": tau / p,
+        "z": z,
+        "cpu_s": cpu,
+    }
+
+
+def test_bias_is_the_difference_of_seed_means_with_the_seed_scatter_as_its_error():
+    rows = [
+        _row(0.02, 1, 1.00, 0.5),
+        _row(0.02, 2, 1.02, 0.5),
+        _row(0.1, 1, 1.10, 0.5, cpu=0.2),
+        _row(0.1, 2, 1.12, 0.5, cpu=0.2),
+        _row(0.05, 1, 9.0, 9.0),
+    ]  # 0.05 is not a knob value here
+    out = t.analyse(rows, {"s": STATE}, {"dt_over_tc": (0.1, 0.02)}, reference={"dt_over_tc": 0.02}, base=BASE)
+    assert [(r.value, r.seeds) for r in out] == [(0.1, 2), (0.02, 2)]
+    coarse, ref = out
+    assert coarse.bias["p"] == pytest.approx(1.11 / 1.01 - 1)
+    se = 0.01  # std (ddof 1) of two values 0.02 apart, over sqrt(2)
+    assert coarse.bias_err["p"] == pytest.approx(math.hypot(se / 1.01, 1.11 * se / 1.01**2))
+    assert coarse.resolved["p"] and not coarse.resolved["tau"] and coarse.bias["tau"] == 0.0
+    assert ref.bias == {o: 0.0 for o in t.OBSERVABLES} and coarse.cpu_s == 0.2
+    assert "(ref)" in t.table_text(out)
+
+
+def test_pareto_front_keeps_only_points_nothing_beats():
+    costs = [1.0, 2.0, 3.0, 4.0, 0.5, math.nan]
+    errors = [0.10, 0.05, 0.07, 0.01, 0.20, 0.0]
+    assert t.pareto(costs, errors) == [4, 0, 1, 3]
+
+
+def test_plan_runs_each_measurement_once_and_fixes_the_strain():
+    pts = t.plan({"s": STATE}, {"dt_over_tc": (0.1, 0.02), "n": (250, 500)}, seeds=2, base=BASE, strain=3.0)
+    # (dt 0.02, n 250) is the base of both knobs: its 2 runs serve both, so 8 - 2 = 6 distinct runs
+    assert len(pts) == 6 and len({p.key for p in pts}) == 6
+    assert all(p.control.max_strain == p.control.min_strain == 3.0 for p in pts)
+
+
+def test_quick_study_end_to_end(tmp_path, capsys):
+    cat = tmp_path / "t.sqlite"
+    assert main(["tradeoff", "run", str(cat), "--quick", "--workers", "2"]) == 0
+    assert main(["tradeoff", "report", str(cat), "--quick", "--out", str(tmp_path), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert sorted(r["value"] for r in rows) == [0.02, 0.1] and all(r["seeds"] == 2 for r in rows)
+    assert all(r["cpu_s"] > 0 for r in rows)
+    assert (tmp_path / "tradeoff_p.png").stat().st_size > 1000
+    assert "(ref)" in (tmp_path / "tradeoff.txt").read_text()
+    assert main(["tradeoff", "report", str(cat), "--knobs", "dt"]) == 2
+    assert main(["tradeoff", "run", str(tmp_path / "x.sqlite"), "--seeds", "1"]) == 2
