@@ -117,3 +117,15 @@ def test_bagnold_numbers_shape():
     assert float(kt.grad_shear(0.3, 0.5)["p_bagnold"]) < float(kt.grad_shear(0.3, 0.9)["p_bagnold"])
     with pytest.raises(ValueError):
         kt.gd99_coefficients(0.3, 0.7, chi="nope")
+
+
+def test_grad_closure_choice_brackets():
+    # the one free choice of the dense closure does not matter in the dilute limit and brackets the default
+    d = kt.dilute_grad_shear(0.7)
+    for w in (0.0, 0.5):
+        assert float(kt.grad_shear(1e-7, 0.7, yy_share=w)["p_bagnold"]) * 1e-7 == pytest.approx(d["phi_p_bagnold"])
+    lo, mid, hi = (kt.grad_shear(PHIS, 0.7, yy_share=w)["p_bagnold"] for w in (0.0, 1 / 3, 0.5))
+    assert np.all(lo <= mid) and np.all(mid <= hi)
+    assert np.all(hi / lo < 1.12)
+    with pytest.raises(ValueError):
+        kt.grad_shear(0.3, 0.7, yy_share=0.9)

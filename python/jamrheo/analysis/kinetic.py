@@ -75,7 +75,8 @@ moment equations of the kinetic pressure tensor P^k gives, in steady USF,
       P^c_ii = 2 (1 + e) phi chi n T (so p = n T p* as in NS);
     - the energy balance is exact: -a (P^k_xy + P^c_xy) = (3/2) n T zeta (zeta as in (a)); the part
       -2 a P^c_xy of the trace of Lambda (the collisional-transfer share of the viscous heating) is put
-      isotropically on the diagonal: Lambda_yy = -nu_eta Pi^k_yy - zeta n T - (2/3) a P^c_xy.
+      isotropically on the diagonal: Lambda_yy = -nu_eta Pi^k_yy - zeta n T - (2/3) a P^c_xy (this share,
+      ``yy_share`` = 1/3, is the closure's one free choice; 0 and 1/2 bracket it and give its uncertainty).
   With x = -P^k_xy/(nT), s = -P^c_xy/(nT) = (4/5)(1 + e) phi chi x + (3/5) kappa* a*:
       P^k_yy/(nT) = 1 - zeta*/nu_eta* + (2/3) a* s / nu_eta*,   x = a* (P^k_yy/(nT) + lambda) / nu_eta*,
       a* (x + s) = (3/2) zeta*,
@@ -200,21 +201,28 @@ def ns_shear(phi, e, chi: str = "cs", sonine: bool = True) -> dict[str, np.ndarr
         }
 
 
-def _grad_residual(a, k):
-    """Energy-balance residual of the Grad-type closure at reduced shear rate a (see the module docstring)."""
+def _grad_residual(a, k, w=1.0 / 3.0):
+    """Energy-balance residual of the Grad-type closure at reduced shear rate a (see the module docstring).
+
+    ``w`` is the share of the collisional-transfer heating -2 a P^c_xy put on Lambda_yy (1/3: isotropic).
+    """
     g1 = 0.8 * (k["p_star"] - 1.0) / 2.0  # (4/5)(1+e) phi chi
     nu, zeta, lam, kap = k["nu_eta_star"], k["zeta_star"], k["lambda"], k["kappa_star"]
     # x = a (pyy + lam)/nu, pyy = 1 - zeta/nu + (2/3) a s/nu, s = g1 x + (3/5) kap a: linear in x for fixed a
-    #   x = a/nu (1 - zeta/nu + lam) + (2/3) a^2/nu^2 (g1 x + 0.6 kap a)
-    #   x (1 - (2/3) a^2 g1/nu^2) = a/nu (1 - zeta/nu + lam) + 0.4 kap a^3/nu^2
-    x = (a / nu * (1.0 - zeta / nu + lam) + 0.4 * kap * a**3 / nu**2) / (1.0 - (2.0 / 3.0) * a**2 * g1 / nu**2)
+    #   x = a/nu (1 - zeta/nu + lam) + 2 w a^2/nu^2 (g1 x + 0.6 kap a)
+    #   x (1 - 2 w a^2 g1/nu^2) = a/nu (1 - zeta/nu + lam) + 1.2 w kap a^3/nu^2
+    x = (a / nu * (1.0 - zeta / nu + lam) + 1.2 * w * kap * a**3 / nu**2) / (1.0 - 2.0 * w * a**2 * g1 / nu**2)
     s = g1 * x + 0.6 * kap * a
-    pyy = 1.0 - zeta / nu + (2.0 / 3.0) * a * s / nu
+    pyy = 1.0 - zeta / nu + 2.0 * w * a * s / nu
     return a * (x + s) - 1.5 * zeta, x, s, pyy
 
 
-def grad_shear(phi, e, chi: str = "cs", sonine: bool = True) -> dict[str, np.ndarray]:
+def grad_shear(phi, e, chi: str = "cs", sonine: bool = True, yy_share: float = 1.0 / 3.0) -> dict[str, np.ndarray]:
     """Grad-type (non-Newtonian) steady uniform shear flow of the Enskog equation (module docstring, part b).
+
+    ``yy_share`` (0 <= w <= 1/2) is the closure's one free choice: the share of the collisional-transfer
+    heating on the yy (gradient) moment; 1/3 (isotropic) is the default, 0 and 1/2 bracket it (at e = 0.7
+    they move p/gammadot^2 by -7 % / +3 % at phi = 0.2 and -2 % / +1 % at phi = 0.45).
 
     Returns ``p_bagnold``, ``tau_over_p``, ``a_star``, ``pyy_over_nT`` (the kinetic normal stress
     anisotropy) and the GD99 coefficients it used.  Elastic input (e = 1) gives a* = 0 (no steady state:
@@ -224,19 +232,22 @@ def grad_shear(phi, e, chi: str = "cs", sonine: bool = True) -> dict[str, np.nda
     k = gd99_coefficients(phi_b, e_b, chi=chi, sonine=sonine)
     lo = np.zeros_like(phi_b)
     # the root is below the dilute-style bound where the denominator of x stays positive
+    if not 0.0 <= yy_share <= 0.5:
+        raise ValueError(f"yy_share must lie in [0, 1/2], not {yy_share!r}")
     g1 = 0.4 * (k["p_star"] - 1.0)
-    hi = np.where(g1 > 0, 0.999 * k["nu_eta_star"] * np.sqrt(1.5 / np.maximum(g1, 1e-300)), 10.0)
+    wg = 2.0 * yy_share * g1
+    hi = np.where(wg > 0, 0.999 * k["nu_eta_star"] / np.sqrt(np.maximum(wg, 1e-300)), 10.0)
     hi = np.minimum(hi, 10.0 * (1.0 + k["nu_eta_star"]))
-    f_hi = _grad_residual(hi, k)[0]
+    f_hi = _grad_residual(hi, k, yy_share)[0]
     if np.any((f_hi < 0) & (e_b < 1)):
         raise ValueError("grad_shear: no root bracketed (closure outside its range)")
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        f = _grad_residual(mid, k)[0]
+        f = _grad_residual(mid, k, yy_share)[0]
         lo = np.where(f < 0, mid, lo)
         hi = np.where(f < 0, hi, mid)
     a = 0.5 * (lo + hi)
-    _, x, s, pyy = _grad_residual(a, k)
+    _, x, s, pyy = _grad_residual(a, k, yy_share)
     with np.errstate(divide="ignore", invalid="ignore"):
         return {
             **k,
