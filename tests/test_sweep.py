@@ -136,6 +136,10 @@ def test_catalog_sweep_resumes_adds_only_new_points_and_keeps_series(tmp_path):
         summary = json.loads(row["summary"])
         steady = s["p"][s["strain"] >= summary["transient_strain"] - 1e-12]
         assert math.isclose(steady.mean(), row["p"], rel_tol=1e-12)
+    from jamrheo.sweep.status import status
+
+    st = status(out)
+    assert st["counts"]["done"] == 6 and st["sweep_running"] is False and st["core_hours_spent"] > 0
     db = sqlite3.connect(out)
     assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     db.close()

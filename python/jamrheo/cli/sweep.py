@@ -259,9 +259,10 @@ def _cmd_status(args: argparse.Namespace) -> int:
         print_json(st)
         return EXIT_OK
     c = st["counts"]
+    running = "running" if st["sweep_running"] else "left in flight by a stopped sweep (rerun it to resume)"
     print(
         f"{st['catalog']}: {st['total']} points: {c['done']} done, {c['failed']} failed, "
-        f"{c['running']} running, {c['queued']} queued"
+        f"{c['running']} {running}, {c['queued']} queued"
     )
     print(
         f"core-hours: {st['core_hours_spent']:.3g} spent, about {st['core_hours_to_go']:.3g} to go "

@@ -28,10 +28,14 @@ def status(path: str | os.PathLike[str], *, slowest: int = 5) -> dict[str, Any]:
         if r["status"] in ("queued", "running"):
             pt = Point(ShearConfig.from_dict(json.loads(r["config"])), RunControl.from_dict(json.loads(r["control"])))
             to_go += model.core_s(pt)
+    live = _sweep_is_running(path)
     slow = sorted((r for r in rows if r["cpu_s"] is not None), key=lambda r: -r["cpu_s"])[:slowest]
     return {
         "catalog": str(path),
         "counts": counts,
+        # "running" rows of a catalog no sweep holds are points a killed sweep left in flight:
+        # rerunning the sweep resumes them.
+        "sweep_running": live,
         "total": len(rows),
         "core_hours_spent": spent / 3600.0,
         "core_hours_to_go": to_go / 3600.0,
@@ -62,3 +66,21 @@ def status(path: str | os.PathLike[str], *, slowest: int = 5) -> dict[str, Any]:
             if r["status"] == "failed"
         ],
     }
+
+
+def _sweep_is_running(path: str | os.PathLike[str]) -> bool:
+    """Whether a sweep holds the catalog's lock now (see ``jamrheo.sweep._lock``)."""
+    import fcntl
+    from pathlib import Path
+
+    lock = Path(path).with_name(Path(path).name + ".lock")
+    if not lock.exists():
+        return False
+    fd = os.open(lock, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # closing releases a lock we took
+    return False
