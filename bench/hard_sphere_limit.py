@@ -11,8 +11,10 @@ Points (frictionless, e = 0.7, Hookean, dt = t_c/50, rel_err 2 %, min strain 2):
 
 * N = 2000, seeds 1 and 2, phi in {0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.45}, gamma_hat = 1e-2 (cap 20 strains)
   and 1e-3 (cap 12 strains);
-* N = 2000, seeds 1 and 2, gamma_hat = 1e-4 at phi in {0.1, 0.2, 0.3, 0.45} only (cap 5 strains, 150 s
-  wall each): what the 25 core-minute budget allows;
+* N = 2000, seeds 1 and 2, gamma_hat = 3.2e-4 at phi in {0.1, 0.2, 0.3, 0.45} (min 6, cap 15 strains) and
+  1e-4 at phi in {0.3, 0.45} only (min 6, cap 10 strains, 240 s wall each): what the 25 core-minute budget
+  allows.  (A first try at 1e-4 with a 5-strain cap was still cooling from the start at strain 5 and is left
+  out of the comparison: at low rate the start is hot, the initial overlaps' energy, and takes ~3 strains.)
 * N = 500, seeds 1 and 2, phi in {0.05, 0.1, 0.15, 0.2, 0.3, 0.45} at gamma_hat = 1e-2 and 1e-3: a smaller
   box, which kinetic theory says may stay homogeneous where N = 2000 clusters, and the finite-size check;
 * N = 4000, seeds 1 and 2, phi in {0.1, 0.2, 0.3, 0.45} at gamma_hat = 1e-2 (cap 20 strains): the larger box.
@@ -39,12 +41,13 @@ FIGURE = ROOT / "docs" / "figures" / "hard_sphere_limit.png"
 DEFAULT_CATALOG = Path("/tmp/hard_sphere_limit/runs.sqlite")
 PHIS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.45)
 PHIS_LOW_RATE = (0.1, 0.2, 0.3, 0.45)
+PHIS_VERY_LOW_RATE = (0.3, 0.45)
 PHIS_SMALL = (0.05, 0.1, 0.15, 0.2, 0.3, 0.45)
 PHIS_BIG = (0.1, 0.2, 0.3, 0.45)
 SEEDS = (1, 2)
 E = 0.7
 CUTS = (
-    "gamma_hat = 1e-4 only at phi = 0.1, 0.2, 0.3, 0.45 and capped at 5 strains / 150 s wall per point; "
+    "gamma_hat = 1e-4 only at phi = 0.3, 0.45 (cap 10 strains / 240 s wall), 3.2e-4 at 0.1-0.45 (cap 15); "
     "1e-3 capped at 12 strains (N = 2000), 1e-2 at 20; 2 seeds everywhere; N = 4000 only at 1e-2"
 )
 
@@ -60,7 +63,11 @@ def points() -> list[Any]:
     pts += grid(PHIS_SMALL, [1e-2, 1e-3], n=500, control=RunControl(max_strain=20.0, **ctl), **common)
     pts += grid(PHIS, [1e-3], n=2000, control=RunControl(max_strain=12.0, **ctl), **common)
     pts += grid(PHIS_BIG, [1e-2], n=4000, control=RunControl(max_strain=20.0, **ctl), **common)
-    pts += grid(PHIS_LOW_RATE, [1e-4], n=2000, control=RunControl(max_strain=5.0, max_wall_s=150.0, **ctl), **common)
+    low = {"rel_err": 0.02, "min_strain": 6.0}
+    pts += grid(PHIS_LOW_RATE, [3.2e-4], n=2000, control=RunControl(max_strain=15.0, **low), **common)
+    pts += grid(
+        PHIS_VERY_LOW_RATE, [1e-4], n=2000, control=RunControl(max_strain=10.0, max_wall_s=240.0, **low), **common
+    )
     return pts
 
 
@@ -112,14 +119,46 @@ CSV_FIELDS = (
     "warnings",
     "cpu_s",
     "max_strain",
+    "window_from_strain",
+    "p_win",
+    "p_win_err",
+    "tau_win",
+    "tau_win_err",
+    "eta_win",
+    "eta_win_err",
+    "in_plan",
     "key",
 )
+#: The comparison re-averages each run's p and tau series over its second half (and past the run's own
+#: transient cut): at low rate the start is hot and cools over ~3 strains, longer than the cut finds.
+WINDOW_FRACTION = 0.5
+N_BLOCKS = 5
+
+
+def windowed(series: dict[str, np.ndarray], transient: float) -> dict[str, float]:
+    """Means and block standard errors (N_BLOCKS blocks) of p, tau and tau/p over the late window."""
+    st = series["strain"]
+    start = max(float(transient or 0.0), WINDOW_FRACTION * float(st[-1]))
+    sel = st >= start
+    out: dict[str, float] = {"window_from_strain": start}
+    blocks = {}
+    for name in ("p", "tau"):
+        x = series[name][sel]
+        b = np.array([blk.mean() for blk in np.array_split(x, N_BLOCKS)])
+        blocks[name] = b
+        out[f"{name}_win"] = float(x.mean())
+        out[f"{name}_win_err"] = float(b.std(ddof=1) / np.sqrt(N_BLOCKS))
+    r = blocks["tau"] / blocks["p"]
+    out["eta_win"] = out["tau_win"] / out["p_win"]
+    out["eta_win_err"] = float(r.std(ddof=1) / np.sqrt(N_BLOCKS))
+    return out
 
 
 def rows_from_catalog(path: Path) -> list[dict[str, Any]]:
     from jamrheo.catalog import Catalog
 
     out = []
+    plan = {p.key for p in points()}
     with Catalog(path) as cat:
         for r in cat.rows(status=None):
             cfg = json.loads(r["config"])
@@ -139,6 +178,9 @@ def rows_from_catalog(path: Path) -> list[dict[str, Any]]:
                 if k not in row:
                     row[k] = s.get(k)
             row["warnings"] = " | ".join(s.get("warnings") or [])
+            row["in_plan"] = r["key"] in plan
+            if r["status"] == "done":
+                row.update(windowed(cat.series(r["key"]), s.get("transient_strain")))
             out.append(row)
     out.sort(key=lambda r: (r["n"], -r["rate"], r["phi"], r["seed"]))
     return out
@@ -160,7 +202,7 @@ def rows_from_csv(path: Path) -> list[dict[str, Any]]:
             return int(v)
         if k in ("status", "warnings", "key"):
             return v
-        if k in ("converged", "homogeneous"):
+        if k in ("converged", "homogeneous", "in_plan"):
             return v == "True"
         return float(v)
 
@@ -196,20 +238,21 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     groups: dict[tuple[int, float, float], list[dict[str, Any]]] = {}
     for r in rows:
-        if r["status"] == "done":
+        if r["status"] == "done" and r["in_plan"]:
             groups.setdefault((r["n"], r["phi"], r["rate"]), []).append(r)
     out = []
     for (n, phi, rate), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], -kv[0][1] * 0, kv[0][1], -kv[0][2])):
-        p = np.array([r["p"] for r in rs])
+        p = np.array([r["p_win"] for r in rs])
         pb = p / rate**2
-        pbe = np.array([r["p_err"] for r in rs]) / rate**2
-        eta = np.array([r["eta"] for r in rs])
-        etae = np.array([r["eta_err"] for r in rs])
+        pbe = np.array([r["p_win_err"] for r in rs]) / rate**2
+        eta = np.array([r["eta_win"] for r in rs])
+        etae = np.array([r["eta_win_err"] for r in rs])
         temp = np.array([2.0 / 3.0 * r["ke_fluct"] for r in rs])
         tb = temp / (MASS * rate**2)
         tbe = np.array([2.0 / 3.0 * r["ke_fluct_err"] for r in rs]) / (MASS * rate**2)
         nd = 6.0 * phi / np.pi
-        chi_eff = (p / (nd * temp) - 1.0) / (2.0 * (1.0 + E) * phi)
+        p_run = np.array([r["p"] for r in rs])  # T is only in the run's summary: pair it with the run's own p
+        chi_eff = (p_run / (nd * temp) - 1.0) / (2.0 * (1.0 + E) * phi)
         g = kt.grad_shear(phi, E)
         ns = kt.ns_shear(phi, E)
         gt = kt.grad_shear(phi, E, chi="torquato")
@@ -232,7 +275,7 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             flow = "homogeneous"
         # the two sides of the energy balance at the DEM's own state: heating tau*gammadot against Enskog's
         # cooling (3/2) n T zeta(chi) at the measured T, with chi from Carnahan-Starling and chi_eff
-        m_heat = np.array([r["tau"] * rate for r in rs])
+        m_heat = np.array([r["tau"] * rate for r in rs])  # the run's own averages, as T is
         nu0 = 16.0 / 5.0 * nd * np.sqrt(np.pi * temp / MASS)
         zeta_chi1 = (5.0 / 12.0) * (1.0 - E**2) * (1.0 + 3.0 * float(kt.sonine_c(E)) / 32.0) * nu0
         d_cs = m_heat / (1.5 * nd * temp * zeta_chi1 * float(kt.chi_carnahan_starling(phi)))
@@ -247,6 +290,7 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "p_bagnold_err": pb_e,
                 "p_bagnold_seed_se": pb_seed,
                 "p_bagnold_run_se": pb_run,
+                "p_bagnold_stopping_rule_average": float(np.mean(p_run)) / rate**2,
                 "tau_over_p": eta_m,
                 "tau_over_p_err": eta_e,
                 "t_bagnold": tb_m,
@@ -295,20 +339,24 @@ def table_text(agg: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         "# mu = 0, e = 0.7, Hookean, dt = t_c/50, rel_err 2 %, min strain 2; 2 seeds; d = rho_s = k_n = 1",
         f"# DEM cost: {meta['cpu_s_total'] / 60:.1f} core-minutes in {meta['points']} runs; cut: {CUTS}",
         "# p_b = p / gamma_hat^2 = p / (rho_s d^2 gammadot^2); T_b = T / (m d^2 gammadot^2), T = (2/3) <KE'> per particle",
+        "# DEM p_b, tau/p: seed means over each run's second half (past its transient cut), 5-block errors;",
+        "#   (run) = the stopping rule's own average, which at low rate keeps some of the hot start",
         "# errors: max(seed-scatter SE of the 2-seed mean, in-run blocking SE); theory: Enskog + Carnahan-Starling chi",
+        "# T_b, chi_eff, D/D_E: from the runs' own averages (T is not in the stored series)",
         "# Grad = this package's Grad-type USF closure (kinetic.grad_shear; its closure choice moves it by <= 7 %),",
         "#   NS = Garzo-Dufty 1999 + energy balance; DEM/Grad is the ratio of p_b",
         "# chi_eff = (p/(nT) - 1)/(2(1+e)phi): the DEM's contact value through the Enskog equation of state",
         "# D/D_E = tau gammadot / Enskog cooling (3/2) n T zeta at the DEM's measured T (chi_CS; chi_eff)",
         "# EDGE: p never decorrelates within the cap (slow cluster dynamics) or z-clustering index > 4 S_CS(0)",
         "",
-        f"{'N':>5} {'phi':>5} {'rate':>7} | {'DEM p_b':>17} {'Grad':>7} {'NS':>7} {'DEM/Grad':>8} | "
+        f"{'N':>5} {'phi':>5} {'rate':>7} | {'DEM p_b':>17} {'(run)':>7} {'Grad':>7} {'NS':>7} {'DEM/Grad':>8} | "
         f"{'DEM tau/p':>16} {'Grad':>6} {'NS':>6} | {'DEM T_b':>8} {'Grad':>7} | {'chi_eff':>7} {'chi_CS':>6} | "
         f"{'D/D_E cs':>8} {'eff':>5} | {'clus/S0':>7} {'strain':>6} flow",
     ]
     for a in agg:
         lines.append(
-            f"{a['n']:>5} {a['phi']:>5.2f} {a['rate']:>7.0e} | {_fmt(a['p_bagnold'], a['p_bagnold_err']):>17} "
+            f"{a['n']:>5} {a['phi']:>5.2f} {a['rate']:>7.1e} | {_fmt(a['p_bagnold'], a['p_bagnold_err']):>17} "
+            f"{a['p_bagnold_stopping_rule_average']:>7.4f} "
             f"{a['grad_p_bagnold']:>7.4f} {a['ns_p_bagnold']:>7.4f} {a['p_over_grad']:>8.3f} | "
             f"{_fmt(a['tau_over_p'], a['tau_over_p_err']):>16} {a['grad_tau_over_p']:>6.3f} {a['ns_tau_over_p']:>6.3f} | "
             f"{a['t_bagnold']:>8.4f} {a['grad_t_bagnold']:>7.4f} | {a['chi_eff']:>7.3f} {a['chi_cs']:>6.3f} | "
@@ -345,16 +393,19 @@ def figure(agg: list[dict[str, Any]], path: Path) -> None:
     styles = {
         (2000, 1e-2): ("C3", "o"),
         (2000, 1e-3): ("C0", "s"),
+        (2000, 3.2e-4): ("C9", "p"),
         (2000, 1e-4): ("C2", "D"),
         (500, 1e-2): ("C1", "^"),
         (500, 1e-3): ("C4", "v"),
+        (4000, 1e-2): ("C5", "*"),
     }
+    shift = {1e-2: -0.006, 1e-3: -0.002, 3.2e-4: 0.002, 1e-4: 0.006}
     for (n, rate), (col, mk) in styles.items():
         pts = [a for a in agg if a["n"] == n and a["rate"] == rate]
         if not pts:
             continue
         lab = f"DEM N={n}, $\\hat\\gamma$={rate:.0e}"
-        dx = {1e-2: -0.004, 1e-3: 0.0, 1e-4: 0.004}[rate] + (0.002 if n == 500 else 0.0)
+        dx = shift[rate] + {500: 0.003, 2000: 0.0, 4000: -0.003}[n]
         for a in pts:
             face = col if a["homogeneous_steady"] else "none"
             x = a["phi"] + dx
@@ -405,10 +456,11 @@ def _meta(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "engine_version": engine,
         "commit": commit,
         "points": sum(1 for r in rows if r["status"] == "done"),
+        "points_in_comparison": sum(1 for r in rows if r["status"] == "done" and r["in_plan"]),
         "not_done": [
             f"n={r['n']} phi={r['phi']} rate={r['rate']} seed={r['seed']}: {r['status']}"
             for r in rows
-            if r["status"] != "done"
+            if r["status"] != "done" and r["in_plan"]
         ],
         "cpu_s_total": float(sum(r["cpu_s"] or 0.0 for r in rows if r["status"] == "done")),
     }
@@ -432,6 +484,17 @@ def cmd_report(args: argparse.Namespace) -> None:
         f"NS phi p_b = {float(kt.ns_shear(1e-9, E)['p_bagnold']) * 1e-9:.5f}, "
         f"tau/p = {float(kt.ns_shear(1e-9, E)['tau_over_p']):.4f}\n"
     )
+    extra = [r for r in rows if r["status"] == "done" and not r["in_plan"]]
+    if extra:
+        text += (
+            "left out (superseded runs, not in the plan): "
+            + "; ".join(
+                f"n={r['n']} phi={r['phi']} rate={r['rate']} seed={r['seed']} cap {r['max_strain']:g}: "
+                f"p_b(run) = {r['p'] / r['rate'] ** 2:.3f}, second half {r['p_win'] / r['rate'] ** 2:.3f}"
+                for r in extra
+            )
+            + "\n"
+        )
     if meta["not_done"]:
         text += "not done (left out): " + "; ".join(meta["not_done"]) + "\n"
     (RESULTS / "hard_sphere_limit.txt").write_text(text)
