@@ -2,7 +2,7 @@
 //! only. Last line: `particle_steps_per_s=<number>`.
 //!
 //! cargo run --release -p dem-core --example shear_bench -- --n 2000 --phi 0.60 --mu 0.5 --rate 1e-3 --steps 20000 --threads 1
-//! (`--kernel portable` forces the baseline build of the contact kernel; same results.)
+//! (`--kernel portable|avx2|avx512` forces a build of the contact kernel; same results.)
 
 use dem_core::{ContactModel, Kernel, SimConfig, Simulation};
 use std::time::Instant;
@@ -38,8 +38,9 @@ fn main() {
                 kernel = match val.as_str() {
                     "portable" => Kernel::Portable,
                     "avx2" => Kernel::Avx2,
+                    "avx512" => Kernel::Avx512,
                     _ => {
-                        eprintln!("--kernel: expected portable or avx2");
+                        eprintln!("--kernel: expected portable, avx2 or avx512");
                         std::process::exit(2)
                     }
                 }

@@ -6,7 +6,7 @@
 
 use crate::config::{ContactModel, Damping, SimConfig};
 use crate::error::{DemError, Result};
-use crate::lanes::{F4, V4};
+use crate::lanes::{Lanes, F4, V};
 use crate::math::Real;
 
 /// Derived contact constants of a run.
@@ -154,10 +154,10 @@ fn hertz_gamma_for_restitution(e: Real, kh: Real, meff: Real, v0: Real, t_c: Rea
     Ok(0.5 * (lo + hi))
 }
 
-/// The normal-force shape f(delta / d_ij) of Eqs. 1-2, for four pairs at a
-/// time (`dij` = 4 r_eff).
+/// The normal-force shape f(delta / d_ij) of Eqs. 1-2, for a batch of pairs
+/// at a time (`dij` = 4 r_eff).
 pub trait Shape: Copy + Send + Sync + 'static {
-    fn f4(delta: F4, dij: F4) -> F4;
+    fn f<L: Lanes>(delta: L, dij: L) -> L;
 }
 
 #[derive(Clone, Copy)]
@@ -167,13 +167,13 @@ pub struct HertzShape;
 
 impl Shape for HookeShape {
     #[inline(always)]
-    fn f4(_delta: F4, _dij: F4) -> F4 {
-        F4::splat(1.0)
+    fn f<L: Lanes>(_delta: L, _dij: L) -> L {
+        L::splat(1.0)
     }
 }
 impl Shape for HertzShape {
     #[inline(always)]
-    fn f4(delta: F4, dij: F4) -> F4 {
+    fn f<L: Lanes>(delta: L, dij: L) -> L {
         (delta / dij).sqrt()
     }
 }
@@ -189,17 +189,20 @@ pub struct Mono {
     pub m: Real,
 }
 
-/// Four particles, one per lane.
+/// Particles, one per lane.
 #[derive(Clone, Copy, Default)]
-pub struct Body4 {
-    pub x: V4,
-    pub v: V4,
-    pub w: V4,
-    pub r: F4,
-    pub m: F4,
+pub struct Body<L> {
+    pub x: V<L>,
+    pub v: V<L>,
+    pub w: V<L>,
+    pub r: L,
+    pub m: L,
 }
 
-/// Result of four touching pairs: per lane the force on i (j gets minus it),
+/// Four particles.
+pub type Body4 = Body<F4>;
+
+/// Result of a batch of touching pairs: per lane the force on i (j gets minus it),
 /// `c = n x F_t` and half the overlap, so that torque_k = -(r_k - delta/2) c,
 /// and what an observation step wants besides.
 ///
@@ -209,18 +212,22 @@ pub struct Body4 {
 /// torques cancel the moment of the pair force, and angular momentum is
 /// conserved exactly.
 #[derive(Clone, Copy, Default)]
-pub struct PairForce4 {
-    pub f: V4,
-    pub c: V4,
-    pub half_delta: F4,
-    pub delta: F4,
+pub struct PairForce<L> {
+    pub f: V<L>,
+    pub c: V<L>,
+    pub half_delta: L,
+    pub delta: L,
     /// Normal + tangential dashpot power (>= 0).
-    pub dashpot_power: F4,
+    pub dashpot_power: L,
     /// Elastic tangential energy destroyed by the Coulomb cap this step.
-    pub slip_loss: F4,
+    pub slip_loss: L,
 }
 
-/// Forces of four touching pairs, one per lane. `d` is `r_i - r_j` (minimum
+/// Result of four touching pairs.
+pub type PairForce4 = PairForce<F4>;
+
+/// Forces of a batch of touching pairs, one per lane (`F4`: four, the
+/// portable and AVX2 builds; `F8`: eight, the AVX-512 build). `d` is `r_i - r_j` (minimum
 /// image), `dvx` the Lees-Edwards velocity correction, `rsq = |d|^2 <
 /// (r_i + r_j)^2`, `hist` the tangential springs (updated). Per-pair
 /// branches are lane selects, so every lane is bitwise what the plain scalar
@@ -229,30 +236,30 @@ pub struct PairForce4 {
 /// branches.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)] // the kernel's inputs, kept apart for inlining
-pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
+pub fn pair_forces<L: Lanes, S: Shape, const FRICTION: bool, const MONO: bool>(
     mat: &Material,
     mono: &Mono,
-    bi: &Body4,
-    bj: &Body4,
-    d: V4,
-    dvx: F4,
-    rsq: F4,
-    hist: &mut V4,
-) -> PairForce4 {
-    let rinv = F4::splat(1.0) / rsq.sqrt();
+    bi: &Body<L>,
+    bj: &Body<L>,
+    d: V<L>,
+    dvx: L,
+    rsq: L,
+    hist: &mut V<L>,
+) -> PairForce<L> {
+    let rinv = L::splat(1.0) / rsq.sqrt();
     let r = rsq * rinv;
     let n = d.scale(rinv);
     let radsum = bi.r + bj.r;
     let delta = radsum - r;
     let (meff, reff) = if MONO {
-        (F4::splat(mono.meff), F4::splat(mono.reff))
+        (L::splat(mono.meff), L::splat(mono.reff))
     } else {
         // One division for both reduced quantities (reff is dead code for Hooke).
         let msum = bi.m + bj.m;
-        let inv = F4::splat(1.0) / (msum * radsum);
+        let inv = L::splat(1.0) / (msum * radsum);
         (bi.m * bj.m * radsum * inv, bi.r * bj.r * msum * inv)
     };
-    let f = S::f4(delta, F4::splat(4.0) * reff);
+    let f = S::f(delta, L::splat(4.0) * reff);
 
     let mut vrel = bi.v - bj.v;
     vrel.x = vrel.x + dvx;
@@ -260,15 +267,15 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
     // Normal force on i (Eq. 1): spring along n, dashpot against v_n. By default
     // not clamped: like Eq. 1 and LAMMPS, the dashpot may pull during unloading
     // (that is what makes e = exp(-gamma pi / sqrt(4k/m - gamma^2)) exact).
-    let (kn, gn) = (F4::splat(mat.kn), F4::splat(mat.gamma_n));
+    let (kn, gn) = (L::splat(mat.kn), L::splat(mat.gamma_n));
     let mut fn_mag = f * (kn * delta - gn * meff * vn_mag);
-    let zero = F4::splat(0.0);
+    let zero = L::splat(0.0);
     if mat.clamp_normal {
-        fn_mag = fn_mag.lt(zero).select(zero, fn_mag);
+        fn_mag = L::select(fn_mag.lt(zero), zero, fn_mag);
     }
-    let mut out = PairForce4 {
+    let mut out = PairForce {
         f: n.scale(fn_mag),
-        half_delta: F4::splat(0.5) * delta,
+        half_delta: L::splat(0.5) * delta,
         delta,
         dashpot_power: f * gn * meff * vn_mag * vn_mag,
         ..Default::default()
@@ -277,7 +284,7 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
     if FRICTION {
         // Velocity of i's contact point relative to j's: spins enter through
         // -(r_i w_i + r_j w_j) x n.
-        let hd = F4::splat(0.5) * delta;
+        let hd = L::splat(0.5) * delta;
         let vt = vrel - n.scale(vn_mag) - (bi.w.scale(bi.r - hd) + bj.w.scale(bj.r - hd)).cross(n);
         // Keep the stored displacement in the current tangent plane as the
         // contact turns, by projection (as LAMMPS gran/*/history does). The
@@ -285,10 +292,10 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
         // step at dt = t_c/50, and saves a division and a sqrt per contact.
         let u = *hist;
         let mut u = u - n.scale(u.dot(n));
-        let dt = F4::splat(mat.dt);
+        let dt = L::splat(mat.dt);
         u = u + vt.scale(dt);
-        let kt = F4::splat(mat.kt);
-        let gt = F4::splat(mat.gamma_t);
+        let kt = L::splat(mat.kt);
+        let gt = L::splat(mat.gamma_t);
         // gamma_t = 0 (the paper's choice) is a predictable branch, not 6 flops.
         let ft = if mat.gamma_t == 0.0 {
             -(u.scale(kt * f))
@@ -296,7 +303,7 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
             (-(u.scale(kt) + vt.scale(gt * meff))).scale(f)
         };
         let ft2 = ft.length_squared();
-        let cap = F4::splat(mat.mu) * fn_mag.abs();
+        let cap = L::splat(mat.mu) * fn_mag.abs();
         let slide = ft2.gt(cap * cap);
         // Coulomb sliding lanes: cap the force and shrink the spring so that it
         // carries exactly the capped force.
@@ -306,25 +313,26 @@ pub fn pair_force4<S: Shape, const FRICTION: bool, const MONO: bool>(
             // F_t = -k_t f u exactly, so the spring shrinks by the same factor.
             u.scale(scale)
         } else {
-            let ok = F4::splat(0.0).lt(kt).and(zero.lt(f));
-            let g = (ftc + vt.scale(gt * meff * f)).scale(F4::splat(-1.0) / (kt * f));
-            ok.select_v(g, V4::default())
+            let ok = L::and(L::splat(0.0).lt(kt), zero.lt(f));
+            let g = (ftc + vt.scale(gt * meff * f)).scale(L::splat(-1.0) / (kt * f));
+            V::select(ok, g, V::default())
         };
         // Energy the cap removes from the spring, less the 1/2 k_t |v_t dt|^2
         // that the trial increment adds and the force never delivered: in
         // steady sliding this leaves exactly |F_t| |v_t| dt.
         let inc = vt.scale(dt);
-        let loss = F4::splat(0.5)
+        let loss = L::splat(0.5)
             * kt
             * f
             * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(zero);
-        out.slip_loss = slide.select(loss, zero);
-        out.dashpot_power = slide.select(
+        out.slip_loss = L::select(slide, loss, zero);
+        out.dashpot_power = L::select(
+            slide,
             out.dashpot_power,
             out.dashpot_power + f * gt * meff * vt.length_squared(),
         );
-        let ft = slide.select_v(ftc, ft);
-        *hist = slide.select_v(unew, u);
+        let ft = V::select(slide, ftc, ft);
+        *hist = V::select(slide, unew, u);
         out.f = out.f + ft;
         out.c = n.cross(ft);
     }

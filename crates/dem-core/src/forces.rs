@@ -17,6 +17,8 @@
 // Unchecked indexing in the scatter and the AVX2 build; see the SAFETY notes.
 #![allow(unsafe_code)]
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 mod pairs;
 
 use crate::config::ContactModel;
@@ -57,6 +59,9 @@ pub enum Kernel {
     Portable,
     /// Four-wide AVX2 (x86-64 with AVX2 and FMA, detected at run time).
     Avx2,
+    /// Eight-wide AVX-512 (x86-64 with AVX-512F and VL, detected at run
+    /// time): eight pairs per batch, explicit intrinsics.
+    Avx512,
 }
 
 impl Kernel {
@@ -71,8 +76,24 @@ impl Kernel {
         Kernel::Portable
     }
 
+    /// Can this CPU run this build?
     pub fn available(self) -> bool {
-        self == Kernel::Portable || Kernel::best() == Kernel::Avx2
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+            match self {
+                Kernel::Portable => true,
+                Kernel::Avx2 => avx2,
+                Kernel::Avx512 => {
+                    avx2 && is_x86_feature_detected!("avx512f")
+                        && is_x86_feature_detected!("avx512vl")
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self == Kernel::Portable
+        }
     }
 }
 
@@ -82,17 +103,20 @@ macro_rules! run_block {
     ($s:ty, $fr:expr, $mo:expr, $obs:expr, $kernel:expr, $($arg:expr),* $(,)?) => {{
         #[cfg(target_arch = "x86_64")]
         {
-            if $kernel == Kernel::Avx2 {
+            match $kernel {
                 // SAFETY: AVX2 and FMA were detected at run time.
-                unsafe { block_forces_avx2::<$s, $fr, $mo, $obs>($($arg),*) }
-            } else {
-                block_forces::<$s, $fr, $mo, $obs>($($arg),*)
+                Kernel::Avx2 => unsafe { block_forces_avx2::<$s, $fr, $mo, $obs>($($arg),*) },
+                // SAFETY: AVX-512F/VL (and AVX2, FMA) were detected at run time.
+                Kernel::Avx512 => unsafe {
+                    block_forces_avx512::<$s, $fr, $mo, $obs>($($arg),*)
+                },
+                Kernel::Portable => block_forces::<$s, $fr, $mo, $obs, false>($($arg),*),
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
             let _ = $kernel;
-            block_forces::<$s, $fr, $mo, $obs>($($arg),*)
+            block_forces::<$s, $fr, $mo, $obs, false>($($arg),*)
         }
     }};
 }
@@ -245,8 +269,10 @@ pub(crate) struct Share {
 /// added in phase 2): an association fixed by the blocks, which depend on
 /// the system only, so every thread count rounds the same way.
 /// Returns the largest delta - max_overlap (r_i + r_j) over touching pairs.
+/// `WIDE`: eight pairs per batch (`avx512::batch_forces8`); only in
+/// `block_forces_avx512`.
 #[inline(always)]
-fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool, const WIDE: bool>(
     inp: BlockIn,
     out: BlockOut,
     sums: &mut PairSums,
@@ -345,6 +371,14 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     };
     // A NaN force (coincident centres) turns the velocities NaN, which the
     // next integration step reports as Unstable.
+    #[cfg(target_arch = "x86_64")]
+    let max_ov = if WIDE {
+        // SAFETY: WIDE only in `block_forces_avx512` (AVX-512F/VL present).
+        unsafe { avx512::batch_forces8::<S, FR, MO, _>(inp, hist, &scratch[..m], emit) }
+    } else {
+        batch_forces::<S, FR, MO, _>(inp, hist, &scratch[..m], emit)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
     let max_ov = batch_forces::<S, FR, MO, _>(inp, hist, &scratch[..m], emit);
     if row != usize::MAX {
         f[row - p0] += fi;
@@ -366,7 +400,20 @@ unsafe fn block_forces_avx2<S: Shape, const FR: bool, const MO: bool, const OBS:
     sums: &mut PairSums,
     scratch: &mut Vec<Touch>,
 ) -> Real {
-    block_forces::<S, FR, MO, OBS>(inp, out, sums, scratch)
+    block_forces::<S, FR, MO, OBS, false>(inp, out, sums, scratch)
+}
+
+/// `block_forces` with the eight-lane AVX-512 batch loop.
+/// SAFETY: the CPU must support AVX-512F/VL, AVX2 and FMA (`Kernel::available`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+unsafe fn block_forces_avx512<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
+    inp: BlockIn,
+    out: BlockOut,
+    sums: &mut PairSums,
+    scratch: &mut Vec<Touch>,
+) -> Real {
+    block_forces::<S, FR, MO, OBS, true>(inp, out, sums, scratch)
 }
 
 /// What one block's force pass reads: the material, the bodies and box, the
@@ -429,4 +476,58 @@ fn assert_indexable(p: &Particles, nl: &NeighborList) {
         nl.max_index() < n || nl.pj.is_empty(),
         "neighbour list refers to a particle that does not exist"
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Kernel;
+    use crate::{ContactModel, SimConfig, Simulation};
+
+    /// Every build this CPU runs (portable, AVX2, AVX-512) gives the same
+    /// trajectory bits and observations, frictional and frictionless, mono-
+    /// and polydisperse, Hooke and Hertz, with gamma_t. (The test binary's
+    /// builds that the CPU lacks are refused by `set_kernel`.)
+    #[test]
+    fn every_kernel_build_gives_the_same_trajectory() {
+        for (mu, poly, contact, gamma_t) in [
+            (0.5, 0.0, ContactModel::Hooke, 0.0),
+            (0.0, 0.2, ContactModel::Hooke, 0.0),
+            (0.3, 0.2, ContactModel::Hertz, 0.0),
+            (1.0, 0.1, ContactModel::Hertz, 0.2),
+        ] {
+            let cfg = SimConfig {
+                n: 1000,
+                phi: 0.62,
+                mu,
+                polydispersity: poly,
+                contact,
+                gamma_t,
+                shear_rate: 5e-3,
+                sample_interval: 29,
+                seed: 11,
+                ..SimConfig::default()
+            };
+            let run = |k: Kernel| {
+                let mut sim = Simulation::new(cfg.clone()).unwrap();
+                if sim.set_kernel(k).is_err() {
+                    assert!(!k.available());
+                    return None;
+                }
+                sim.run(600).unwrap();
+                let p: Vec<u64> = sim.samples().iter().map(|s| s.p.to_bits()).collect();
+                Some((sim.state_hash(), p))
+            };
+            let portable = run(Kernel::Portable).unwrap();
+            for k in [Kernel::Avx2, Kernel::Avx512] {
+                if let Some(r) = run(k) {
+                    assert_eq!(
+                        portable, r,
+                        "{k:?} differs (mu {mu}, poly {poly}, {contact:?})"
+                    );
+                } else {
+                    eprintln!("{k:?} skipped: not on this CPU");
+                }
+            }
+        }
+    }
 }

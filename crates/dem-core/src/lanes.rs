@@ -1,14 +1,48 @@
-//! Four-lane f64 arithmetic for the batched contact kernel.
+//! Lane-wise f64 arithmetic for the batched contact kernel.
 //!
 //! Every operation is the scalar IEEE operation applied lane by lane, in the
 //! same association as glam's `DVec3`, so a lane computes exactly the bits the
-//! plain scalar law (`contact/reference.rs`) computes. LLVM turns the lane
-//! loops into vector instructions: SSE2 pairs by default, four-wide when the
-//! caller is compiled for AVX2 (see `forces::block_forces_avx2`). Rust never
-//! fuses a multiply and an add on its own, so enabling FMA changes no result.
+//! plain scalar law (`contact/reference.rs`) computes. The contact law is
+//! written once against the `Lanes` trait and built for two lane types:
+//!
+//! * `F4`, four lanes as a plain array. LLVM turns the lane loops into vector
+//!   instructions: SSE2 pairs by default, four-wide when the caller is
+//!   compiled for AVX2 (see `forces::block_forces_avx2`).
+//! * `avx512::F8`, eight lanes in one AVX-512 register, every operation an
+//!   explicit intrinsic (see `forces::block_forces_avx512`).
+//!
+//! Rust never fuses a multiply and an add on its own, so enabling FMA changes
+//! no result.
 
 use crate::math::{Real, Vector};
-use std::ops::{Add, Mul, Neg, Sub};
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512;
+
+/// What the contact law needs of a lane type: each method is the scalar
+/// operation of the same name in every lane (`gt`/`lt` are `>`/`<`, false
+/// with a NaN; `max` is `f64::max`; `select` is a bitwise blend).
+pub trait Lanes:
+    Copy
+    + Default
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    type Mask: Copy;
+    fn splat(a: Real) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    fn max(self, o: Self) -> Self;
+    fn gt(self, o: Self) -> Self::Mask;
+    fn lt(self, o: Self) -> Self::Mask;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `a` where the mask is set, else `b`, bit for bit.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+}
 
 pub const LANES: usize = 4;
 
@@ -57,7 +91,7 @@ binop!(Add, add, +);
 binop!(Sub, sub, -);
 binop!(Mul, mul, *);
 
-impl std::ops::Div for F4 {
+impl Div for F4 {
     type Output = F4;
     #[inline(always)]
     fn div(self, o: F4) -> F4 {
@@ -114,26 +148,57 @@ impl M4 {
         ))
     }
     #[inline(always)]
-    pub fn select_v(self, a: V4, b: V4) -> V4 {
-        V4 {
-            x: self.select(a.x, b.x),
-            y: self.select(a.y, b.y),
-            z: self.select(a.z, b.z),
-        }
-    }
-    #[inline(always)]
     pub fn lane(self, l: usize) -> bool {
         self.0[l] != 0
     }
 }
 
-/// Four 3-vectors, component-major.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct V4 {
-    pub x: F4,
-    pub y: F4,
-    pub z: F4,
+impl Lanes for F4 {
+    type Mask = M4;
+    #[inline(always)]
+    fn splat(a: Real) -> F4 {
+        F4::splat(a)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F4 {
+        F4::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> F4 {
+        F4::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, o: F4) -> F4 {
+        F4::max(self, o)
+    }
+    #[inline(always)]
+    fn gt(self, o: F4) -> M4 {
+        F4::gt(self, o)
+    }
+    #[inline(always)]
+    fn lt(self, o: F4) -> M4 {
+        F4::lt(self, o)
+    }
+    #[inline(always)]
+    fn and(a: M4, b: M4) -> M4 {
+        a.and(b)
+    }
+    #[inline(always)]
+    fn select(m: M4, a: F4, b: F4) -> F4 {
+        m.select(a, b)
+    }
 }
+
+/// Lane-many 3-vectors, component-major.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct V<L> {
+    pub x: L,
+    pub y: L,
+    pub z: L,
+}
+
+/// Four 3-vectors.
+pub type V4 = V<F4>;
 
 impl V4 {
     #[inline(always)]
@@ -148,26 +213,38 @@ impl V4 {
     pub fn lane(&self, l: usize) -> Vector {
         Vector::new(self.x.0[l], self.y.0[l], self.z.0[l])
     }
+}
+
+impl<L: Lanes> V<L> {
+    /// `a` where the mask is set, else `b`, per component.
+    #[inline(always)]
+    pub fn select(m: L::Mask, a: V<L>, b: V<L>) -> V<L> {
+        V {
+            x: L::select(m, a.x, b.x),
+            y: L::select(m, a.y, b.y),
+            z: L::select(m, a.z, b.z),
+        }
+    }
     /// Vector times a per-lane scalar (glam's `v * s`).
     #[inline(always)]
-    pub fn scale(self, s: F4) -> V4 {
-        V4 {
+    pub fn scale(self, s: L) -> V<L> {
+        V {
             x: self.x * s,
             y: self.y * s,
             z: self.z * s,
         }
     }
     #[inline(always)]
-    pub fn dot(self, o: V4) -> F4 {
+    pub fn dot(self, o: V<L>) -> L {
         (self.x * o.x) + (self.y * o.y) + (self.z * o.z)
     }
     #[inline(always)]
-    pub fn length_squared(self) -> F4 {
+    pub fn length_squared(self) -> L {
         self.dot(self)
     }
     #[inline(always)]
-    pub fn cross(self, o: V4) -> V4 {
-        V4 {
+    pub fn cross(self, o: V<L>) -> V<L> {
+        V {
             x: self.y * o.z - o.y * self.z,
             y: self.z * o.x - o.z * self.x,
             z: self.x * o.y - o.x * self.y,
@@ -175,11 +252,11 @@ impl V4 {
     }
 }
 
-impl Add for V4 {
-    type Output = V4;
+impl<L: Lanes> Add for V<L> {
+    type Output = V<L>;
     #[inline(always)]
-    fn add(self, o: V4) -> V4 {
-        V4 {
+    fn add(self, o: V<L>) -> V<L> {
+        V {
             x: self.x + o.x,
             y: self.y + o.y,
             z: self.z + o.z,
@@ -187,11 +264,11 @@ impl Add for V4 {
     }
 }
 
-impl Sub for V4 {
-    type Output = V4;
+impl<L: Lanes> Sub for V<L> {
+    type Output = V<L>;
     #[inline(always)]
-    fn sub(self, o: V4) -> V4 {
-        V4 {
+    fn sub(self, o: V<L>) -> V<L> {
+        V {
             x: self.x - o.x,
             y: self.y - o.y,
             z: self.z - o.z,
@@ -199,11 +276,11 @@ impl Sub for V4 {
     }
 }
 
-impl Neg for V4 {
-    type Output = V4;
+impl<L: Lanes> Neg for V<L> {
+    type Output = V<L>;
     #[inline(always)]
-    fn neg(self) -> V4 {
-        V4 {
+    fn neg(self) -> V<L> {
+        V {
             x: -self.x,
             y: -self.y,
             z: -self.z,

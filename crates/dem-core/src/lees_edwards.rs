@@ -3,7 +3,7 @@
 //! moves faster by `rate * L_z`; the streaming velocity is
 //! `u_x(z) = rate * (z - L_z / 2)`, so the mean momentum is zero.
 
-use crate::lanes::{F4, V4};
+use crate::lanes::{Lanes, V};
 use crate::math::{Real, Vector};
 
 #[derive(Clone, Debug, PartialEq)]
@@ -66,24 +66,21 @@ impl ShearBox {
         (d, dvx)
     }
 
-    /// `separation` for four pairs: the branches become lane selects between
-    /// the same candidate values, so each lane is bitwise the scalar result.
+    /// `separation` for a batch of pairs (four or eight lanes): the branches
+    /// become lane selects between the same candidate values, so each lane is
+    /// bitwise the scalar result.
     #[inline(always)]
-    pub fn separation4(&self, xi: V4, xj: V4) -> (V4, F4) {
+    pub fn separation4<L: Lanes>(&self, xi: V<L>, xj: V<L>) -> (V<L>, L) {
         let mut d = xi - xj;
-        let (lx, ly, lz) = (
-            F4::splat(self.l.x),
-            F4::splat(self.l.y),
-            F4::splat(self.l.z),
-        );
-        let hz = F4::splat(0.5 * self.l.z);
-        let (off, jump) = (F4::splat(self.offset), F4::splat(self.jump()));
+        let (lx, ly, lz) = (L::splat(self.l.x), L::splat(self.l.y), L::splat(self.l.z));
+        let hz = L::splat(0.5 * self.l.z);
+        let (off, jump) = (L::splat(self.offset), L::splat(self.jump()));
         let up = d.z.gt(hz);
         let down = d.z.lt(-hz);
-        let zero = F4::splat(0.0);
-        d.z = up.select(d.z - lz, down.select(d.z + lz, d.z));
-        let x = up.select(d.x - off, down.select(d.x + off, d.x));
-        let dvx = up.select(-jump, down.select(jump, zero));
+        let zero = L::splat(0.0);
+        d.z = L::select(up, d.z - lz, L::select(down, d.z + lz, d.z));
+        let x = L::select(up, d.x - off, L::select(down, d.x + off, d.x));
+        let dvx = L::select(up, -jump, L::select(down, jump, zero));
         d.x = fold4(fold4(x, lx), lx);
         d.y = fold4(fold4(d.y, ly), ly);
         (d, dvx)
@@ -131,9 +128,9 @@ fn fold(mut a: Real, l: Real) -> Real {
 /// One conditional shift by L; applied twice it is `fold` (after one shift
 /// of a value in (-2L, 2L) the second can only go the same way).
 #[inline(always)]
-fn fold4(a: F4, l: F4) -> F4 {
-    let h = F4::splat(0.5) * l;
-    a.gt(h).select(a - l, a.lt(-h).select(a + l, a))
+fn fold4<L: Lanes>(a: L, l: L) -> L {
+    let h = L::splat(0.5) * l;
+    L::select(a.gt(h), a - l, L::select(a.lt(-h), a + l, a))
 }
 
 /// Map a coordinate into [0, L). One step almost always suffices (a particle
@@ -159,7 +156,7 @@ fn into_box(mut a: Real, l: Real) -> Real {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lanes::LANES;
+    use crate::lanes::{LANES, V4};
     use crate::rng::Rng;
 
     /// Lanes of `separation4` equal `separation` bit for bit, across every

@@ -1,6 +1,7 @@
 //! The pair loops of one particle block, the innermost part of the force
 //! pass (`forces::block_forces` calls them): a sweep that finds the touching
-//! pairs, then their forces four at a time through `contact::pair_force4`.
+//! pairs, then their forces four at a time through `contact::pair_forces` (the AVX-512 build:
+//! eight at a time, `forces/avx512.rs`).
 //! Both loops read the particle arrays without bounds checks, relying on what
 //! `forces::assert_indexable` checks once per pass.
 
@@ -8,7 +9,7 @@
 #![allow(unsafe_code)]
 
 use super::BlockIn;
-use crate::contact::{pair_force4, Body4, Mono, Shape};
+use crate::contact::{pair_forces, Body4, Mono, Shape};
 use crate::lanes::{per_lane, F4, LANES, V4};
 use crate::math::{Real, Vector};
 
@@ -115,7 +116,7 @@ pub(super) struct Bodies<'a> {
 }
 
 /// Forces of the touching pairs `touch` (indices into `pi`, `pj`, `hist`,
-/// ascending), `LANES` at a time through `pair_force4`; then
+/// ascending), `LANES` at a time through `pair_forces`; then
 /// `emit(k, i, j, &Emitted)` for each pair in `touch` order. Lanes are
 /// independent, so how pairs fall into batches never changes a result.
 /// Returns the largest delta - max_overlap (r_i + r_j).
@@ -173,7 +174,8 @@ where
         let (bi, bj) = (body(&i, mono), body(&j, mono));
         let (d, dvx) = bx.separation4(bi.x, bj.x);
         let mut h = if FR { xs(hist, &k) } else { V4::default() };
-        let out = pair_force4::<S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), &mut h);
+        let out =
+            pair_forces::<F4, S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), &mut h);
         // The torque factors c (r - delta/2) of both particles, and the
         // overlap excess, in the lanes rather than per pair in the scatter
         // (the same operations).
