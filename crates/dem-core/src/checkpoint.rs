@@ -314,6 +314,13 @@ impl Simulation {
             ));
         }
         let mut p = Particles::new(&diameters, config.density);
+        if !(l.is_finite() && l.min_element() > 0.0 && offset.is_finite()) {
+            return Err(DemError::Checkpoint(
+                "box lengths and offset must be positive and finite".into(),
+            ));
+        }
+        crate::simulation::check_given_box(&config, l, &p)
+            .map_err(|e| DemError::Checkpoint(format!("impossible box: {e}")))?;
         let n = config.n;
         p.x = r.vecs(n)?;
         p.v = r.vecs(n)?;

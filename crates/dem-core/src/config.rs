@@ -341,6 +341,43 @@ impl SimConfig {
     }
 }
 
+/// Memory one particle needs, in bytes: the state arrays, the neighbour list
+/// (pairs and tangential histories) and the preparation's temporaries.
+/// Measured peak RSS: about 560 bytes per particle at phi = 0.5 (N = 50 000);
+/// rounded up for the denser lists of packings near 0.74.
+pub const BYTES_PER_PARTICLE: u64 = 600;
+
+/// Bytes of memory available to a new run: `MemAvailable` of /proc/meminfo
+/// (Linux), or None where it cannot be read (then no size is refused).
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb.saturating_mul(1024))
+}
+
+/// Refuse a particle count whose state cannot fit in the available memory
+/// (an allocation failure aborts the process; this is a named error instead).
+pub fn check_memory(n: usize) -> Result<()> {
+    let need = (n as u64).saturating_mul(BYTES_PER_PARTICLE);
+    match available_memory() {
+        Some(avail) if need > avail => Err(DemError::param(
+            "n",
+            n,
+            format!(
+                "does not fit in memory: about {:.3} GB needed ({BYTES_PER_PARTICLE} bytes per particle), {:.3} GB available",
+                need as f64 / 1e9,
+                avail as f64 / 1e9
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Largest box side, in cutoffs (2 r_max + skin): beyond it the cell grid and
+/// the positions' rounding (ulp(L) against the overlaps) stop being sane.
+pub const MAX_BOX_CUTOFFS: Real = 1e6;
+
 /// The one box-size refusal: a periodic box side `l` (called `label` in the
 /// message, e.g. "L" or "L_x") must be at least `cells` cutoffs `reach` wide.
 pub fn check_box_side(n: usize, label: &str, l: Real, cells: Real, reach: Real) -> Result<()> {
@@ -381,10 +418,11 @@ impl Default for SimConfig {
     }
 }
 
-/// Largest allowed dt / t_c. Velocity Verlet on the undamped oscillator is stable
-/// for omega dt < 2, i.e. dt < 0.64 t_c; the tangential-rotational mode has the
-/// same frequency for k_t/k_n = 2/7 and solid spheres, and larger k_t/k_n raise it.
-/// We refuse anything above 1/5 so that a valid configuration is well inside.
+/// Largest allowed dt / t_c whatever the damping. The binding limit is
+/// usually the stability limit of [`crate::stability::stable_dt_over_tc`]
+/// (checked by [`crate::stability::material`] for every new run): at e = 0.7 for equal Hookean spheres
+/// that is 0.565, and 1/5 is 0.35 of it, but strong damping, polydispersity,
+/// a stiff tangential spring or Hertzian stiffening lower it below 1/5.
 pub const MAX_DT_OVER_TC: Real = 0.2;
 
 fn finite(name: &'static str, v: Real) -> Result<Real> {
@@ -409,6 +447,7 @@ impl SimConfig {
                 "too many particles for 32-bit indices",
             ));
         }
+        check_memory(self.n)?;
         let phi = finite("phi", self.phi)?;
         if !(phi > 0.0 && phi < 0.74) {
             return Err(DemError::param("phi", phi, "must lie in (0, 0.74)"));
@@ -522,6 +561,15 @@ impl SimConfig {
         let solid = self.n as Real * std::f64::consts::PI / 6.0 * d * d * d * (1.0 + w * w);
         let l = (solid / self.phi).cbrt();
         let reach = (1.0 + w) * d + self.skin * d;
+        if !(l <= MAX_BOX_CUTOFFS * reach) {
+            return Err(DemError::param(
+                "phi",
+                self.phi,
+                format!(
+                    "too dilute: the box side L = {l:.3e} would exceed {MAX_BOX_CUTOFFS:e} cutoffs"
+                ),
+            ));
+        }
         check_box_side(self.n, "L", l, 3.0, reach)
     }
 

@@ -23,6 +23,7 @@ pub mod particles;
 pub mod prepare;
 pub mod rng;
 pub mod simulation;
+pub mod stability;
 
 pub use config::{ContactModel, Damping, SimConfig};
 pub use contact::Material;
@@ -33,6 +34,6 @@ pub use lees_edwards::ShearBox;
 pub use math::{Real, Tensor, Vector};
 pub use observe::Sample;
 pub use particles::Particles;
-pub use simulation::{Simulation, Stage, StageTimes};
+pub use simulation::{GivenState, Simulation, Stage, StageTimes, StateExtras};
 
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

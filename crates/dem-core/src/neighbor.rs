@@ -66,11 +66,19 @@ impl CellGrid {
         } else {
             cutoff
         };
-        let n = [
+        let mut n = [
             ((bx.l.x / cell).floor() as usize).max(1),
             ((bx.l.y / cell).floor() as usize).max(1),
             ((bx.l.z / cell).floor() as usize).max(1),
         ];
+        // The floors keep the grid at <= ncap cells unless a side shorter
+        // than one cell is rounded up to one (a very elongated box): then
+        // coarsen the longest side until the grid is a few cells per particle.
+        let most = 8 * ncap as usize;
+        while n[0].saturating_mul(n[1]).saturating_mul(n[2]) > most {
+            let k = (0..3).max_by_key(|&k| n[k]).unwrap_or(0);
+            n[k] = (n[k] / 2).max(1);
+        }
         let size = Vector::new(
             bx.l.x / n[0] as Real,
             bx.l.y / n[1] as Real,

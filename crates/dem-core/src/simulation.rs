@@ -114,11 +114,69 @@ pub(crate) struct Restored {
 /// duplicate-free cell stencils.
 const MIN_CELLS: Real = 3.0;
 
+/// Largest step count a run may reach: 2^53, beyond which a step count (and
+/// the strain and time computed from it) is no longer exact in floating point.
+pub const MAX_STEPS: Real = 9_007_199_254_740_992.0;
+
+/// The arrays of a state given by the caller (see [`Simulation::from_state_with`]).
+#[derive(Clone, Copy, Debug)]
+pub struct GivenState<'a> {
+    pub box_lengths: Vector,
+    pub positions: &'a [Vector],
+    pub velocities: &'a [Vector],
+    pub spins: &'a [Vector],
+    pub diameters: &'a [Real],
+}
+
+/// What a state taken mid-shear carries besides the particles: the
+/// Lees-Edwards offset (wrapped into [0, L_x)), the step count, the
+/// accumulated strain, and optionally the forces and torques of the last
+/// step with the nonzero tangential histories as (i, j, u), i < j.
+#[derive(Clone, Debug, Default)]
+pub struct StateExtras {
+    pub offset: Real,
+    pub step: u64,
+    pub strain: Real,
+    pub forces: Option<(Vec<Vector>, Vec<Vector>)>,
+    pub histories: Vec<(u32, u32, Vector)>,
+}
+
+/// A given box against the particles it holds: every side at most
+/// [`crate::config::MAX_BOX_CUTOFFS`] and at least 3 cutoffs. A box too
+/// small for diameters outside the configured distribution blames the
+/// diameters; otherwise the box.
+pub(crate) fn check_given_box(config: &SimConfig, l: Vector, p: &Particles) -> Result<()> {
+    let reach = NeighborList::reach(p, config.skin * config.diameter);
+    let d_max = 2.0 * p.max_radius();
+    for (axis, side) in [("x", l.x), ("y", l.y), ("z", l.z)] {
+        if side > crate::config::MAX_BOX_CUTOFFS * reach {
+            return Err(DemError::InvalidState {
+                name: "box",
+                reason: format!(
+                    "L_{axis} = {side:e} exceeds {:e} cutoffs (2 r_max + skin = {reach:.3})",
+                    crate::config::MAX_BOX_CUTOFFS
+                ),
+            });
+        }
+        if side < MIN_CELLS * reach {
+            let outside = d_max > config.diameter * (1.0 + config.polydispersity) * (1.0 + 1e-12);
+            return Err(DemError::InvalidState {
+                name: if outside { "diameters" } else { "box" },
+                reason: format!(
+                    "box too small for the cutoff: L_{axis} = {side:.3} < {MIN_CELLS} x (2 r_max + skin) = {:.3} (largest diameter {d_max})",
+                    MIN_CELLS * reach
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 impl Simulation {
     /// A random initial state at `config.phi` (see `prepare`), sheared from the
     /// linear streaming profile.
     pub fn new(config: SimConfig) -> Result<Self> {
-        let material = Material::from_config(&config)?;
+        let material = crate::stability::material(&config)?;
         // Prepare on `config.threads` threads too (its neighbour rebuilds use
         // rayon's current pool).
         let prep_pool = rayon::ThreadPoolBuilder::new()
@@ -137,7 +195,8 @@ impl Simulation {
     }
 
     /// A state given by the caller: box lengths, positions, velocities, spins
-    /// and diameters. Positions are wrapped into the box.
+    /// and diameters. Positions are wrapped into the box. The state starts
+    /// unsheared (offset 0, step 0); see [`Simulation::from_state_with`].
     pub fn from_state(
         config: SimConfig,
         box_lengths: Vector,
@@ -146,7 +205,34 @@ impl Simulation {
         spins: &[Vector],
         diameters: &[Real],
     ) -> Result<Self> {
-        let material = Material::from_config(&config)?;
+        let state = GivenState {
+            box_lengths,
+            positions,
+            velocities,
+            spins,
+            diameters,
+        };
+        Self::from_state_with(config, state, StateExtras::default())
+    }
+
+    /// A state given by the caller, possibly taken mid-shear: `extras` puts
+    /// back the Lees-Edwards offset, the step count (time = step dt), the
+    /// accumulated strain and, optionally, the last step's forces and torques
+    /// and the tangential histories. With all of them, the run continues bit
+    /// for bit as the simulation the state was taken from.
+    pub fn from_state_with(
+        config: SimConfig,
+        state: GivenState<'_>,
+        extras: StateExtras,
+    ) -> Result<Self> {
+        let GivenState {
+            box_lengths,
+            positions,
+            velocities,
+            spins,
+            diameters,
+        } = state;
+        let material = crate::stability::material(&config)?;
         let n = positions.len();
         if n != config.n {
             return Err(DemError::InvalidState {
@@ -191,7 +277,18 @@ impl Simulation {
             }
         }
         let mut p = Particles::new(diameters, config.density);
-        let bx = ShearBox::new(box_lengths, config.shear_rate);
+        check_given_box(&config, box_lengths, &p)?;
+        if !extras.offset.is_finite() {
+            return Err(DemError::param("offset", extras.offset, "must be finite"));
+        }
+        if !extras.strain.is_finite() {
+            return Err(DemError::param("strain", extras.strain, "must be finite"));
+        }
+        let mut bx = ShearBox::new(box_lengths, config.shear_rate);
+        bx.offset = extras.offset.rem_euclid(box_lengths.x);
+        if bx.offset >= box_lengths.x {
+            bx.offset = 0.0; // rem_euclid rounds up to L for a tiny negative offset
+        }
         for k in 0..n {
             let (mut x, mut v) = (positions[k], velocities[k]);
             bx.wrap(&mut x, &mut v);
@@ -199,7 +296,86 @@ impl Simulation {
             p.v[k] = v;
             p.w[k] = spins[k];
         }
-        Self::assemble(config, material, p, bx, None)
+        let StateExtras {
+            step,
+            strain,
+            forces,
+            histories,
+            ..
+        } = extras;
+        let Some((force, torque)) = forces else {
+            if !histories.is_empty() {
+                return Err(DemError::InvalidState {
+                    name: "histories",
+                    reason: "give the forces and torques of the last step with the histories"
+                        .into(),
+                });
+            }
+            let mut sim = Self::assemble(config, material, p, bx, None)?;
+            sim.step = step;
+            sim.time = step as Real * sim.material.dt;
+            sim.strain = strain;
+            sim.nlist.built_at = sim.time;
+            return Ok(sim);
+        };
+        for (name, a) in [("forces", &force), ("torques", &torque)] {
+            if a.len() != n {
+                return Err(DemError::InvalidState {
+                    name,
+                    reason: format!("{} rows, expected {n}", a.len()),
+                });
+            }
+            if a.iter().any(|v| !v.is_finite()) {
+                return Err(DemError::InvalidState {
+                    name,
+                    reason: "contains a non-finite value".into(),
+                });
+            }
+        }
+        for &(i, j, u) in &histories {
+            if i as usize >= n || j as usize >= n || i >= j || !u.is_finite() {
+                return Err(DemError::InvalidState {
+                    name: "histories",
+                    reason: format!("impossible pair ({i}, {j}) or non-finite history"),
+                });
+            }
+        }
+        let dt = material.dt;
+        let saved = Restored {
+            step,
+            time: step as Real * dt,
+            strain,
+            force,
+            torque,
+            histories: Vec::new(),
+            samples: Vec::new(),
+        };
+        let mut sim = Self::assemble(config, material, p, bx, Some(saved))?;
+        if sim.config.frictional() {
+            sim.nlist
+                .restore_histories(&histories)
+                .map_err(|reason| DemError::InvalidState {
+                    name: "histories",
+                    reason,
+                })?;
+        }
+        // The forces are the caller's: check the overlaps here.
+        let p = &sim.particles;
+        let lim = sim.config.max_overlap;
+        if let Some(c) = sim
+            .contacts()
+            .iter()
+            .find(|c| c.delta > lim * (p.radius[c.i as usize] + p.radius[c.j as usize]))
+        {
+            return Err(DemError::Unstable {
+                step: sim.step,
+                cause: format!(
+                    "overlap of pair ({}, {}) exceeds max_overlap = {lim}",
+                    c.i, c.j
+                ),
+            });
+        }
+        Ok(sim)
     }
 
     /// Common tail of every constructor: checks the box, starts the thread
@@ -415,7 +591,25 @@ impl Simulation {
                 "cannot advance by strain at zero shear rate",
             ));
         }
-        Ok((strain / (self.config.shear_rate.abs() * self.material.dt)).round() as u64)
+        let per_strain = self.config.shear_rate.abs() * self.material.dt;
+        let steps = (strain / per_strain).round();
+        if steps.is_nan() || steps > MAX_STEPS {
+            // Blame the rate when not even one unit of strain can be counted.
+            return Err(if per_strain * MAX_STEPS < 1.0 {
+                DemError::param(
+                    "shear_rate",
+                    self.config.shear_rate,
+                    format!("too slow to shear: a unit of strain takes {:.3e} steps, more than 2^53 can count", 1.0 / per_strain),
+                )
+            } else {
+                DemError::param(
+                    "strain",
+                    strain,
+                    format!("needs {steps:.3e} steps, more than 2^53 can count"),
+                )
+            });
+        }
+        Ok(steps as u64)
     }
 
     /// Advance `nsteps` velocity-Verlet steps. On `Unstable` the state is left

@@ -52,7 +52,7 @@ fn type_error(name: &str, want: &str, v: &Bound<'_, PyAny>) -> Error {
     )))
 }
 
-fn real(name: &'static str, v: &Bound<'_, PyAny>) -> Result<f64> {
+pub(crate) fn real(name: &'static str, v: &Bound<'_, PyAny>) -> Result<f64> {
     // bool is an int subclass; `phi=True` is a mistake, not 1.0.
     if v.is_instance_of::<PyBool>()
         || !(v.is_instance_of::<PyFloat>()
@@ -65,12 +65,25 @@ fn real(name: &'static str, v: &Bound<'_, PyAny>) -> Result<f64> {
         .map_err(|_| type_error(name, "a real number", v))
 }
 
-fn count(name: &'static str, v: &Bound<'_, PyAny>) -> Result<u64> {
+/// A non-negative integer (Python int or numpy integer) that fits in 64 bits.
+pub(crate) fn count(name: &'static str, v: &Bound<'_, PyAny>) -> Result<u64> {
     if v.is_instance_of::<PyBool>() || !v.hasattr("__index__")? {
         return Err(type_error(name, "an integer", v));
     }
-    let i: i128 = v.extract().map_err(|_| type_error(name, "an integer", v))?;
-    u64::try_from(i).map_err(|_| invalid_parameter(name, i, "must be a non-negative integer"))
+    let index = v.call_method0("__index__")?;
+    let text = index.str().map(|s| s.to_string()).unwrap_or_default();
+    match index.extract::<i128>() {
+        Ok(i) if i < 0 => Err(invalid_parameter(name, i, "must be >= 0")),
+        Ok(i) => {
+            u64::try_from(i).map_err(|_| invalid_parameter(name, i, "too large (at most 2^64 - 1)"))
+        }
+        Err(_) if text.starts_with('-') => Err(invalid_parameter(name, text, "must be >= 0")),
+        Err(_) => Err(invalid_parameter(
+            name,
+            text,
+            "too large (at most 2^64 - 1)",
+        )),
+    }
 }
 
 fn flag(name: &'static str, v: &Bound<'_, PyAny>) -> Result<bool> {

@@ -214,3 +214,11 @@ pub fn invalid_parameter(
         reason: reason.into(),
     })
 }
+
+/// An [`Error`] for state arrays handed in with the wrong content.
+pub fn invalid_state(name: &'static str, reason: &str) -> Error {
+    Error::Dem(DemError::InvalidState {
+        name,
+        reason: reason.to_string(),
+    })
+}

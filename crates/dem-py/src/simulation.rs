@@ -6,7 +6,7 @@ use crate::errors::{panic_message, Error, Result};
 use dem_core::{Real, Sample, SimConfig, Vector};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyType};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -33,6 +33,94 @@ fn vec3_array<'py>(py: Python<'py>, v: &[Vector]) -> Bound<'py, PyArray2<Real>> 
     Array2::from_shape_vec((v.len(), 3), flat(v))
         .expect("n x 3 elements")
         .into_pyarray(py)
+}
+
+/// `numpy.asarray(obj, dtype=float64)`: what numpy users pass (float32,
+/// integer arrays, lists) as the engine's reals.
+fn as_float64<'py>(name: &str, obj: &Bound<'py, PyAny>) -> Result<Bound<'py, PyAny>> {
+    let py = obj.py();
+    let kw = PyDict::new(py);
+    kw.set_item("dtype", "float64")?;
+    py.import("numpy")?
+        .call_method("asarray", (obj,), Some(&kw))
+        .map_err(|e| {
+            Error::Py(PyTypeError::new_err(format!(
+                "{name}: expected an array of real numbers ({e})"
+            )))
+        })
+}
+
+fn reals1(name: &str, obj: &Bound<'_, PyAny>) -> Result<Vec<Real>> {
+    let a = as_float64(name, obj)?;
+    let a: PyReadonlyArray1<'_, Real> = a.extract().map_err(|_| {
+        Error::Py(PyValueError::new_err(format!(
+            "{name}: expected a one-dimensional array"
+        )))
+    })?;
+    Ok(a.as_array().iter().copied().collect())
+}
+
+fn vec3s(name: &str, obj: &Bound<'_, PyAny>) -> Result<Vec<Vector>> {
+    let a = as_float64(name, obj)?;
+    let a: PyReadonlyArray2<'_, Real> = a.extract().map_err(|_| {
+        Error::Py(PyValueError::new_err(format!(
+            "{name}: expected shape (N, 3)"
+        )))
+    })?;
+    read_vec3(name, &a)
+}
+
+/// Histories as the `histories` property gives them (a dict with i, j and
+/// history) or a tuple (i, j, u).
+fn read_histories(py: Python<'_>, h: &Bound<'_, PyAny>) -> Result<Vec<(u32, u32, Vector)>> {
+    let (i, j, u) = if let Ok(d) = h.cast::<PyDict>() {
+        let get = |k: &str| -> Result<Bound<'_, PyAny>> {
+            d.get_item(k)?.ok_or_else(|| {
+                crate::errors::invalid_state("histories", &format!("missing key '{k}'"))
+            })
+        };
+        (get("i")?, get("j")?, get("history")?)
+    } else {
+        let t: (Bound<'_, PyAny>, Bound<'_, PyAny>, Bound<'_, PyAny>) =
+            h.extract().map_err(|_| {
+                crate::errors::invalid_state(
+                    "histories",
+                    "expected a dict (i, j, history) or a tuple (i, j, u)",
+                )
+            })?;
+        t
+    };
+    let np = py.import("numpy")?;
+    let ints = |a: &Bound<'_, PyAny>| -> Result<Vec<i64>> {
+        let kw = PyDict::new(py);
+        kw.set_item("dtype", "int64")?;
+        let arr = np.call_method("asarray", (a,), Some(&kw))?;
+        let arr: PyReadonlyArray1<'_, i64> = arr.extract().map_err(|_| {
+            crate::errors::invalid_state("histories", "i and j must be 1-d integer arrays")
+        })?;
+        Ok(arr.as_array().iter().copied().collect())
+    };
+    let (i, j, u) = (ints(&i)?, ints(&j)?, vec3s("histories", &u)?);
+    if i.len() != j.len() || i.len() != u.len() {
+        return Err(crate::errors::invalid_state(
+            "histories",
+            "i, j and history differ in length",
+        ));
+    }
+    let mut out = Vec::with_capacity(i.len());
+    for k in 0..i.len() {
+        let (a, b) = (u32::try_from(i[k]), u32::try_from(j[k]));
+        match (a, b) {
+            (Ok(a), Ok(b)) => out.push((a, b, u[k])),
+            _ => {
+                return Err(crate::errors::invalid_state(
+                    "histories",
+                    "pair index out of range",
+                ))
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// Copy an (N, 3) float array into engine-owned vectors.
@@ -160,17 +248,29 @@ impl PySimulation {
     }
 
     /// A state given by the caller. `box` is (Lx, Ly, Lz); positions,
-    /// velocities (lab frame) and spins are (N, 3), diameters (N,).
-    /// `n` defaults to the number of rows.
+    /// velocities (lab frame) and spins are (N, 3), diameters (N,): anything
+    /// numpy turns into float64 arrays. `n` defaults to the number of rows.
+    /// A state taken mid-shear needs its Lees-Edwards `offset` (and, to keep
+    /// the counters, `step` and `strain`; time = step dt); with the last
+    /// step's `forces` and `torques` and the tangential `histories` (as the
+    /// `histories` property gives them, or a tuple (i, j, u)) it continues
+    /// bit for bit.
     #[staticmethod]
-    #[pyo3(signature = (r#box, positions, velocities, spins, diameters, **config))]
+    #[pyo3(signature = (r#box, positions, velocities, spins, diameters, *, offset=None, step=None, strain=None, forces=None, torques=None, histories=None, **config))]
+    #[allow(clippy::too_many_arguments)]
     fn from_state(
         py: Python<'_>,
-        r#box: PyReadonlyArray1<'_, Real>,
-        positions: PyReadonlyArray2<'_, Real>,
-        velocities: PyReadonlyArray2<'_, Real>,
-        spins: PyReadonlyArray2<'_, Real>,
-        diameters: PyReadonlyArray1<'_, Real>,
+        r#box: &Bound<'_, PyAny>,
+        positions: &Bound<'_, PyAny>,
+        velocities: &Bound<'_, PyAny>,
+        spins: &Bound<'_, PyAny>,
+        diameters: &Bound<'_, PyAny>,
+        offset: Option<&Bound<'_, PyAny>>,
+        step: Option<&Bound<'_, PyAny>>,
+        strain: Option<&Bound<'_, PyAny>>,
+        forces: Option<&Bound<'_, PyAny>>,
+        torques: Option<&Bound<'_, PyAny>>,
+        histories: Option<&Bound<'_, PyAny>>,
         config: Option<&Bound<'_, PyDict>>,
     ) -> Result<Self> {
         let mut c: SimConfig = config::from_kwargs(config)?;
@@ -178,7 +278,7 @@ impl PySimulation {
             .map(|d| d.contains("n"))
             .transpose()?
             .unwrap_or(false);
-        let b = r#box.as_array();
+        let b = reals1("box", r#box)?;
         if b.len() != 3 {
             return Err(Error::Py(PyValueError::new_err(format!(
                 "box: expected 3 lengths, got {}",
@@ -186,25 +286,92 @@ impl PySimulation {
             ))));
         }
         let l = Vector::new(b[0], b[1], b[2]);
-        let x = read_vec3("positions", &positions)?;
-        let v = read_vec3("velocities", &velocities)?;
-        let w = read_vec3("spins", &spins)?;
-        let d: Vec<Real> = diameters.as_array().iter().copied().collect();
+        let x = vec3s("positions", positions)?;
+        let v = vec3s("velocities", velocities)?;
+        let w = vec3s("spins", spins)?;
+        let d = reals1("diameters", diameters)?;
         if !explicit_n {
             c.n = x.len();
         }
+        let mut extras = dem_core::StateExtras {
+            offset: offset
+                .map(|o| config::real("offset", o))
+                .transpose()?
+                .unwrap_or(0.0),
+            step: step
+                .map(|s| config::count("step", s))
+                .transpose()?
+                .unwrap_or(0),
+            strain: strain
+                .map(|s| config::real("strain", s))
+                .transpose()?
+                .unwrap_or(0.0),
+            ..Default::default()
+        };
+        match (forces, torques) {
+            (Some(f), Some(t)) => extras.forces = Some((vec3s("forces", f)?, vec3s("torques", t)?)),
+            (None, None) => {}
+            _ => {
+                return Err(crate::errors::invalid_state(
+                    if forces.is_none() {
+                        "forces"
+                    } else {
+                        "torques"
+                    },
+                    "give both forces and torques, or neither",
+                ))
+            }
+        }
+        if let Some(h) = histories {
+            extras.histories = read_histories(py, h)?;
+        }
+        let state_owned = (l, x, v, w, d);
         Ok(Self::wrap(detached(py, move || {
-            dem_core::Simulation::from_state(c, l, &x, &v, &w, &d)
+            let (l, x, v, w, d) = &state_owned;
+            let state = dem_core::GivenState {
+                box_lengths: *l,
+                positions: x,
+                velocities: v,
+                spins: w,
+                diameters: d,
+            };
+            dem_core::Simulation::from_state_with(c, state, extras)
         })?))
+    }
+
+    /// Nonzero tangential spring histories: dict of i, j (uint32, i < j)
+    /// and history (M, 3); pairs that touch and pairs that just parted.
+    #[getter]
+    fn histories<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let h = self.inner.neighbor_list().contact_histories();
+        let d = PyDict::new(py);
+        d.set_item(
+            "i",
+            h.iter()
+                .map(|t| t.0)
+                .collect::<Array1<u32>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "j",
+            h.iter()
+                .map(|t| t.1)
+                .collect::<Array1<u32>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "history",
+            vec3_array(py, &h.iter().map(|t| t.2).collect::<Vec<_>>()),
+        )?;
+        Ok(d)
     }
 
     /// Advance `steps` time steps (GIL released; Ctrl-C raises
     /// KeyboardInterrupt with the state at a step boundary).
-    fn run(&mut self, py: Python<'_>, steps: i64) -> Result<()> {
-        // Take a signed integer so that a negative count gets a named error,
+    fn run(&mut self, py: Python<'_>, steps: &Bound<'_, PyAny>) -> Result<()> {
+        // Any integer: a negative or too large count gets a named error,
         // not pyo3's bare OverflowError.
-        let steps = u64::try_from(steps)
-            .map_err(|_| crate::errors::invalid_parameter("steps", steps, "must be >= 0"))?;
+        let steps = config::count("steps", steps)?;
         self.run_chunked(py, steps)
     }
 
@@ -492,7 +659,7 @@ pub fn validate_config<'py>(
     config: Option<&Bound<'py, PyDict>>,
 ) -> Result<Bound<'py, PyDict>> {
     let c = config::from_kwargs(config)?;
-    let m = dem_core::Material::from_config(&c)?;
+    let m = dem_core::stability::material(&c)?;
     // The state points validated here are prepared at random: check the box too.
     c.check_random_box()?;
     Ok(config::material_dict(py, &m)?)

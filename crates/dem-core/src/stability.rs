@@ -1,0 +1,127 @@
+//! The stability limit of the engine's time step, and the refusal of a
+//! configuration beyond it (see [`stable_dt_over_tc`]).
+
+use crate::config::{ContactModel, SimConfig};
+use crate::contact::Material;
+use crate::error::{DemError, Result};
+use crate::math::Real;
+
+/// Fraction of the binary-contact stability limit a time step may use: the
+/// stiffest normal mode of a contact network outruns the binary one (a chain:
+/// sqrt 2; a particle caged by several stiff contacts: more).
+pub const STABILITY_SAFETY: Real = 0.5;
+
+/// The largest dt / t_c at which the engine's step stays stable on the
+/// stiffest binary contact of a run.
+///
+/// The step is velocity Verlet with the dashpot on the half-step velocity:
+/// v' = v + a dt/2, x' = x + v' dt, a' = -w^2 x' - g v', v'' = v' + a' dt/2.
+/// On a linear spring-dashpot (relative coordinate, w^2 = k / m_eff, g the
+/// damping rate) the map of (x, v' dt) has trace 2 - W^2 - G and determinant
+/// 1 - G with W = w dt, G = g dt; the Jury conditions reduce to
+/// W^2 + 2 G < 4, so dt < (sqrt(g^2 + 4 w^2) - g) / w^2 (undamped: w dt < 2).
+/// The modes checked, for the smallest pair of the diameter distribution:
+/// normal (w^2 = k_n / m_eff, g = gamma_n) and, with friction, tangential
+/// with rotation (solid spheres: 1/m_t = 3.5 / m_eff, so w^2 = 3.5 k_t / m_eff,
+/// g = 3.5 gamma_t). Hertz scales stiffness and damping by sqrt(delta / d);
+/// the stiffest state a run can reach is delta = max_overlap d (a larger one
+/// stops it), where the tangent normal stiffness is 1.5 k_n sqrt(max_overlap).
+pub fn stable_dt_over_tc(c: &SimConfig, gamma_n: Real, t_c: Real) -> Real {
+    let dmin = c.diameter * (1.0 - c.polydispersity);
+    let meff = 0.5 * c.density * std::f64::consts::PI / 6.0 * dmin.powi(3);
+    let (stiff_n, stiff_t, damp) = match c.contact {
+        ContactModel::Hooke => (1.0, 1.0, 1.0),
+        ContactModel::Hertz => {
+            let f = c.max_overlap.sqrt();
+            (1.5 * f, f, f)
+        }
+    };
+    let limit = |w2: Real, g: Real| ((g * g + 4.0 * w2).sqrt() - g) / w2;
+    let mut dt = limit(stiff_n * c.kn / meff, damp * gamma_n);
+    let kt = c.kt_over_kn * c.kn;
+    if c.frictional() && kt > 0.0 {
+        dt = dt.min(limit(3.5 * stiff_t * kt / meff, 3.5 * damp * c.gamma_t));
+    }
+    dt / t_c
+}
+
+/// The derived contact constants of a configuration that a new run may use:
+/// [`Material::from_config`] plus the stability check.
+pub fn material(c: &SimConfig) -> Result<Material> {
+    let m = Material::from_config(c)?;
+    check(c, &m)?;
+    Ok(m)
+}
+
+/// Refuse a time step beyond [`STABILITY_SAFETY`] of the stability limit.
+pub fn check(c: &SimConfig, m: &Material) -> Result<()> {
+    let limit = stable_dt_over_tc(c, m.gamma_n, m.t_c);
+    if c.dt_over_tc > STABILITY_SAFETY * limit {
+        return Err(DemError::param(
+            "dt_over_tc",
+            c.dt_over_tc,
+            format!(
+                "time step beyond the stability limit: dt/t_c must be <= {:.4} here, \
+                 {STABILITY_SAFETY} x the limit {limit:.4} of velocity Verlet for the stiffest \
+                 binary contact ((omega_0 dt)^2 + 2 gamma dt < 4)",
+                STABILITY_SAFETY * limit
+            ),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Damping;
+
+    /// The closed form of the limit for equal Hookean spheres: with
+    /// l = -ln e, dt/t_c < 2 (sqrt(pi^2 + 2 l^2) - l) / (pi^2 + l^2).
+    #[test]
+    fn hooke_limit_matches_the_closed_form() {
+        for e in [1.0, 0.7, 0.3, 0.1, 0.001] {
+            let c = SimConfig {
+                damping: Damping::Restitution(e),
+                mu: 0.0,
+                dt_over_tc: 0.001,
+                ..SimConfig::default()
+            };
+            let m = Material::from_config(&c).unwrap();
+            let got = stable_dt_over_tc(&c, m.gamma_n, m.t_c);
+            let l: Real = -(e as Real).ln();
+            let pi2 = std::f64::consts::PI.powi(2);
+            let want = 2.0 * ((pi2 + 2.0 * l * l).sqrt() - l) / (pi2 + l * l);
+            assert!((got - want).abs() < 1e-12, "e = {e}: {got} vs {want}");
+        }
+    }
+
+    /// The derived limit is where the engine's scheme, run on a persistent
+    /// damped spring, turns from decaying to growing.
+    #[test]
+    fn the_scheme_turns_unstable_at_the_limit() {
+        let c = SimConfig {
+            damping: Damping::Restitution(0.05),
+            mu: 0.0,
+            dt_over_tc: 0.001,
+            ..SimConfig::default()
+        };
+        let m = Material::from_config(&c).unwrap();
+        let f = stable_dt_over_tc(&c, m.gamma_n, m.t_c);
+        let meff = 0.5 * std::f64::consts::PI / 6.0;
+        let grow = |frac: Real| {
+            let dt = frac * f * m.t_c;
+            let (mut x, mut v): (Real, Real) = (1e-3, 0.0);
+            let mut a = -m.kn / meff * x;
+            for _ in 0..5000 {
+                v += 0.5 * dt * a;
+                x += dt * v;
+                a = -m.kn / meff * x - m.gamma_n * v;
+                v += 0.5 * dt * a;
+            }
+            x.abs() / 1e-3
+        };
+        assert!(grow(0.99) < 1.0);
+        assert!(grow(1.01) > 1e3);
+    }
+}
