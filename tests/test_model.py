@@ -63,6 +63,10 @@ def test_mu_interpolation_by_hand() -> None:
         (lambda: ModelParams.paper(-0.1, extrapolate=True), "mu"),
         (lambda: ModelParams.paper(0.5, contact="jkr"), "contact"),  # type: ignore[arg-type]
         (lambda: model.pressure(1.2, 1e-3, 0.5), "phi"),
+        (lambda: model.pressure(0.9, 1e-3, 0.5), "phi"),  # beyond the densest packing
+        (lambda: model.evaluate(0.9, 1e-3, 0.5), "phi"),
+        (lambda: model.evaluate(0.6, -1e-3, 0.5), "rate"),
+        (lambda: model.evaluate(0.6, 1e-3, 1.5), "mu"),
         (lambda: model.pressure(0.6, -1e-3, 0.5), "rate"),
         (lambda: model.pressure(0.6, 0.0, 0.5), "rate"),
         (lambda: model.pressure(float("nan"), 1e-3, 0.5), "phi"),
@@ -139,7 +143,7 @@ def test_hertzian_contributions_scale_as_derived() -> None:
 def test_pressure_increases_with_phi_and_rate(pt, factor) -> None:  # type: ignore[no-untyped-def]
     phi, rate, mu = pt
     p = model.pressure(phi, rate, mu)
-    assert model.pressure(min(phi * factor, 0.99), rate, mu) > p
+    assert model.pressure(min(phi * factor, 0.7399), rate, mu) > p
     assert model.pressure(phi, rate * factor, mu) > p
 
 

@@ -115,7 +115,7 @@ def test_result_is_a_consistent_measurement(quick) -> None:
     assert 0 < r.p_err < r.p and 0 < r.tau_err < r.tau and 0 < r.eta_err < r.eta
     assert r.inertial_number == pytest.approx(1e-2 / math.sqrt(r.p))
     assert r.gamma_hat == 1e-2
-    assert 0 < r.z < 3 and 0 < r.mean_overlap < r.max_overlap < 0.07 and r.sigma_p_over_p > 0
+    assert 0 < r.z < 3 and 0 < r.mean_overlap < r.max_overlap_seen < 0.07 and r.sigma_p_over_p > 0
     s = r.series
     assert set(s) == {"strain", "p", "tau", "z"} and len({a.size for a in s.values()}) == 1
     assert r.strain - 1e-2 * c.dt * r.sample_interval <= s["strain"][-1] <= r.strain

@@ -26,29 +26,46 @@ Warnings emitted by :func:`shear` derive from :class:`JamrheoWarning` (a
 
 from __future__ import annotations
 
-from ._core import (
-    CheckpointError,
-    EnginePanicError,
-    InvalidParameterError,
-    InvalidStateError,
-    JamrheoError,
-    JamrheoIOError,
-    Simulation,
-    SimulationError,
-    engine_version,
-)
-from ._core import __version__ as _core_version
-from .catalog import Catalog, CatalogError
-from .config import RunControl, ShearConfig
-from .run import (
-    InhomogeneousWarning,
-    JamrheoWarning,
-    NotSteadyWarning,
-    OverlapWarning,
-    Progress,
-    ShearResult,
-    shear,
-)
+import os as _os
+import sys as _sys
+
+
+def _cli_start_up() -> bool:
+    """Is this the ``jamrheo`` command starting (``jamrheo ...`` or ``python -m jamrheo``)?"""
+    prog = _os.path.basename(_sys.argv[0]) if _sys.argv else ""
+    return prog in ("jamrheo", "-m")
+
+
+try:
+    from ._core import (
+        CheckpointError,
+        EnginePanicError,
+        InvalidParameterError,
+        InvalidStateError,
+        JamrheoError,
+        JamrheoIOError,
+        Simulation,
+        SimulationError,
+        engine_version,
+    )
+    from ._core import __version__ as _core_version
+    from .catalog import Catalog, CatalogError
+    from .config import RunControl, ShearConfig
+    from .run import (
+        InhomogeneousWarning,
+        JamrheoWarning,
+        NotSteadyWarning,
+        OverlapWarning,
+        Progress,
+        ShearResult,
+        shear,
+    )
+except KeyboardInterrupt:
+    # Ctrl-C while the command line imports numpy and scipy: exit as interrupted, without a traceback.
+    if _cli_start_up():
+        print("interrupted", file=_sys.stderr)
+        raise SystemExit(130) from None
+    raise
 
 #: Version of the package (the wheel's version, compiled into the extension).
 __version__: str = _core_version

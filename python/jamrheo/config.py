@@ -32,6 +32,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import numpy as np
+
 from . import _core
 from ._core import InvalidParameterError
 
@@ -117,6 +119,16 @@ class ShearConfig:
     material: Mapping[str, Any] = field(init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if not f.init:
+                continue
+            v = getattr(self, f.name)
+            if v is None and f.default is not None and f.default is not dataclasses.MISSING:
+                # None means "the default", as for the engine's keywords; record the value used.
+                object.__setattr__(self, f.name, f.default)
+            elif isinstance(v, np.generic):
+                # numpy scalars as the Python numbers they stand for (JSON, catalogs, equality)
+                object.__setattr__(self, f.name, v.item())
         if self.e is None and self.gamma_n is None:
             object.__setattr__(self, "e", DEFAULT_RESTITUTION)
         elif self.e is not None and self.gamma_n is not None:

@@ -42,6 +42,7 @@ __all__ = [
     "BANDING_WARN",
     "CLUSTERING_WARN",
     "Q6_WARN",
+    "MIN_BONDS",
     "Profile",
     "BondOrder",
     "HomogeneityReport",
@@ -71,6 +72,14 @@ CLUSTERING_WARN = 4.0
 Q6_WARN = 0.2
 
 _DEFAULT_NBINS = 8
+
+#: Bond order is judged only where there are bonds to judge: at least
+#: MIN_JUDGED_FRACTION of the particles must have MIN_BONDS or more neighbours
+#: within the first-shell cutoff (a crystal has 12, a dense liquid 6-8 within
+#: 1.2 d, a gas almost none, where a handful of bonds gives any Q6 up to 1).
+#: Otherwise Q6 is NaN: cannot judge, and no warning.
+MIN_BONDS = 4
+MIN_JUDGED_FRACTION = 0.5
 
 
 class Profile(NamedTuple):
@@ -376,6 +385,9 @@ class BondOrder:
     q_local: np.ndarray
     n_bonds: int
     n_particles: int
+    #: False when too few particles have MIN_BONDS neighbours (then Q and
+    #: q_local_mean are NaN: bond order cannot be judged).
+    judged: bool = True
 
 
 def bond_order(
@@ -405,7 +417,7 @@ def bond_order(
     n = pos.shape[0]
     nb = i.size
     if nb == 0:
-        return BondOrder(l, float("nan"), float("nan"), np.full(n, np.nan), 0, n)
+        return BondOrder(l, float("nan"), float("nan"), np.full(n, np.nan), 0, n, False)
     r = np.sqrt(np.einsum("ij,ij->i", d, d))
     theta = np.arccos(np.clip(d[:, 2] / r, -1.0, 1.0))
     phi = np.arctan2(d[:, 1], d[:, 0])
@@ -427,13 +439,16 @@ def bond_order(
     with np.errstate(invalid="ignore", divide="ignore"):
         q_i = np.sqrt(norm * np.sum(np.abs(ysum) ** 2, axis=0)) / nn
     q_i = np.where(nn > 0, q_i, np.nan)
+    if np.count_nonzero(nn >= MIN_BONDS) < MIN_JUDGED_FRACTION * n:
+        return BondOrder(l, float("nan"), float("nan"), q_i, int(nb), n, False)
     return BondOrder(l, big_q, float(np.nanmean(q_i)), q_i, int(nb), n)
 
 
 def steinhardt_q6(positions, box: Sequence[float], offset: float = 0.0, cutoff: float = 1.2, diameters=None) -> float:
     """Global Steinhardt Q6 with Lees-Edwards images (see :func:`bond_order`).
 
-    NaN if there are no bonds.  Warn above :data:`Q6_WARN`.
+    NaN (cannot judge) if fewer than half the particles have :data:`MIN_BONDS`
+    neighbours.  Warn above :data:`Q6_WARN`.
     """
     return bond_order(positions, box, offset, cutoff, diameters, 6).Q
 
@@ -495,6 +510,6 @@ def check_homogeneity(
         warn.append(f"shear banding: index {band:.3g} > {banding_warn:g}")
     if clus > clustering_warn:
         warn.append(f"density clustering: index {clus:.3g} > {clustering_warn:g}")
-    if bo.Q > q6_warn:
+    if bo.judged and bo.Q > q6_warn:  # NaN (cannot judge) never warns
         warn.append(f"crystallisation: Q6 {bo.Q:.3g} > {q6_warn:g}")
     return HomogeneityReport(band, clus, bo.Q, bo.q_local_mean, int(nbins), tuple(warn))

@@ -51,6 +51,8 @@ import collections
 import dataclasses
 import json
 import math
+import numbers
+import os
 import time
 import warnings
 from collections.abc import Callable, Mapping
@@ -168,8 +170,9 @@ class ShearResult:
     sigma_p_over_p: float
     mean_overlap: float
     mean_overlap_err: float
-    #: Largest overlap seen in the steady part.
-    max_overlap: float
+    #: Largest overlap delta/d seen in the steady part (the configured stop
+    #: threshold is ``config.max_overlap``).
+    max_overlap_seen: float
     #: Fluctuation kinetic energy per particle.
     ke_fluct: float
     ke_fluct_err: float
@@ -247,6 +250,8 @@ class ShearResult:
     def from_dict(cls, d: Mapping[str, Any]) -> ShearResult:
         # null stands for a non-finite number (see to_json)
         kw = {k: (math.nan if v is None else v) for k, v in d.items()}
+        if "max_overlap" in kw and "max_overlap_seen" not in kw:  # written before the rename
+            kw["max_overlap_seen"] = kw.pop("max_overlap")
         kw["config"] = ShearConfig.from_dict(kw["config"])
         kw["stress"] = np.asarray(kw["stress"], dtype=float)
         kw["stress_err"] = np.asarray(kw["stress_err"], dtype=float)
@@ -264,6 +269,58 @@ class ShearResult:
 
 # --------------------------------------------------------------------------
 # the driver
+
+
+#: Most steps a run may take: 2^53, beyond which step counts (and strains
+#: computed from them) are no longer exact (the engine refuses more too).
+MAX_STEPS = 2**53
+
+
+def _real(x: Any) -> bool:
+    """A real number as numpy users pass them (not bool)."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _check_countable(cfg: ShearConfig, ctl: RunControl) -> None:
+    """Refuse a run whose strain cap needs more steps than can be counted, naming the rate."""
+    steps = ctl.max_strain * cfg.steps_per_strain()
+    if not steps <= MAX_STEPS:
+        raise invalid_parameter(
+            "rate",
+            cfg.rate,
+            f"too slow to shear: strain {ctl.max_strain:g} would take {steps:.3g} steps, more than 2^53 can count "
+            "(raise the rate or lower --strain/max_strain)",
+        )
+
+
+def _destination_problem(path: Path) -> str | None:
+    """Why a file cannot be written at ``path`` (None if it looks writable)."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        return "is a folder"
+    if not parent.is_dir():
+        return f"folder {str(parent)!r} does not exist"
+    if path.exists() and not os.access(path, os.W_OK):
+        return "file is not writable"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"folder {str(parent)!r} is not writable"
+    return None
+
+
+def check_writable_file(name: str, path: str | Path) -> None:
+    """Refuse, before any work, a destination file that cannot be written (``name`` is the parameter)."""
+    why = _destination_problem(Path(path))
+    if why is not None:
+        raise invalid_parameter(name, path, f"cannot write there: {why}")
+
+
+def check_writable_dir(name: str, path: str | Path) -> None:
+    """Refuse, before any work, a destination folder that does not exist or cannot be written."""
+    p = Path(path)
+    if not p.is_dir():
+        raise invalid_parameter(name, path, "folder does not exist")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise invalid_parameter(name, path, "folder is not writable")
 
 
 def _auto_interval(cfg: ShearConfig) -> int:
@@ -349,7 +406,7 @@ def shear(
         if v is not None
     }
     if checkpoint_every_s is not None and not (
-        isinstance(checkpoint_every_s, (int, float)) and math.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0
+        _real(checkpoint_every_s) and math.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0
     ):
         raise invalid_parameter("checkpoint_every_s", checkpoint_every_s, "must be a finite number >= 0")
     if (snapshots is None) != (snapshot_every is None):
@@ -359,10 +416,11 @@ def shear(
             "give both snapshots (a folder) and snapshot_every (a strain), or neither",
         )
     if snapshots is not None:
-        if not (isinstance(snapshot_every, (int, float)) and math.isfinite(snapshot_every) and snapshot_every > 0):
+        if not (_real(snapshot_every) and math.isfinite(snapshot_every) and snapshot_every > 0):
             raise invalid_parameter("snapshot_every", snapshot_every, "must be a positive finite strain")
-        if not Path(snapshots).is_dir():
-            raise invalid_parameter("snapshots", snapshots, "folder does not exist")
+        check_writable_dir("snapshots", snapshots)
+    if checkpoint is not None:
+        check_writable_file("checkpoint", checkpoint)
     t0, c0 = time.perf_counter(), time.process_time()
     if resume is not None:
         state, sim = runstate.load(resume)
@@ -376,6 +434,7 @@ def shear(
         ctl = RunControl(**{**base, **explicit})
         if cfg.rate == 0:
             raise invalid_parameter("rate", cfg.rate, "shear() needs a non-zero shear rate")
+        _check_countable(cfg, ctl)
         kwargs = cfg.engine_kwargs()
         interval = cfg.sample_interval if cfg.sample_interval is not None else _auto_interval(cfg)
         kwargs["sample_interval"] = interval
@@ -533,6 +592,23 @@ def _progress(
     )
 
 
+def _no_information(samples: Mapping[str, np.ndarray], start: int) -> str:
+    """Why the steady part carries no information about the stress ('' if it does).
+
+    With no contact in any sample and p and tau constant, no collision has
+    happened: the stress is the initial state's (zero for the exact streaming
+    profile), its blocking error is 0 by construction, and "converged" would
+    claim a measurement that was never made.
+    """
+    p, tau = samples["p"][start:], samples["tau"][start:]
+    flat = p.size > 0 and np.ptp(p) == 0 and np.ptp(tau) == 0
+    if not flat:
+        return ""
+    if not np.any(samples["n_contacts"][start:] > 0):
+        return "no contacts and no collisions in the steady part: p and tau are constant, not a measured stress"
+    return "p and tau do not vary over the steady part: not a measured stress"
+
+
 def _measure(
     cfg: ShearConfig,
     sim: _core.Simulation,
@@ -551,6 +627,10 @@ def _measure(
     v = _assess(samples, rel_err, extra=True)
     start = v.start
     o = v.observables
+    converged, reasons = v.converged, tuple(v.reasons)
+    empty = _no_information(samples, start)
+    if empty:
+        converged, reasons = False, (*reasons, empty)
     p, p_err = o["p"].mean, o["p"].se
     tau, tau_err = o["tau"].mean, o["tau"].se
     eta = v.eta.mean if v.eta is not None else math.nan
@@ -577,10 +657,10 @@ def _measure(
                 OverlapWarning,
             )
         )
-    if not v.converged:
+    if not converged:
         pending.append(
             (
-                f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: " + "; ".join(v.reasons),
+                f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: " + "; ".join(reasons),
                 NotSteadyWarning,
             )
         )
@@ -631,7 +711,7 @@ def _measure(
         sigma_p_over_p=sigma_p,
         mean_overlap=o["mean_overlap"].mean,
         mean_overlap_err=o["mean_overlap"].se,
-        max_overlap=float(samples["max_overlap"][start:].max()),
+        max_overlap_seen=float(samples["max_overlap"][start:].max()),
         ke_fluct=o["ke_fluct"].mean,
         ke_fluct_err=o["ke_fluct"].se,
         p_tau_int_strain=o["p"].tau_int * dstrain,
@@ -639,8 +719,8 @@ def _measure(
         series=series,
         transient_strain=float(samples["strain"][start]),
         n_steady=int(o["p"].n),
-        converged=v.converged,
-        reasons=v.reasons,
+        converged=converged,
+        reasons=reasons,
         strain=sim.strain,
         steps=steps,
         wall_s=wall,

@@ -14,7 +14,8 @@ Noise model of ``synthetic_table`` (stated so tests can reason about it):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,11 @@ __all__ = [
     "synthetic_table",
     "model_params",
     "state_points",
+    "FUZZ_MAX_N",
+    "config_value",
+    "engine_configs",
+    "shear_configs",
+    "run_controls",
 ]
 
 DEFAULT_OFFSETS = np.array(
@@ -124,3 +130,163 @@ def state_points(
     from hypothesis import strategies as st
 
     return st.tuples(st.floats(*phi_range), st.floats(*log10_rate_range).map(lambda x: 10.0**x), st.floats(*mu_range))
+
+
+# -- fuzzing the configuration --------------------------------------------------------------
+#
+# Strategies over every keyword of the engine's schema (``_core.CONFIG_SCHEMA``), drawn from
+# three pools per kind: values inside the domain, edge values (the domain's ends, tiny and
+# huge magnitudes, numpy scalar types) and invalid ones (NaN, infinities, wrong types, out
+# of range).  Particle counts and sample intervals are kept small so that a run stays short:
+# a fuzz campaign must never hang on a valid but enormous configuration.
+
+#: The largest particle count a fuzzed configuration may ask the engine to build.
+FUZZ_MAX_N = 400
+
+_NUMPY_FLOATS = (np.float64, np.float32)
+_NUMPY_INTS = (np.int64, np.int32, np.uint16)
+
+#: Valid ranges by keyword (a draw from the valid pool lies here); edges come from these too.
+_VALID_FLOAT: dict[str, tuple[float, float]] = {
+    "phi": (1e-3, 0.62),
+    "polydispersity": (0.0, 0.5),
+    "diameter": (0.2, 5.0),
+    "density": (0.1, 10.0),
+    "kn": (0.1, 10.0),
+    "kt_over_kn": (0.0, 1.0),
+    "restitution": (0.05, 1.0),
+    "gamma_n": (0.0, 1.0),
+    "gamma_t": (0.0, 1.0),
+    "mu": (0.0, 2.0),
+    "shear_rate": (-0.1, 0.1),
+    "dt_over_tc": (1e-3, 0.2),
+    "skin": (0.01, 1.0),
+    "hertz_ref_overlap": (1e-4, 0.2),
+    "max_overlap": (0.05, 0.9),
+}
+_VALID_INT: dict[str, tuple[int, int]] = {
+    "n": (60, FUZZ_MAX_N),
+    "sample_interval": (1, 50),
+    "seed": (0, 2**64 - 1),
+    "threads": (0, 2),
+}
+
+
+def _mostly(valid: Any, *others: Any) -> Any:
+    """``valid`` seven times in ten, else one of ``others`` (equally likely)."""
+    from hypothesis import strategies as st
+
+    return st.integers(0, 9).flatmap(lambda k: valid if k < 7 else others[(k - 7) * len(others) // 3])
+
+
+def _as_numpy_float(t: tuple[float, type]) -> Any:
+    with np.errstate(over="ignore"):  # 1e300 as float32 is inf: an edge value too
+        return t[1](t[0])
+
+
+def _float_value(name: str) -> Any:
+    from hypothesis import strategies as st
+
+    lo, hi = _VALID_FLOAT.get(name, (0.0, 1.0))
+    valid = st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+    edge = st.sampled_from([lo, hi, 0.0, -0.0, 5e-324, 1e-300, 1e300, -1e-300, 2.0**-30])
+    invalid = st.sampled_from([math.nan, math.inf, -math.inf, -1.0, 1e308, 7.0])
+    numpy_number = st.tuples(st.one_of(valid, edge, invalid), st.sampled_from(_NUMPY_FLOATS)).map(_as_numpy_float)
+    wrong_type = st.sampled_from(["0.5", True, [0.5], complex(0.5, 0.0)])
+    # Mostly valid, so that many configurations get built and run.
+    return _mostly(valid, edge, invalid, numpy_number, wrong_type)
+
+
+def _int_value(name: str) -> Any:
+    from hypothesis import strategies as st
+
+    lo, hi = _VALID_INT.get(name, (0, 100))
+    valid = st.integers(lo, hi)
+    edge = st.sampled_from([lo, hi, 0, 1, 2**63, 2**64 - 1])
+    invalid = st.sampled_from([-1, 2**64, 10**40, -(2**70)])
+    if name == "n":  # large counts: refused (memory, 32-bit indices), never built
+        edge = st.sampled_from([lo, hi, 0, 1, 2, 10, 10**12, 2**32, 2**64 - 1])
+    if name == "sample_interval":
+        edge = st.sampled_from([lo, hi, 0, 2**64 - 1])
+    if name == "threads":
+        edge = st.sampled_from([0, 1, 2, 1025, 2**64 - 1])
+    numpy_number = st.tuples(st.integers(max(lo, 0), min(hi, 30000)), st.sampled_from(_NUMPY_INTS)).map(
+        lambda t: t[1](t[0])
+    )
+    wrong_type = st.sampled_from([1.5, "3", True, b"1"])
+    return _mostly(valid, edge, invalid, numpy_number, wrong_type)
+
+
+def config_value(field: Mapping[str, Any]) -> Any:
+    """Strategy for one value of a schema field (a dict of ``_core.CONFIG_SCHEMA``): valid, edge or invalid."""
+    from hypothesis import strategies as st
+
+    name, kind = field["name"], field["kind"]
+    if kind == "int":
+        return _int_value(name)
+    if kind == "float":
+        return _float_value(name)
+    if kind == "optional float":
+        return st.one_of(st.none(), _float_value(name))
+    if kind == "bool":
+        return _mostly(st.booleans(), st.just(np.bool_(True)), st.just(1), st.just("yes"))
+    if kind == "str":
+        return _mostly(
+            st.sampled_from(["hooke", "hertz"]), st.sampled_from(["HERTZ", "lsd", "linear"]), st.just("jkr"), st.just(3)
+        )
+    raise ValueError(f"unknown kind {kind!r} of field {name!r}")
+
+
+def engine_configs(max_fields: int | None = 8) -> Any:
+    """Strategy for keyword dicts of ``jamrheo.Simulation``: a random subset of every schema field.
+
+    ``n`` is always present (drawn small or absurd, never a large valid count) so that
+    building a valid configuration stays cheap.
+    """
+    from hypothesis import strategies as st
+
+    from . import _core
+
+    fields = [f for f in _core.CONFIG_SCHEMA]
+    by_name = {f["name"]: f for f in fields}
+    names = [f["name"] for f in fields if f["name"] != "n"]
+
+    @st.composite
+    def _build(draw: Any) -> dict[str, Any]:
+        chosen = draw(st.lists(st.sampled_from(names), unique=True, max_size=max_fields or len(names)))
+        kw = {name: draw(config_value(by_name[name])) for name in chosen}
+        kw["n"] = draw(config_value(by_name["n"]))
+        if "restitution" in kw and "gamma_n" in kw and draw(st.booleans()):
+            kw.pop("gamma_n")  # both given is an error; keep that case but not always
+        return kw
+
+    return _build()
+
+
+#: ShearConfig name of an engine keyword where they differ.
+_SHEAR_NAMES = {"shear_rate": "rate", "restitution": "e"}
+
+
+def shear_configs() -> Any:
+    """Strategy for keyword dicts of :class:`jamrheo.ShearConfig` (the engine keywords renamed)."""
+    return engine_configs().map(lambda kw: {_SHEAR_NAMES.get(k, k): v for k, v in kw.items()})
+
+
+def run_controls() -> Any:
+    """Strategy for keyword dicts of :class:`jamrheo.RunControl`: short runs, edge and invalid values."""
+    from hypothesis import strategies as st
+
+    def value(lo: float, hi: float) -> Any:
+        valid = st.floats(lo, hi)
+        bad = st.sampled_from([0.0, -1.0, math.nan, math.inf, "1", True])
+        return st.one_of(valid, valid, valid, bad, valid.map(np.float32))
+
+    return st.fixed_dictionaries(
+        {},
+        optional={
+            "rel_err": st.one_of(value(1e-3, 0.9), st.sampled_from([1.0, 1.5])),
+            "max_strain": value(1e-3, 0.5),
+            "min_strain": value(1e-3, 0.5),
+            "chunk_strain": value(1e-3, 0.5),
+        },
+    )

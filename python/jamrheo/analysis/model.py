@@ -82,6 +82,7 @@ __all__ = [
     "regime_boundary_rates",
     "evaluate",
     "phi_from_pressure",
+    "PHI_MAX",
     "shear_rate_from_D",
     "stress_tensor",
     "eta",
@@ -260,8 +261,15 @@ def _check_array(
     return arr
 
 
+#: Largest volume fraction the model is evaluated at: the densest packing of
+#: equal spheres (the engine's own bound).  Above it there is no packing to
+#: describe, and Eq. 8's p_QS ~ (phi - phi_c)^a would be extrapolated far beyond
+#: the data (the paper's reach to phi ~ 0.65).
+PHI_MAX = 0.74
+
+
 def _check_phi(phi: ArrayLike) -> NDArray[np.float64]:
-    return _check_array("phi", phi, low=0.0, high=1.0)
+    return _check_array("phi", phi, low=0.0, high=PHI_MAX)
 
 
 def _check_rate(rate: ArrayLike) -> NDArray[np.float64]:
@@ -502,7 +510,7 @@ def phi_from_pressure(
     *,
     params: ModelParams | None = None,
     contact: Contact = "hooke",
-    bounds: tuple[float, float] = (0.0, 1.0),
+    bounds: tuple[float, float] = (0.0, PHI_MAX),
 ) -> float:
     """Invert Eq. 7: the volume fraction at which the model gives pressure ``p`` at ``rate``.
 
@@ -526,7 +534,7 @@ def phi_from_pressure(
     lo, hi = bounds
     if not (lo < phi < hi) or not np.isfinite(phi):
         p_lo = pressure(min(max(lo, 1e-12), P.phi_c), rate, params=P) if lo < P.phi_c else float("nan")
-        p_hi = pressure(min(hi, 1.0 - 1e-12), rate, params=P)
+        p_hi = pressure(min(hi, PHI_MAX * (1.0 - 1e-12)), rate, params=P)
         raise ModelDomainError(
             "p",
             f"no volume fraction in ({lo}, {hi}) gives p = {p:g} at rate {rate:g} "

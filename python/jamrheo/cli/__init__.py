@@ -27,7 +27,7 @@ import sys
 from collections.abc import Sequence
 
 from . import analysis, run, sweep, tradeoff
-from .common import EXIT_OK, EXIT_USAGE
+from .common import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
 __all__ = ["main", "build_parser"]
 
@@ -62,14 +62,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _negative_values(argv: Sequence[str]) -> list[str]:
+    """``--phi -inf`` as ``--phi=-inf``: argparse takes a token like ``-inf`` or
+    ``-1e-2`` for an option, so join a negative number to the long option before it."""
+    out: list[str] = []
+    for tok in argv:
+        prev = out[-1] if out else ""
+        if tok.startswith("-") and prev.startswith("--") and "=" not in prev and prev != "--":
+            try:
+                float(tok)
+            except ValueError:
+                pass
+            else:
+                out[-1] = f"{prev}={tok}"
+                continue
+        out.append(tok)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``jamrheo`` script; returns the exit code."""
-    parser = build_parser()
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
-        return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
-    if getattr(args, "func", None) is None:
-        parser.print_help(sys.stderr)
-        return EXIT_USAGE
-    return int(args.func(args))
+        parser = build_parser()
+        try:
+            args = parser.parse_args(_negative_values(sys.argv[1:] if argv is None else list(argv)))
+        except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+            return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
+        if getattr(args, "func", None) is None:
+            parser.print_help(sys.stderr)
+            return EXIT_USAGE
+        return int(args.func(args))
+    except KeyboardInterrupt:  # Ctrl-C outside a command's own handling (start-up, imports)
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED

@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import tempfile
 import warnings
+from pathlib import Path
 from typing import Any, TextIO
 
 from .._json import json_safe
@@ -187,20 +190,25 @@ def _summary_text(res: Any) -> str:
         f"cost          strain {res.strain:.3g}, {res.steps} steps, {res.wall_s:.1f} s, "
         f"{res.particle_steps_per_s:.3g} particle-steps/s"
     )
+    q6 = f"Q6 {res.q6:.3g}" if math.isfinite(res.q6) else "Q6 cannot judge (too few neighbours)"
     lines.append(
         f"homogeneity   banding {res.banding_index:.3g}, clustering {res.clustering_index:.3g}, "
-        f"Q6 {res.q6:.3g} ({'ok' if res.homogeneous else 'NOT homogeneous'})"
+        f"{q6} ({'ok' if res.homogeneous else 'NOT homogeneous'})"
     )
     return "\n".join(lines)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .. import InvalidParameterError, JamrheoError, JamrheoWarning, ShearConfig, shear
+    from ..run import check_writable_file
 
     overrides = {k: getattr(args, k) for k in _CONFIG_ARGS if getattr(args, k) is not None}
     show = args.progress if args.progress is not None else sys.stderr.isatty()
     line = _ProgressLine(sys.stderr) if show else None
     try:
+        # Destinations first: a finished measurement must not be lost to a typo in a path.
+        if args.out:
+            check_writable_file("out", args.out)
         # With --resume the state point is the checkpoint's; flags given must agree with it.
         cfg = None if args.resume else ShearConfig(**overrides)
         extra = overrides if args.resume else {}
@@ -239,9 +247,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         else:
             print(f"warning: {w.message}", file=sys.stderr)
+    rc = EXIT_OK
     if args.out:
-        with open(args.out, "w", encoding="utf-8") as f:
-            json.dump(json_safe(res.to_dict()), f, allow_nan=False)
+        text = json.dumps(json_safe(res.to_dict()), allow_nan=False)
+        try:
+            _write_result(args.out, text)
+        except OSError as exc:
+            rescued = _rescue(text)
+            print(f"error: cannot write --out {args.out} ({exc}); the result is saved to {rescued}", file=sys.stderr)
+            rc = EXIT_FAILED
     if args.json:
         out = res.summary()
         if args.series:
@@ -249,4 +263,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print_json(out)
     else:
         print(_summary_text(res))
-    return EXIT_OK
+    return rc
+
+
+def _write_result(path: str, text: str) -> None:
+    """Write the result file (a temporary file in the same folder, then a rename)."""
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _rescue(text: str) -> str:
+    """Save a result that could not be written where asked; returns where it went."""
+    fd, name = tempfile.mkstemp(prefix="jamrheo-result-", suffix=".json")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(text)
+    return name
