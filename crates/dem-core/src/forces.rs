@@ -85,7 +85,8 @@ impl Kernel {
                 Kernel::Portable => true,
                 Kernel::Avx2 => avx2,
                 Kernel::Avx512 => {
-                    avx2 && is_x86_feature_detected!("avx512f")
+                    avx2 && is_x86_feature_detected!("bmi2")
+                        && is_x86_feature_detected!("avx512f")
                         && is_x86_feature_detected!("avx512vl")
                 }
             }
@@ -315,6 +316,14 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool, const
     } else {
         0.0
     };
+    #[cfg(target_arch = "x86_64")]
+    let (m, lost) = if WIDE && !OBS {
+        // SAFETY: WIDE only in `block_forces_avx512` (AVX-512F/VL, BMI2).
+        (unsafe { avx512::sweep8::<FR, MO>(inp, hist, scratch) }, 0.0)
+    } else {
+        sweep::<FR, MO, OBS>(inp, hist, kt_lost, scratch)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
     let (m, lost) = sweep::<FR, MO, OBS>(inp, hist, kt_lost, scratch);
     if OBS {
         sums.lost_energy += lost;
@@ -404,9 +413,10 @@ unsafe fn block_forces_avx2<S: Shape, const FR: bool, const MO: bool, const OBS:
 }
 
 /// `block_forces` with the eight-lane AVX-512 batch loop.
-/// SAFETY: the CPU must support AVX-512F/VL, AVX2 and FMA (`Kernel::available`).
+/// SAFETY: the CPU must support AVX-512F/VL, AVX2, FMA and BMI2
+/// (`Kernel::available`).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+#[target_feature(enable = "avx2,fma,bmi2,avx512f,avx512vl")]
 unsafe fn block_forces_avx512<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     inp: BlockIn,
     out: BlockOut,

@@ -133,3 +133,79 @@ unsafe fn body<const FR: bool, const MO: bool>(
         }
     }
 }
+
+/// `pairs::sweep` eight pairs at a time, without observation (an
+/// observation step sums the lost spring energy pair by pair, so it takes
+/// the scalar sweep): the distances by `separation4` (each lane bitwise the
+/// scalar `separation`), the touching pairs' indices packed by a compress,
+/// the open pairs' springs zeroed by a masked store (the bits the scalar
+/// sweep's mask leaves). Returns the number of touching pairs.
+/// SAFETY: AVX-512F/VL and BMI2 (as `batch_forces8`); `assert_indexable`
+/// has bounded the particle indices; `hist.len() == pi.len()` with friction.
+#[inline(always)]
+pub(super) unsafe fn sweep8<const FR: bool, const MO: bool>(
+    inp: BlockIn,
+    hist: &mut [Vector],
+    out: &mut Vec<Touch>,
+) -> usize {
+    use std::arch::x86_64::*;
+    let BlockIn {
+        b: p,
+        mono,
+        bx,
+        pi,
+        pj,
+        ..
+    } = inp;
+    let n = pi.len();
+    // Grow only; eight slots of slack for the last full-width store.
+    if out.len() < n + LANES8 {
+        out.resize(n + LANES8, 0);
+    }
+    let Some(last) = n.checked_sub(1) else {
+        return 0;
+    };
+    debug_assert!(pj.len() == n && (!FR || hist.len() == n));
+    let mut m = 0usize;
+    let mut o = 0usize;
+    // SAFETY (whole loop): pair indices are clamped to `last` < n, particle
+    // indices bounded by `assert_indexable`; `m + 8 <= n + 8` for the store;
+    // only lanes below n touch `hist`.
+    unsafe {
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        while o < n {
+            let k: [usize; LANES8] = std::array::from_fn(|l| (o + l).min(last));
+            let i: [usize; LANES8] = std::array::from_fn(|l| at(pi, k[l]) as usize);
+            let j: [usize; LANES8] = std::array::from_fn(|l| at(pj, k[l]) as usize);
+            let (d, _) = bx.separation4(V8::gather(p.x, &i), V8::gather(p.x, &j));
+            let rs = if MO {
+                F8::splat(2.0 * mono.r)
+            } else {
+                F8::gather(p.radius, &i) + F8::gather(p.radius, &j)
+            };
+            let valid: u8 = if n - o >= LANES8 {
+                0xff
+            } else {
+                (1u8 << (n - o)) - 1
+            };
+            let touching = d.length_squared().lt(rs * rs) & valid;
+            let idx = _mm256_add_epi32(_mm256_set1_epi32(o as i32), lane);
+            let packed = _mm256_maskz_compress_epi32(touching, idx);
+            _mm256_storeu_si256(out.as_mut_ptr().add(m).cast(), packed);
+            m += touching.count_ones() as usize;
+            if FR {
+                // Open pair l owns f64 3l..3l+3 of the 24 from hist[o].
+                let open = (!touching & valid) as u32;
+                let t = _pdep_u32(open, 0x0024_9249);
+                let m24 = t | (t << 1) | (t << 2);
+                let h = hist.as_mut_ptr().add(o).cast::<f64>();
+                let z = _mm512_setzero_pd();
+                _mm512_mask_storeu_pd(h, m24 as u8, z);
+                _mm512_mask_storeu_pd(h.add(8), (m24 >> 8) as u8, z);
+                _mm512_mask_storeu_pd(h.add(16), (m24 >> 16) as u8, z);
+            }
+            o += LANES8;
+        }
+    }
+    m
+}
