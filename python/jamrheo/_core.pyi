@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from typing import Any, Final, Literal, TypedDict
 
 import numpy as np
@@ -139,6 +140,13 @@ class Simulation:
         velocities: npt.ArrayLike,
         spins: npt.ArrayLike,
         diameters: npt.ArrayLike,
+        *,
+        offset: float | None = None,
+        step: int | None = None,
+        strain: float | None = None,
+        forces: npt.ArrayLike | None = None,
+        torques: npt.ArrayLike | None = None,
+        histories: Mapping[str, npt.ArrayLike] | tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike] | None = None,
         **config: Any,
     ) -> Simulation: ...
     def run(self, steps: int) -> None: ...
@@ -167,6 +175,8 @@ class Simulation:
     def masses(self) -> F64: ...
     @property
     def contacts(self) -> Contacts: ...
+    @property
+    def histories(self) -> dict[str, npt.NDArray[Any]]: ...
     @property
     def samples(self) -> Samples: ...
     @property

@@ -70,7 +70,9 @@ class ShearConfig:
 
     ``e`` and ``gamma_n`` are two ways to set the normal damping; give at most
     one.  With neither, ``e = 0.7``.  ``sample_interval = None`` lets
-    :func:`jamrheo.shear` choose about 200 samples per unit strain.
+    :func:`jamrheo.shear` choose about 200 samples per unit strain.  ``None`` for any
+    other field means its default (as for the engine's keywords), and the default is what
+    the field then holds; numpy scalars are stored as the Python numbers they stand for.
     """
 
     #: Number of spheres (paper: about 2000).
@@ -79,7 +81,9 @@ class ShearConfig:
     phi: float = 0.60
     #: Interparticle friction coefficient.
     mu: float = 0.5
-    #: Imposed shear rate (= gamma_hat with d = rho_s = k_n = 1).
+    #: Imposed shear rate (= gamma_hat with d = rho_s = k_n = 1).  A negative rate shears
+    #: the other way: the same p, tau of the opposite sign (tau follows the rate's sign),
+    #: and gamma_hat = |rate|.
     rate: float = 1e-3
     #: Normal force law: "hooke" (linear) or "hertz".
     contact: Literal["hooke", "hertz"] = "hooke"

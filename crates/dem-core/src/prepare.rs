@@ -69,6 +69,7 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
             &bx,
             if last { 1000 } else { 200 },
             if last { 0.01 } else { 0.02 },
+            config.diameter,
         );
     }
     p.radius = full_radius;
@@ -84,8 +85,9 @@ pub fn random_packing(config: &SimConfig) -> Result<(Particles, ShearBox)> {
 
 /// Capped steepest descent on E = sum (k/2) delta^2 until the largest overlap
 /// is below `tol` (fraction of r_i + r_j), progress stalls, or `max_iter`.
-fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real) {
-    let skin = 0.3;
+fn relax(p: &mut Particles, bx: &ShearBox, max_iter: usize, tol: Real, diameter: Real) {
+    // 0.3 mean diameters (an absolute 0.3 made a box of tiny spheres all skin).
+    let skin = 0.3 * diameter;
     let mut nl = NeighborList::new(skin);
     nl.rebuild(p, bx, 0.0, false);
     let cap = 0.05 * 2.0 * p.radius.iter().cloned().fold(Real::INFINITY, Real::min);

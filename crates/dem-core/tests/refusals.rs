@@ -275,3 +275,21 @@ fn preparation_reaches_0_70_and_shears_without_blowing_up() {
         }
     }
 }
+
+/// Lengths scale with the diameter: a tiny or a large mean diameter prepares
+/// the same packing in its own units (found by the fuzz campaign: an absolute
+/// preparation skin made a 1e-9 box ask for gigabytes).
+#[test]
+fn preparation_is_scale_free() {
+    for d in [2f64.powi(-30), 1e-3, 1.0] {
+        let c = SimConfig {
+            n: 277,
+            diameter: d,
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(c).expect("a valid packing");
+        sim.run(20).unwrap_or_else(|e| panic!("d = {d}: {e}"));
+        let phi = sim.volume_fraction();
+        assert!((phi - 0.6).abs() < 1e-9, "d = {d}: phi = {phi}");
+    }
+}
