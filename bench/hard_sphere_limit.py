@@ -11,7 +11,7 @@ Points (frictionless, e = 0.7, Hookean, dt = t_c/50, rel_err 2 %, min strain 2):
 
 * N = 2000, seeds 1 and 2, phi in {0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.45}, gamma_hat = 1e-2 (cap 20 strains)
   and 1e-3 (cap 12 strains);
-* N = 2000, seeds 1 and 2, gamma_hat = 3.2e-4 at phi in {0.1, 0.2, 0.3, 0.45} (min 6, cap 15 strains) and
+* N = 2000, seeds 1 and 2, gamma_hat = 3.2e-4 at phi in {0.05, 0.1, 0.15, 0.2, 0.3, 0.45} (min 6, cap 15) and
   1e-4 at phi in {0.3, 0.45} only (min 6, cap 10 strains, 240 s wall each): what the 25 core-minute budget
   allows.  (A first try at 1e-4 with a 5-strain cap was still cooling from the start at strain 5 and is left
   out of the comparison: at low rate the start is hot, the initial overlaps' energy, and takes ~3 strains.)
@@ -40,14 +40,14 @@ RESULTS = ROOT / "bench" / "results"
 FIGURE = ROOT / "docs" / "figures" / "hard_sphere_limit.png"
 DEFAULT_CATALOG = Path("/tmp/hard_sphere_limit/runs.sqlite")
 PHIS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.45)
-PHIS_LOW_RATE = (0.1, 0.2, 0.3, 0.45)
+PHIS_LOW_RATE = (0.05, 0.1, 0.15, 0.2, 0.3, 0.45)
 PHIS_VERY_LOW_RATE = (0.3, 0.45)
 PHIS_SMALL = (0.05, 0.1, 0.15, 0.2, 0.3, 0.45)
 PHIS_BIG = (0.1, 0.2, 0.3, 0.45)
 SEEDS = (1, 2)
 E = 0.7
 CUTS = (
-    "gamma_hat = 1e-4 only at phi = 0.3, 0.45 (cap 10 strains / 240 s wall), 3.2e-4 at 0.1-0.45 (cap 15); "
+    "gamma_hat = 1e-4 only at phi = 0.3, 0.45 (cap 10 strains / 240 s wall), 3.2e-4 at 0.05-0.45 (cap 15); "
     "1e-3 capped at 12 strains (N = 2000), 1e-2 at 20; 2 seeds everywhere; N = 4000 only at 1e-2"
 )
 
@@ -126,6 +126,7 @@ CSV_FIELDS = (
     "tau_win_err",
     "eta_win",
     "eta_win_err",
+    "p_drift",
     "in_plan",
     "key",
 )
@@ -148,6 +149,9 @@ def windowed(series: dict[str, np.ndarray], transient: float) -> dict[str, float
         blocks[name] = b
         out[f"{name}_win"] = float(x.mean())
         out[f"{name}_win_err"] = float(b.std(ddof=1) / np.sqrt(N_BLOCKS))
+    # drift: a monotonic rise through the blocks (chance 1/120 for noise), as last over first block - 1
+    b = blocks["p"]
+    out["p_drift"] = float(b[-1] / b[0] - 1.0) if np.all(np.diff(b) > 0) else 0.0
     r = blocks["tau"] / blocks["p"]
     out["eta_win"] = out["tau_win"] / out["p_win"]
     out["eta_win_err"] = float(r.std(ddof=1) / np.sqrt(N_BLOCKS))
@@ -216,7 +220,13 @@ MASS = np.pi / 6.0  # d = rho_s = 1
 #: Markers of slow, large fluctuations (clusters forming and dissolving): the stopping rule found no
 #: steady state because the p series does not decorrelate, not merely because its error is above target.
 SLOW_MARKERS = ("no uncorrelated level", "effective samples", "transient cut hit the search limit")
-#: z-clustering index (single final snapshot, 8 bins; chi-square noise ~ +-50 %) over the hard-sphere S(0).
+#: A run that hit its cap with p rising through all blocks of its late window, by more than this fraction,
+#: is still heating:
+#: at low phi and gamma_hat >= 1e-3 the start is cold (no fluctuations; collisions only from the mean shear).
+HEATING_DRIFT = 0.04
+#: z-clustering index (single final snapshot, 8 bins; chi-square noise ~ +-50 %) over the equilibrium
+#: hard-sphere S(0): noted above this, not counted as an edge (a sheared inelastic fluid has S(k -> 0) above
+#: equilibrium, and one snapshot is noisy; jamrheo's own check warns at an absolute 4, a slab).
 CLUSTER_EDGE = 4.0
 
 
@@ -264,15 +274,20 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         tau_int = max(r["p_tau_int_strain"] for r in rs)
         converged = all(r["converged"] for r in rs)
         n_slow = sum(any(m in (r["warnings"] or "") for m in SLOW_MARKERS) for r in rs)
-        homogeneous = n_slow == 0 and clus < CLUSTER_EDGE and all(r["homogeneous"] for r in rs)
-        if n_slow:
-            flow = f"EDGE: no steady state ({n_slow}/{len(rs)} seeds: p never decorrelates)"
-        elif clus >= CLUSTER_EDGE:
-            flow = "EDGE: clustered along z"
+        n_heat = sum(r["p_drift"] > HEATING_DRIFT and not r["converged"] for r in rs)
+        homogeneous = n_slow == 0 and n_heat == 0 and all(r["homogeneous"] for r in rs)
+        if n_heat:
+            flow = f"NOT STEADY: still heating from the cold start ({n_heat}/{len(rs)} seeds: p rising)"
+        elif n_slow:
+            flow = f"UNSETTLED: p never decorrelates within the cap ({n_slow}/{len(rs)} seeds)"
+        elif not all(r["homogeneous"] for r in rs):
+            flow = "INHOMOGENEOUS: jamrheo's homogeneity check warns"
         elif not converged:
             flow = "homogeneous (error above target at the cap)"
         else:
             flow = "homogeneous"
+        if clus >= CLUSTER_EDGE:
+            flow += f"; z-index {clus:.0f} x S_CS(0)"
         # the two sides of the energy balance at the DEM's own state: heating tau*gammadot against Enskog's
         # cooling (3/2) n T zeta(chi) at the measured T, with chi from Carnahan-Starling and chi_eff
         m_heat = np.array([r["tau"] * rate for r in rs])  # the run's own averages, as T is
@@ -347,7 +362,8 @@ def table_text(agg: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         "#   NS = Garzo-Dufty 1999 + energy balance; DEM/Grad is the ratio of p_b",
         "# chi_eff = (p/(nT) - 1)/(2(1+e)phi): the DEM's contact value through the Enskog equation of state",
         "# D/D_E = tau gammadot / Enskog cooling (3/2) n T zeta at the DEM's measured T (chi_CS; chi_eff)",
-        "# EDGE: p never decorrelates within the cap (slow cluster dynamics) or z-clustering index > 4 S_CS(0)",
+        "# NOT STEADY: p still rising at the cap (cold start); UNSETTLED: p never decorrelates within the cap",
+        "#   z-index noted above 4 S_CS(0)",
         "",
         f"{'N':>5} {'phi':>5} {'rate':>7} | {'DEM p_b':>17} {'(run)':>7} {'Grad':>7} {'NS':>7} {'DEM/Grad':>8} | "
         f"{'DEM tau/p':>16} {'Grad':>6} {'NS':>6} | {'DEM T_b':>8} {'Grad':>7} | {'chi_eff':>7} {'chi_CS':>6} | "
@@ -408,6 +424,8 @@ def figure(agg: list[dict[str, Any]], path: Path) -> None:
         dx = shift[rate] + {500: 0.003, 2000: 0.0, 4000: -0.003}[n]
         for a in pts:
             face = col if a["homogeneous_steady"] else "none"
+            if a["flow"].startswith("NOT STEADY"):
+                continue  # not a measurement of the steady state: listed in the table only
             x = a["phi"] + dx
             axs[0].errorbar(
                 x, a["phi"] * a["p_bagnold"], a["phi"] * a["p_bagnold_err"], fmt=mk, color=col, mfc=face, label=lab
@@ -417,13 +435,13 @@ def figure(agg: list[dict[str, Any]], path: Path) -> None:
             lab = None
     axs[0].set_ylabel(r"$\phi\, p/(\rho_s d^2\dot\gamma^2)$")
     axs[0].set_yscale("log")
-    axs[0].legend(fontsize=7, loc="lower right")
+    axs[0].legend(fontsize=7, loc="upper left")
     axs[1].set_ylabel(r"$\tau/p$")
     axs[2].set_ylabel(r"DEM $p$ / Enskog-Grad $p$")
     for ax in axs:
         ax.set_xlabel(r"$\phi$")
         ax.set_xlim(0.0, 0.56)
-    axs[0].set_title("Bagnold pressure (open: beyond the homogeneous edge)", fontsize=9)
+    axs[0].set_title("Bagnold pressure (open: no decorrelated steady state; runs still heating omitted)", fontsize=9)
     axs[1].set_title(r"stress ratio, $\mu = 0$, $e = 0.7$", fontsize=9)
     axs[2].set_title("DEM over theory", fontsize=9)
     fig.tight_layout()
