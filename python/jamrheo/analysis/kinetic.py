@@ -24,6 +24,9 @@ Radial distribution function at contact
 (a) Navier-Stokes: Garzo & Dufty, Phys. Rev. E 59, 5895 (1999), "Dense fluid transport for
 inelastic hard spheres", first Sonine approximation, d = 3
 -----------------------------------------------------------------------------------------
+(Written from the literature as recalled -- the paper's text was not at hand -- and pinned by the
+elastic and dilute limits in tests/test_kinetic.py; the Sonine c corrections are the least certain
+part and change nothing at e = 0.7, where |c| = 0.0026.)
 * Sonine coefficient of the homogeneous cooling state (4th cumulant; c = 2 a_2 of later papers):
       c = 32 (1 - e)(1 - 2 e^2) / (81 - 17 e + 30 e^2 (1 - e)).
 * Pressure (equation of state):          p = n T p*,   p* = 1 + 2 (1 + e) phi chi.
@@ -59,9 +62,11 @@ moment equations of the kinetic pressure tensor P^k gives, in steady USF,
 
     a_ik P^k_kj + a_jk P^k_ki = Lambda_ij     (a_ij = a delta_ix delta_jy, a = gammadot).
 
-* Dilute (Boltzmann) limit, collisional moment linear in Pi (Grad; e.g. Santos, Garzo & Dufty,
-  Phys. Rev. E 69, 061303, 2004; Garzo, Phys. Rev. E 66, 021308, 2002; Montanero & Garzo,
-  Granular Matter 4, 17, 2002):  Lambda_ij = -nu_eta Pi_ij - zeta p delta_ij, hence
+* Dilute (Boltzmann) limit, collisional moment linear in Pi (Grad's approximation as used for USF by
+  Garzo, Santos and co-workers, e.g. Santos, Garzo & Dufty, Phys. Rev. E 69, 061303, 2004; the moment
+  method for Enskog USF goes back to Lutsko, Phys. Rev. Lett. 78, 243, 1997; the papers' text was not
+  at hand here, the collision integrals are the GD99 ones above and the result is checked against the
+  issue's 0.0214 / phi):  Lambda_ij = -nu_eta Pi_ij - zeta p delta_ij, hence
       P_yy = p (1 - zeta*/nu_eta*),   P_xy = -a P_yy / nu_eta,   a*^2 = (3/2) zeta* nu_eta*^2 / (nu_eta* - zeta*),
   which at e = 0.7 gives p / (rho_s d^2 gammadot^2) = 0.02140 / phi as phi -> 0 (the issue's check value
   0.0214 / phi; Navier-Stokes gives 0.0307 / phi there), tau / p = 0.505 (NS: 0.605).
@@ -84,11 +89,11 @@ moment equations of the kinetic pressure tensor P^k gives, in steady USF,
   tau / p = (x + s) / p*.  It reduces exactly to the dilute Grad solution as phi -> 0 and to the
   Chapman-Cowling elastic Enskog viscosity as e -> 1 (a* -> 0, where the -zeta*/2 difference vanishes).
 
-Known limits of Enskog theory itself: it neglects velocity correlations (ring collisions), so at
-phi >~ 0.4 it underestimates the collision-frequency reduction near freezing (phi_f ~ 0.49) and
-overpredicts dissipation relative to the true hard-sphere fluid; at phi >~ 0.5 the sheared fluid
-forms correlated structures that no Enskog closure captures (see e.g. Mitarai & Nakanishi, Phys.
-Rev. Lett. 94, 128001, 2005; Lois, Lemaitre & Carlson, Phys. Rev. E 72, 051303, 2005).
+Known limits of Enskog theory itself: it assumes molecular chaos with the equilibrium contact value
+chi; a sheared inelastic fluid has more pairs at contact than Carnahan-Starling says as it nears
+freezing (phi_f ~ 0.49), and at phi >~ 0.5 velocity correlations reduce the dissipation (see e.g.
+Mitarai & Nakanishi, Phys. Rev. Lett. 94, 128001, 2005; Lois, Lemaitre & Carlson, Phys. Rev. E 72,
+051303, 2005).  docs/stability.md ("Hard-sphere limit") compares this module with the DEM.
 """
 
 from __future__ import annotations
