@@ -31,7 +31,7 @@ use crate::observe::PairSums;
 use crate::parallel::{ends_first, split_by, split_by_or_empty, Team};
 use crate::particles::Particles;
 use crate::simulation::Simulation;
-use pairs::{at_mut, batch_forces, sweep, Bodies, Emitted, Touch, SCRATCH};
+use pairs::{at_mut, batch_forces, sweep, Bodies, Emitted, Row, Touch, SCRATCH};
 
 /// Pick the monomorphised kernel once per call: contact shape x friction x
 /// monodispersity, so the pair loop itself never branches on the model.
@@ -59,21 +59,20 @@ pub enum Kernel {
     Portable,
     /// Four-wide AVX2 (x86-64 with AVX2 and FMA, detected at run time).
     Avx2,
-    /// Eight-wide AVX-512 (x86-64 with AVX-512F and VL, detected at run
-    /// time): eight pairs per batch, explicit intrinsics.
+    /// Eight-wide AVX-512 (x86-64 with AVX-512F/VL, AVX2, FMA and BMI2,
+    /// detected at run time): eight pairs per batch, explicit intrinsics,
+    /// the sweep and the scatter vectorised too.
     Avx512,
 }
 
 impl Kernel {
-    /// The widest kernel this CPU runs.
+    /// The widest kernel this CPU runs (AVX-512 measured 1.2x faster than
+    /// AVX2 on the standard scene; see docs/performance.md).
     pub fn best() -> Kernel {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-                return Kernel::Avx2;
-            }
-        }
-        Kernel::Portable
+        [Kernel::Avx512, Kernel::Avx2]
+            .into_iter()
+            .find(|k| k.available())
+            .unwrap_or(Kernel::Portable)
     }
 
     /// Can this CPU run this build?
@@ -330,72 +329,127 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool, const
     }
     // Pairs come in row order (ascending i): particle i's own-row sum stays in
     // registers and is added once at the end of its row.
-    let mut row = usize::MAX;
-    let (mut fi, mut ti) = (Vector::ZERO, Vector::ZERO);
-    let emit = |o: usize, i: usize, j: usize, e: &Emitted| {
-        // SAFETY: p0 <= i <= j (asserted above, pj > pi), in-block j < p1,
-        // o < pi.len() == shares.len(); `row` is only used once set from an i.
+    macro_rules! scatter {
+        ($row:ty) => {
+            Scatter::<$row, FR, MO, OBS> {
+                f,
+                torque,
+                shares,
+                p0,
+                p1,
+                sums,
+                radius: b.radius,
+                mono,
+                row: usize::MAX,
+                fi: <$row as Row>::zero(),
+                ti: <$row as Row>::zero(),
+            }
+        };
+    }
+    // A NaN force (coincident centres) turns the velocities NaN, which the
+    // next integration step reports as Unstable.
+    #[cfg(target_arch = "x86_64")]
+    if WIDE {
+        let mut sc = scatter!(avx512::W3);
+        // SAFETY: WIDE only in `block_forces_avx512` (AVX-512F/VL present).
+        let max_ov = unsafe {
+            avx512::batch_forces8::<S, FR, MO, _>(inp, hist, &scratch[..m], |o, i, j, e| {
+                sc.emit(o, i, j, e)
+            })
+        };
+        sc.finish();
+        return max_ov;
+    }
+    let mut sc = scatter!(Vector);
+    let max_ov =
+        batch_forces::<S, FR, MO, _>(inp, hist, &scratch[..m], |o, i, j, e| sc.emit(o, i, j, e));
+    sc.finish();
+    max_ov
+}
+
+/// The scatter of one block's pair forces (see `block_forces`): each pair's
+/// force and torques to its two particles, or the partner's share for a
+/// cross pair, and with `OBS` the pair sums. `R` is how a pair's 3-vectors
+/// arrive (`Vector`, or a 256-bit row in the AVX-512 build); the operations
+/// per component are the same.
+struct Scatter<'a, 'b, R, const FR: bool, const MO: bool, const OBS: bool> {
+    f: &'a mut [Vector],
+    torque: &'a mut [Vector],
+    shares: &'a mut [Share],
+    p0: usize,
+    p1: usize,
+    sums: &'b mut PairSums,
+    radius: &'a [Real],
+    mono: &'a Mono,
+    /// The row (particle i) being summed, and its force and torque so far.
+    row: usize,
+    fi: R,
+    ti: R,
+}
+
+impl<R: Row, const FR: bool, const MO: bool, const OBS: bool> Scatter<'_, '_, R, FR, MO, OBS> {
+    #[inline(always)]
+    fn emit(&mut self, o: usize, i: usize, j: usize, e: &Emitted<R>) {
+        let p0 = self.p0;
+        // SAFETY: p0 <= i <= j (asserted in `block_forces`, pj > pi),
+        // in-block j < p1, o < pi.len() == shares.len(); `row` is only used
+        // once set from an i.
         unsafe {
-            if i != row {
-                if row != usize::MAX {
-                    *at_mut(f, row - p0) += fi;
+            if i != self.row {
+                if self.row != usize::MAX {
+                    self.fi.add_to(at_mut(self.f, self.row - p0));
                     if FR {
-                        *at_mut(torque, row - p0) += ti;
+                        self.ti.add_to(at_mut(self.torque, self.row - p0));
                     }
                 }
-                row = i;
-                fi = Vector::ZERO;
-                ti = Vector::ZERO;
+                self.row = i;
+                self.fi = R::zero();
+                self.ti = R::zero();
             }
-            fi += e.f;
+            self.fi = self.fi.add(e.f);
             if FR {
-                ti -= e.qi;
+                self.ti = self.ti.sub(e.qi);
             }
-            if j < p1 {
-                *at_mut(f, j - p0) -= e.f;
+            if j < self.p1 {
+                e.f.sub_from(at_mut(self.f, j - p0));
                 if FR {
-                    *at_mut(torque, j - p0) -= e.qj;
+                    e.qj.sub_from(at_mut(self.torque, j - p0));
                 }
             } else {
-                *at_mut(shares, o) = Share {
-                    f: e.f,
-                    q: if FR { e.qj } else { Vector::ZERO },
+                *at_mut(self.shares, o) = Share {
+                    f: e.f.vector(),
+                    q: if FR { e.qj.vector() } else { Vector::ZERO },
                 };
             }
         }
         if OBS {
             let radsum = if MO {
-                2.0 * mono.r
+                2.0 * self.mono.r
             } else {
-                b.radius[i] + b.radius[j]
+                self.radius[i] + self.radius[j]
             };
             let ov = e.delta / radsum;
-            sums.add_virial(e.d, e.f);
+            let sums = &mut *self.sums;
+            sums.add_virial(e.d, e.f.vector());
             sums.n_contacts += 1;
             sums.sum_overlap += ov;
             sums.max_overlap = sums.max_overlap.max(ov);
             sums.dashpot_power += e.dashpot_power;
             sums.lost_energy += e.slip_loss;
         }
-    };
-    // A NaN force (coincident centres) turns the velocities NaN, which the
-    // next integration step reports as Unstable.
-    #[cfg(target_arch = "x86_64")]
-    let max_ov = if WIDE {
-        // SAFETY: WIDE only in `block_forces_avx512` (AVX-512F/VL present).
-        unsafe { avx512::batch_forces8::<S, FR, MO, _>(inp, hist, &scratch[..m], emit) }
-    } else {
-        batch_forces::<S, FR, MO, _>(inp, hist, &scratch[..m], emit)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let max_ov = batch_forces::<S, FR, MO, _>(inp, hist, &scratch[..m], emit);
-    if row != usize::MAX {
-        f[row - p0] += fi;
-        if FR {
-            torque[row - p0] += ti;
+    }
+
+    /// Add the last row's sums.
+    #[inline(always)]
+    fn finish(self) {
+        if self.row != usize::MAX {
+            let k = self.row - self.p0;
+            self.fi.add_to(&mut self.f[k]);
+            if FR {
+                self.ti.add_to(&mut self.torque[k]);
+            }
         }
     }
-    max_ov
 }
 
 /// `block_forces` (sweep and contact kernel) compiled for AVX2: four f64

@@ -6,7 +6,7 @@
 // Unchecked indexing and AVX-512 lanes; see the SAFETY notes.
 #![allow(unsafe_code)]
 
-use super::pairs::{at, at_mut, Bodies, Emitted, Touch};
+use super::pairs::{at, Bodies, Emitted, Row, Touch};
 use super::BlockIn;
 use crate::contact::{pair_forces, Body, Mono, Shape};
 use crate::lanes::avx512::{F8, LANES8, V8};
@@ -25,7 +25,7 @@ pub(super) unsafe fn batch_forces8<S: Shape, const FR: bool, const MO: bool, E>(
     mut emit: E,
 ) -> Real
 where
-    E: FnMut(usize, usize, usize, &Emitted),
+    E: FnMut(usize, usize, usize, &Emitted<W3>),
 {
     let BlockIn {
         mat,
@@ -58,21 +58,18 @@ where
         };
         let out =
             pair_forces::<F8, S, FR, MO>(mat, mono, &bi, &bj, d, dvx, d.length_squared(), &mut h);
+        let zero = [W3::zero(); LANES8];
         let (qi, qj) = if FR {
             (
-                out.c.scale(bi.r - out.half_delta).to_rows(),
-                out.c.scale(bj.r - out.half_delta).to_rows(),
+                rows(out.c.scale(bi.r - out.half_delta)),
+                rows(out.c.scale(bj.r - out.half_delta)),
             )
         } else {
-            ([Vector::ZERO; LANES8], [Vector::ZERO; LANES8])
+            (zero, zero)
         };
         excess = excess.max(out.delta - thr * (bi.r + bj.r));
-        let f = out.f.to_rows();
-        let h = if FR {
-            h.to_rows()
-        } else {
-            [Vector::ZERO; LANES8]
-        };
+        let f = rows(out.f);
+        let h = if FR { rows(h) } else { zero };
         let d = d.to_rows();
         let (delta, dp, sl) = (
             out.delta.to_array(),
@@ -81,8 +78,8 @@ where
         );
         for l in 0..batch.len() {
             if FR {
-                // SAFETY: as above.
-                unsafe { *at_mut(hist, k[l]) = h[l] };
+                // SAFETY: hist has one entry per pair with friction.
+                unsafe { h[l].store(hist.as_mut_ptr().add(k[l])) };
             }
             let e = Emitted {
                 f: f[l],
@@ -208,4 +205,85 @@ pub(super) unsafe fn sweep8<const FR: bool, const MO: bool>(
         }
     }
     m
+}
+
+/// A 3-vector as `[x, y, z, _]` in a 256-bit register: the scatter's unit
+/// in the AVX-512 build. Loads and stores are masked to the three
+/// components; the arithmetic is lane-wise, so each component gets exactly
+/// the scalar operation.
+#[derive(Clone, Copy)]
+pub(super) struct W3(std::arch::x86_64::__m256d);
+
+impl W3 {
+    /// `*p = self` (three f64).
+    /// SAFETY: AVX-512F/VL; `p` valid for writes.
+    #[inline(always)]
+    unsafe fn store(self, p: *mut Vector) {
+        use std::arch::x86_64::*;
+        unsafe { _mm256_mask_storeu_pd(p.cast::<f64>(), 0b0111, self.0) }
+    }
+    /// SAFETY: AVX-512F/VL; `p` valid for reads.
+    #[inline(always)]
+    unsafe fn load(p: *const Vector) -> W3 {
+        use std::arch::x86_64::*;
+        W3(unsafe { _mm256_maskz_loadu_pd(0b0111, p.cast::<f64>()) })
+    }
+}
+
+// SAFETY (every method): AVX-512F/VL, the invariant of `lanes::avx512`.
+impl Row for W3 {
+    #[inline(always)]
+    fn zero() -> W3 {
+        W3(unsafe { std::arch::x86_64::_mm256_setzero_pd() })
+    }
+    #[inline(always)]
+    fn add(self, o: W3) -> W3 {
+        W3(unsafe { std::arch::x86_64::_mm256_add_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn sub(self, o: W3) -> W3 {
+        W3(unsafe { std::arch::x86_64::_mm256_sub_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn add_to(self, p: &mut Vector) {
+        unsafe { W3::load(p).add(self).store(p) }
+    }
+    #[inline(always)]
+    fn sub_from(self, p: &mut Vector) {
+        unsafe { W3::load(p).sub(self).store(p) }
+    }
+    #[inline(always)]
+    fn vector(self) -> Vector {
+        let mut v = Vector::ZERO;
+        unsafe { self.store(&mut v) };
+        v
+    }
+}
+
+/// The eight lanes of `v` as `[x, y, z, _]` rows (the inverse of the
+/// transpose in `V8::gather`).
+#[inline(always)]
+fn rows(v: V8) -> [W3; LANES8] {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX-512F (module invariant of `lanes::avx512`).
+    unsafe {
+        let (x, y, z) = (v.x.0, v.y.0, v.z.0);
+        // [x0..x3 y0..y3], [x4..x7 y4..y7]; then (x, y, z) of two lanes.
+        let lo = _mm512_shuffle_f64x2::<0x44>(x, y);
+        let hi = _mm512_shuffle_f64x2::<0xEE>(x, y);
+        let r01 = _mm512_permutex2var_pd(lo, _mm512_setr_epi64(0, 4, 8, 0, 1, 5, 9, 1), z);
+        let r23 = _mm512_permutex2var_pd(lo, _mm512_setr_epi64(2, 6, 10, 2, 3, 7, 11, 3), z);
+        let r45 = _mm512_permutex2var_pd(hi, _mm512_setr_epi64(0, 4, 12, 0, 1, 5, 13, 1), z);
+        let r67 = _mm512_permutex2var_pd(hi, _mm512_setr_epi64(2, 6, 14, 2, 3, 7, 15, 3), z);
+        [
+            W3(_mm512_castpd512_pd256(r01)),
+            W3(_mm512_extractf64x4_pd::<1>(r01)),
+            W3(_mm512_castpd512_pd256(r23)),
+            W3(_mm512_extractf64x4_pd::<1>(r23)),
+            W3(_mm512_castpd512_pd256(r45)),
+            W3(_mm512_extractf64x4_pd::<1>(r45)),
+            W3(_mm512_castpd512_pd256(r67)),
+            W3(_mm512_extractf64x4_pd::<1>(r67)),
+        ]
+    }
 }

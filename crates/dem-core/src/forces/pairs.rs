@@ -211,13 +211,53 @@ where
 
 /// What the scatter needs of one touching pair (i, j): the force on i, the
 /// torque factors q = c (r - delta/2) of i and j (torques -q_i, -q_j), the
-/// overlap, the dissipation terms and the separation r_i - r_j.
-pub(super) struct Emitted {
-    pub(super) f: Vector,
-    pub(super) qi: Vector,
-    pub(super) qj: Vector,
+/// overlap, the dissipation terms and the separation r_i - r_j. `R` holds a
+/// 3-vector (`Row`).
+pub(super) struct Emitted<R = Vector> {
+    pub(super) f: R,
+    pub(super) qi: R,
+    pub(super) qj: R,
     pub(super) delta: Real,
     pub(super) dashpot_power: Real,
     pub(super) slip_loss: Real,
     pub(super) d: Vector,
+}
+
+/// A 3-vector as the scatter moves it: `Vector`, or the AVX-512 build's
+/// 256-bit row. Each operation is glam's, component by component, with the
+/// operands in the same order (`add_to(p)` is `*p += self`).
+pub(super) trait Row: Copy {
+    fn zero() -> Self;
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn add_to(self, p: &mut Vector);
+    fn sub_from(self, p: &mut Vector);
+    fn vector(self) -> Vector;
+}
+
+impl Row for Vector {
+    #[inline(always)]
+    fn zero() -> Vector {
+        Vector::ZERO
+    }
+    #[inline(always)]
+    fn add(self, o: Vector) -> Vector {
+        self + o
+    }
+    #[inline(always)]
+    fn sub(self, o: Vector) -> Vector {
+        self - o
+    }
+    #[inline(always)]
+    fn add_to(self, p: &mut Vector) {
+        *p += self;
+    }
+    #[inline(always)]
+    fn sub_from(self, p: &mut Vector) {
+        *p -= self;
+    }
+    #[inline(always)]
+    fn vector(self) -> Vector {
+        self
+    }
 }
