@@ -78,18 +78,20 @@ fn kernel_build_does_not_change_the_trajectory() {
             )
         };
         let portable = run(Kernel::Portable);
-        if Kernel::Avx2.available() {
-            assert_eq!(
-                portable,
-                run(Kernel::Avx2),
-                "AVX2 kernel differs (mu {mu}, poly {poly})"
-            );
-        } else {
-            let mut sim = Simulation::new(cfg.clone()).unwrap();
-            assert!(
-                sim.set_kernel(Kernel::Avx2).is_err(),
-                "AVX2 accepted on a CPU without it"
-            );
+        for k in [Kernel::Avx2, Kernel::Avx512] {
+            if k.available() {
+                assert_eq!(
+                    portable,
+                    run(k),
+                    "{k:?} kernel differs (mu {mu}, poly {poly})"
+                );
+            } else {
+                let mut sim = Simulation::new(cfg.clone()).unwrap();
+                assert!(
+                    sim.set_kernel(k).is_err(),
+                    "{k:?} accepted on a CPU without it"
+                );
+            }
         }
     }
 }
