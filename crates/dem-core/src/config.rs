@@ -468,6 +468,15 @@ impl SimConfig {
             if !(finite(name, v)? > 0.0) {
                 return Err(DemError::param(name, v, "must be positive"));
             }
+            // Masses go as density d^3 and times as sqrt(m / k_n): outside this
+            // range they underflow to 0 (a 5e-324 diameter has radius 0) or overflow.
+            if !(1e-100..=1e100).contains(&v) {
+                return Err(DemError::param(
+                    name,
+                    v,
+                    "must lie in [1e-100, 1e100] (derived masses and times would underflow or overflow)",
+                ));
+            }
         }
         if !(finite("kt_over_kn", self.kt_over_kn)? >= 0.0) {
             return Err(DemError::param(

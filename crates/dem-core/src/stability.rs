@@ -49,6 +49,24 @@ pub fn stable_dt_over_tc(c: &SimConfig, gamma_n: Real, t_c: Real) -> Real {
 /// [`Material::from_config`] plus the stability check.
 pub fn material(c: &SimConfig) -> Result<Material> {
     let m = Material::from_config(c)?;
+    if !(m.t_c.is_finite() && m.dt.is_finite() && m.dt > 0.0 && m.gamma_n.is_finite()) {
+        let name = match c.contact {
+            ContactModel::Hertz => "hertz_ref_overlap",
+            ContactModel::Hooke => "kn",
+        };
+        let value = match c.contact {
+            ContactModel::Hertz => c.hertz_ref_overlap,
+            ContactModel::Hooke => c.kn,
+        };
+        return Err(DemError::param(
+            name,
+            value,
+            format!(
+                "no finite collision time for these parameters (t_c = {}, dt = {})",
+                m.t_c, m.dt
+            ),
+        ));
+    }
     check(c, &m)?;
     Ok(m)
 }
