@@ -174,7 +174,6 @@ def test_fuzz_shear_long(kw: dict[str, Any], ctl: dict[str, Any]) -> None:
         {"n": 200, "phi": 0.55, "rate": 0.01, "e": 0.001, "dt_over_tc": 0.2},  # beyond stability
         {"n": 10**9},  # does not fit
         {"n": 200, "phi": 1e-300},  # absurdly dilute box
-        {"n": 277, "diameter": 2.0**-30},  # found by the campaign: an absolute skin in the preparation
         {"n": 60, "diameter": 5e-324},  # found by the campaign: radius 0, a panic in the block split
         {"n": 60, "contact": "hertz", "hertz_ref_overlap": 5e-324},  # no finite collision time
     ],
@@ -183,3 +182,10 @@ def test_fuzz_regressions(kw: dict[str, Any]) -> None:
     """The defects the campaign was built for or found, as fixed examples."""
     check_engine({("shear_rate" if k == "rate" else "restitution" if k == "e" else k): v for k, v in kw.items()})
     check_shear(kw, {"max_strain": 0.3, "min_strain": 0.1, "chunk_strain": 0.1})
+
+
+def test_fuzz_regression_tiny_spheres_prepare_without_gigabytes() -> None:
+    # Found by the campaign: an absolute skin in the preparation asked for gigabytes for a box of
+    # 2^-30 spheres. Only the engine is checked: sheared at the default rate such a box needs
+    # ~1e16 steps per strain, which is countable, so shear() would run (a cost limit is open).
+    check_engine({"n": 277, "diameter": 2.0**-30})

@@ -443,7 +443,7 @@ def result_row(res: Mapping[str, Any]) -> dict[str, Any]:
         "sigma_p_over_p": f("sigma_p_over_p"),
         "inertial_number": f("inertial_number"),
         "mean_overlap": f("mean_overlap"),
-        "max_overlap": f("max_overlap"),
+        "max_overlap": f("max_overlap_seen") if "max_overlap_seen" in res else f("max_overlap"),
         "ke_fluct": f("ke_fluct"),
         "strain": f("strain"),
         "transient_strain": f("transient_strain"),
