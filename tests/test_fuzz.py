@@ -106,6 +106,8 @@ def check_shear(kw: dict[str, Any], ctl: dict[str, Any]) -> str:
         return "refused"
     if cfg.rate != 0 and math.isfinite(cfg.steps_per_strain()):
         cap = SHEAR_BUDGET / (cfg.n * cfg.steps_per_strain())
+        if cap < 1e-9:  # not even a sliver of strain fits the budget (e.g. 2^-30 spheres: 1e18 steps a strain)
+            return "beyond the budget"
         if cap < control.max_strain:
             control = RunControl(
                 rel_err=control.rel_err,
@@ -186,6 +188,11 @@ def test_fuzz_regressions(kw: dict[str, Any]) -> None:
 
 def test_fuzz_regression_tiny_spheres_prepare_without_gigabytes() -> None:
     # Found by the campaign: an absolute skin in the preparation asked for gigabytes for a box of
-    # 2^-30 spheres. Only the engine is checked: sheared at the default rate such a box needs
-    # ~1e16 steps per strain, which is countable, so shear() would run (a cost limit is open).
+    # 2^-30 spheres. Sheared at the default rate such a box needs 1e18 steps a unit of strain:
+    # shear() refuses the default 20 strains as uncountable, and the harness has no budget for
+    # even 1e-9 strain (1e9 steps), so only the refusal and the engine are checked.
     check_engine({"n": 277, "diameter": 2.0**-30})
+    with pytest.raises(jamrheo.InvalidParameterError):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", jamrheo.JamrheoWarning)
+            shear(ShearConfig(n=277, diameter=2.0**-30))
