@@ -122,3 +122,46 @@ def test_python_dash_m() -> None:
     assert done.returncode == 2 and "`phi`" in done.stderr and done.stdout == ""
     done = subprocess.run([sys.executable, "-m", "jamrheo", "version"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.startswith("jamrheo ")
+
+
+def test_an_interrupted_json_run_prints_its_partial_result_marked(tmp_path):
+    """Ctrl-C (a real SIGINT) mid-run: exit 130, the checkpoint saved, the partial result printed as such."""
+    import json as _json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    ckpt = tmp_path / "cut.ckpt"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "jamrheo",
+            "run",
+            "--n",
+            "300",
+            "--phi",
+            "0.55",
+            "--rate",
+            "1e-2",
+            "--strain",
+            "200",
+            "--rel-err",
+            "0.001",
+            "--json",
+            "--checkpoint",
+            str(ckpt),
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(6.0)  # start-up, then a few chunks of the run
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and ckpt.exists()
+    res = _json.loads(out)
+    assert res["partial"] is True and res["converged"] is False and res["p"] > 0 and res["steps"] > 0

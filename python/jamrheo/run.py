@@ -506,9 +506,26 @@ def shear(
             ):
                 save()
                 last_save = time.perf_counter()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         if checkpoint is not None:
             save()
+        # What was measured so far rides on the interrupt (``stop.partial``), never as a result.
+        try:
+            wall, cpu = clocks()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                stop.partial = _measure(
+                    cfg,
+                    sim,
+                    ctl.rel_err,
+                    state.steps,
+                    wall,
+                    cpu,
+                    state.interval,  # type: ignore[attr-defined]
+                    list(chunk_ends),
+                )
+        except Exception:  # noqa: BLE001 -- too little measured yet: nothing to offer
+            pass
         raise
     if checkpoint is not None:
         save()

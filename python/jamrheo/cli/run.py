@@ -238,9 +238,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except (JamrheoError, OSError) as exc:  # SimulationError (a blow-up) included
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except KeyboardInterrupt:
-        saved = f"; state saved to {args.checkpoint}" if args.checkpoint else ""
+    except KeyboardInterrupt as stop:
+        saved = f"; state saved to {args.checkpoint} (continue with --resume)" if args.checkpoint else ""
         print(f"interrupted{saved}", file=sys.stderr)
+        partial = getattr(stop, "partial", None)
+        if args.json and partial is not None:
+            out = {**partial.summary(), "partial": True, "converged": False}
+            print_json(out)
         return EXIT_INTERRUPTED
     for w in caught:
         if not issubclass(w.category, JamrheoWarning):
