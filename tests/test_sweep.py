@@ -25,7 +25,8 @@ from jamrheo.sweep.plan import PlanError, parse_plan
 
 FAST = {"max_strain": 1.0, "min_strain": 0.5, "rel_err": 0.5}
 #: Points long enough (a few seconds) to be killed in flight, checkpointed every chunk.
-SLOW = {"max_strain": 2.5, "min_strain": 2.5, "rel_err": 0.5, "chunk_strain": 0.25}
+#: (a few seconds each even on a fast, idle machine: the kill tests need points still in flight)
+SLOW = {"max_strain": 6.0, "min_strain": 6.0, "rel_err": 0.5, "chunk_strain": 0.25}
 
 
 def _points(seeds=(3,)):
@@ -242,7 +243,7 @@ def test_csv_sweep_skips_failures_in_analysis_and_repairs_a_torn_line(tmp_path):
 def _sweep_script(out: Path, seeds: tuple[int, ...]) -> str:
     return textwrap.dedent(f"""
         from jamrheo import sweep
-        pts = sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed={list(seeds)})
+        pts = sweep.grid([0.50, 0.56], [2e-3], mu=[0.5], n=400, seed={list(seeds)})
         sweep.run_sweep(pts, {str(out)!r}, workers=2, checkpoint_every_s=0.0, **{SLOW!r})
     """)
 
@@ -271,7 +272,7 @@ def _worker_folders(folder: Path) -> list[tuple[int, Path]]:
 def _reference(tmp_path: Path, seeds: tuple[int, ...]) -> dict:
     return _by_point(
         sweep.run_sweep(
-            sweep.grid([0.50, 0.56], [2e-2], mu=[0.5], n=200, seed=list(seeds)),
+            sweep.grid([0.50, 0.56], [2e-3], mu=[0.5], n=400, seed=list(seeds)),
             tmp_path / "ref.sqlite",
             workers=2,
             **SLOW,
