@@ -12,7 +12,14 @@ missing value.
 
 Tables come from CSV files (header line with column names, any order, extra columns
 ignored), from a sweep catalog (``.sqlite``/``.db``, its done points), from a list of
-dicts, or from a list of objects with those attributes.  Failed points of a sweep (a
+dicts, or from a list of objects with those attributes.
+
+A table describes one *scene*: one contact law, restitution, system size, size
+distribution and tangential law (:data:`SCENE`), varying only phi, rate and mu.  A catalog
+or CSV that holds several scenes (a reproduction campaign holds Hookean and Hertzian
+points, e = 0.5/0.7/0.9, N = 1000/2000/4000) is refused unless a selection
+(``where={"contact": "hertz", "e": 0.7}``) leaves one: fitting them together would
+mix different materials as if they were one.  Failed points of a sweep (a
 ``status`` of ``failed``, or empty results in a sweep's CSV) are skipped with a
 :class:`SkippedPointsWarning` that says how many.
 """
@@ -33,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "REQUIRED",
     "OPTIONAL",
+    "SCENE",
     "TableError",
     "StateTable",
     "load_csv",
@@ -42,6 +50,8 @@ __all__ = [
 ]
 
 REQUIRED = ("phi", "rate", "mu", "p", "tau")
+#: Run parameters that change the material or the system; a table holds one value of each.
+SCENE = ("contact", "e", "n", "polydispersity", "kt_over_kn", "gamma_t", "dt_over_tc")
 OPTIONAL = ("p_err", "tau_err", "z", "p_std", "eta_err")
 
 
@@ -237,24 +247,81 @@ class SkippedPointsWarning(UserWarning):
     """Some rows of a sweep's output were failed points and were left out."""
 
 
-def as_table(data: StateTable | Iterable[Mapping[str, Any] | Any] | str | Path) -> StateTable:
-    """Accept a table, a CSV or catalog path, or records."""
+def as_table(
+    data: StateTable | Iterable[Mapping[str, Any] | Any] | str | Path, *, where: Mapping[str, Any] | None = None
+) -> StateTable:
+    """Accept a table, a CSV or catalog path (with a scene selection ``where``), or records."""
     if isinstance(data, StateTable):
         return data
     if isinstance(data, (str, Path)):
-        return load(data)
+        return load(data, where=where)
     return from_records(data)
 
 
-def load(path: str | Path) -> StateTable:
-    """A table from a CSV file or, by its suffix ``.sqlite``/``.db``, a sweep catalog."""
+def load(path: str | Path, *, where: Mapping[str, Any] | None = None) -> StateTable:
+    """A table from a CSV file or, by its suffix ``.sqlite``/``.db``, a sweep catalog.
+
+    ``where`` keeps the rows whose scene columns (:data:`SCENE`) have the given values; what
+    is left must be one scene.
+    """
     if Path(path).suffix.lower() in (".sqlite", ".db"):
-        return load_catalog(path)
-    return load_csv(path)
+        return load_catalog(path, where=where)
+    return load_csv(path, where=where)
 
 
-def load_catalog(path: str | Path) -> StateTable:
-    """The done points of a sweep catalog as a table."""
+def scenes(cols: Mapping[str, NDArray[Any]]) -> dict[str, dict[Any, int]]:
+    """For each scene column present, its values and how many rows have each."""
+    out: dict[str, dict[Any, int]] = {}
+    for name in SCENE:
+        if name in cols:
+            vals, counts = np.unique(np.asarray(cols[name]), return_counts=True)
+            out[name] = {_plain(v): int(c) for v, c in zip(vals, counts, strict=True)}
+    return out
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, (np.floating, float)):
+        return float(v)
+    if isinstance(v, (np.integer, int)):
+        return int(v)
+    return str(v)
+
+
+def _select_scene(
+    cols: dict[str, NDArray[Any]], where: Mapping[str, Any] | None, source: str
+) -> dict[str, NDArray[Any]]:
+    """Rows of one scene: apply ``where``, then refuse what still mixes scenes."""
+    n = len(cols["phi"])
+    keep = np.ones(n, dtype=bool)
+    for name, want in (where or {}).items():
+        if name not in SCENE:
+            raise TableError(name, f"cannot select on it (scene columns: {', '.join(SCENE)})")
+        if name not in cols:
+            raise TableError(name, f"{source} has no column {name!r} to select on")
+        col = np.asarray(cols[name])
+        if col.dtype == object:
+            keep &= col == str(want)
+        else:
+            try:
+                keep &= np.isclose(col.astype(float), float(want), rtol=1e-12, atol=0.0)
+            except (TypeError, ValueError):
+                raise TableError(name, f"selection value {want!r} is not a number") from None
+    if not np.any(keep):
+        raise TableError(next(iter(where or {"phi": 0})), f"no rows of {source} match {dict(where or {})}")
+    cols = {k: np.asarray(v)[keep] for k, v in cols.items()}
+    for name, values in scenes(cols).items():
+        if len(values) > 1:
+            listed = ", ".join(f"{v} ({c} rows)" for v, c in values.items())
+            raise TableError(
+                name,
+                f"{source} mixes several scenes, {name} = {listed}; select one "
+                f"(where={{'{name}': ...}}, or --where {name}=VALUE on the command line)",
+            )
+    return cols
+
+
+def load_catalog(path: str | Path, *, where: Mapping[str, Any] | None = None) -> StateTable:
+    """The done points of a sweep catalog as a table (one scene; see :func:`load`)."""
     from ..catalog import Catalog, CatalogError
 
     try:
@@ -267,10 +334,11 @@ def load_catalog(path: str | Path) -> StateTable:
         warnings.warn(f"{path}: skipped {failed} failed point(s)", SkippedPointsWarning, stacklevel=3)
     if cols["phi"].size == 0:
         raise TableError(None, f"{path} has no done points")
+    cols = _select_scene(cols, where, str(path))
     return StateTable(**{k: cols[k] for k in REQUIRED + OPTIONAL if k in cols})
 
 
-def load_csv(path: str | Path) -> StateTable:
+def load_csv(path: str | Path, *, where: Mapping[str, Any] | None = None) -> StateTable:
     """Read a comma-separated table with a header line naming the columns."""
     path = Path(path)
     try:
@@ -313,6 +381,18 @@ def load_csv(path: str | Path) -> StateTable:
             except ValueError:
                 raise TableError(name, f"non-numeric value {s!r} in data row {i + 1} of {path}") from None
         cols[name] = vals
+    scene = {}
+    for name in SCENE:
+        if name in header:
+            j = header.index(name)
+            raw = [r[j].strip() if j < len(r) else "" for r in data]
+            try:
+                scene[name] = np.asarray([float(v) for v in raw])
+            except ValueError:
+                scene[name] = np.asarray(raw, dtype=object)
+    if scene or where:
+        kept = _select_scene({**cols, **scene}, where, str(path))
+        cols = {k: kept[k] for k in cols}
     return StateTable(**cols)
 
 
