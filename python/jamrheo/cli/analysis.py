@@ -3,6 +3,10 @@
 ``register(subparsers)`` adds ``model``, ``fit``, ``regimes``, ``plot`` and ``phic`` to a parser
 built elsewhere; each sets ``func(args) -> int``.  Bad arguments or data print one line
 ``jamrheo <command>: <parameter>: <reason>`` to stderr and return ``EXIT_USAGE`` (2).
+
+``fit DATA --out model.json`` writes the refit model (:mod:`jamrheo.analysis.refit`): a global
+fit across mu when the data hold several (or the per-mu fit with ``--mu`` or single-mu data);
+``model --params model.json`` evaluates such a file instead of the paper's constants.
 """
 
 from __future__ import annotations
@@ -32,10 +36,11 @@ def _run(name: str, body: Callable[[argparse.Namespace], int]) -> Callable[[argp
         from ..analysis.collapse import CollapseError
         from ..analysis.fitting import FitError
         from ..analysis.phic import PhicError
+        from ..analysis.refit import RefitError
 
         try:
             return body(args)
-        except (_CliError, model.ModelDomainError, TableError, FitError, PhicError, CollapseError) as exc:
+        except (_CliError, model.ModelDomainError, TableError, FitError, PhicError, CollapseError, RefitError) as exc:
             msg = " ".join(str(exc).split())
             print(f"jamrheo {name}: {msg}", file=sys.stderr)
             return EXIT_USAGE
@@ -69,13 +74,23 @@ def _table(path: str) -> StateTable:
 # -- model ------------------------------------------------------------------------------
 def _cmd_model(args: argparse.Namespace) -> int:
     phi, mu, rate = _number(args, "phi"), _number(args, "mu"), _number(args, "rate")
-    P = model.ModelParams.paper(mu, args.contact, extrapolate=args.extrapolate)
-    pt = model.evaluate(phi, rate, mu, params=P)
+    if args.params is None:
+        contact = args.contact or "hooke"
+        P = model.ModelParams.paper(mu, contact, extrapolate=args.extrapolate)
+        pt = model.evaluate(phi, rate, mu, params=P)
+    else:
+        from ..analysis.refit import GlobalModel
+
+        if args.extrapolate:
+            raise _CliError("extrapolate", "a fitted model (--params) is evaluated only inside its fitted mu range")
+        gm = GlobalModel.from_json(args.params)
+        contact = args.contact or gm.contact
+        pt = gm.evaluate(phi, mu, rate, contact)
     out = {
         "phi": phi,
         "mu": mu,
         "rate": rate,
-        "contact": args.contact,
+        "contact": contact,
         "p": pt.p,
         "tau": pt.tau,
         "eta": pt.eta,
@@ -177,12 +192,92 @@ def _print_fit(res: Any, d: dict[str, Any]) -> None:
         print(f"note: {n}")
 
 
+def _data_contact(path: str, given: str | None) -> str:
+    """The contact law of the data (a catalog's or CSV's ``contact`` column), checked against ``--contact``."""
+    import csv
+
+    from ..catalog import is_catalog_path
+
+    found: set[str] = set()
+    if is_catalog_path(path):
+        from ..catalog import Catalog
+
+        with Catalog(path) as cat:
+            found = {str(c) for c in cat.columns("done").get("contact", []) if c}
+    else:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = csv.DictReader(r for r in fh if not r.lstrip().startswith("#"))
+            if rows.fieldnames and "contact" in rows.fieldnames:
+                found = {r["contact"].strip() for r in rows if r.get("contact") and r["contact"].strip()}
+    if len(found) > 1:
+        raise _CliError("contact", f"the data mix contact laws {sorted(found)}: fit each separately")
+    if found and given is not None and given not in found:
+        raise _CliError("contact", f"--contact {given} but the data are {found.pop()}")
+    return found.pop() if found else (given or "hooke")
+
+
+def _cmd_refit(args: argparse.Namespace, t: StateTable) -> int:
+    from ..analysis.refit import fit_global
+
+    for flag in ("free_exponents", "free_blend", "fix", "no_systematics", "no_collapse"):
+        if getattr(args, flag):
+            raise _CliError(flag.replace("_", "-"), "does not apply to the refit (--out): its form is fixed")
+    contact = _data_contact(args.data, args.contact)
+    source = {"path": str(args.data)} if args.mu is None else {"path": str(args.data), "selected_mu": args.mu}
+    gm = fit_global(t, contact=contact, source=source)  # type: ignore[arg-type]
+    try:
+        text = gm.to_json(args.out)
+    except OSError as exc:
+        raise _CliError("out", f"cannot write {args.out}: {exc.strerror}") from None
+    if args.json:
+        print(text, end="")
+        return EXIT_OK
+    d = gm.to_dict()
+    mus = d["data"]["mu"]
+    kind = "global fit across mu" if len(mus) > 1 else f"per-mu fit at mu = {mus[0]:g}"
+    print(f"refit model ({kind}, {contact}, {d['data']['rows']} points) written to {args.out}")
+    for part in ("pressure", "stress_ratio"):
+        f = d["fit"][part]
+        print(f"{part.replace('_', ' ')}: floor {f['floor']:.3g}, chi2_red {f['chi2_red']:.3g} on {f['dof']} dof")
+        if f.get("undetermined"):
+            print(f"  note: {f['undetermined']}")
+        names = list(next(iter(f["at_mu"].values())))
+        print("  " + f"{'mu':>5s} " + " ".join(f"{n:>11s}" for n in names))
+        for mu, row in f["at_mu"].items():
+            print("  " + f"{float(mu):5.2g} " + " ".join(f"{row[n]['value']:11.4g}" for n in names))
+    print(f"{'misfit':14s} {'n':>4s} {'p max':>7s} {'p rms':>7s} {'tau max':>7s} {'tau rms':>7s}   (paper: same)")
+    for reg, m in d["misfit"].items():
+        pm = d["paper_misfit"][reg]
+        if not m["n"]:
+            continue
+        cols = [m["p_max"], m["p_rms"], m["tau_max"], m["tau_rms"]]
+        ref = [pm["p_max"], pm["p_rms"], pm["tau_max"], pm["tau_rms"]]
+        print(
+            f"{reg:14s} {m['n']:4d} "
+            + " ".join(f"{v:7.1%}" for v in cols)
+            + "   ("
+            + " ".join(f"{v:.0%}" for v in ref)
+            + ")"
+        )
+    return EXIT_OK
+
+
 def _cmd_fit(args: argparse.Namespace) -> int:
     from ..analysis.fitting import fit
 
     t = _table(args.data)
     if args.mu is not None:
         t = t.for_mu(_number(args, "mu"))
+    if args.out is not None:
+        return _cmd_refit(args, t)
+    if t.mus().size > 1:
+        raise _CliError(
+            "mu",
+            f"the data hold several friction coefficients {t.mus().tolist()}: choose one with --mu, "
+            "or fit them all together with --out model.json (the refit model)",
+        )
+    if args.contact is None:
+        args.contact = "hooke"
     res = fit(
         t,
         free_exponents=args.free_exponents,
@@ -276,13 +371,24 @@ def register(subparsers: Any) -> None:
     p.add_argument("--phi", required=True, help="volume fraction")
     p.add_argument("--mu", required=True, help="friction coefficient (0..1)")
     p.add_argument("--rate", required=True, help="dimensionless shear rate gamma_hat")
-    p.add_argument("--contact", **contact_kw)
-    p.add_argument("--extrapolate", action="store_true", help="allow mu outside [0, 1]")
+    p.add_argument(
+        "--contact",
+        choices=("hooke", "hertz"),
+        default=None,
+        help="contact law (default hooke; with --params the model's own, and another is refused)",
+    )
+    p.add_argument(
+        "--params",
+        default=None,
+        metavar="MODEL.json",
+        help="evaluate a fitted model (from `jamrheo fit DATA --out`) instead of the paper's constants",
+    )
+    p.add_argument("--extrapolate", action="store_true", help="allow mu outside [0, 1] (paper's constants only)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_run("model", _cmd_model))
 
     p = subparsers.add_parser("fit", help="fit phi_c and model constants to a CSV of state points")
-    p.add_argument("data", help="CSV with columns phi, rate, mu, p, tau [, p_err, tau_err, z, p_std]")
+    p.add_argument("data", help="CSV or catalog with columns phi, rate, mu, p, tau [, p_err, tau_err, z, p_std]")
     p.add_argument("--mu", default=None, help="use only rows at this friction coefficient")
     p.add_argument("--free-exponents", action="store_true", help="also fit a and b (m* = a/b)")
     p.add_argument("--free-blend", action="store_true", help="also fit the blend exponents w_qs, w_inert")
@@ -298,7 +404,19 @@ def register(subparsers: Any) -> None:
         help="skip the model-form refits and the other phi_c methods (statistical errors only)",
     )
     p.add_argument("--no-collapse", action="store_true", help="skip the collapse exponents a, b")
-    p.add_argument("--contact", **contact_kw)
+    p.add_argument(
+        "--contact",
+        choices=("hooke", "hertz"),
+        default=None,
+        help="contact law (default: the data's own contact column, else hooke)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="MODEL.json",
+        help="fit the refit model instead (jamrheo.analysis.refit: global across mu when the data hold several) "
+        "and write it here; --json then prints the same document",
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_run("fit", _cmd_fit))
 
