@@ -202,11 +202,28 @@ def _fit_notes(fit: Any) -> str:
     return "; ".join(notes) if notes else "every constant determined"
 
 
+def _report(root: Path, figures: Path) -> int:
+    from . import report
+
+    db = root / "runs.sqlite"
+    if not db.exists():  # a fresh checkout: the records are the data
+        with Catalog(db, create=True) as cat:
+            import_records(root / "points", cat)
+    rep = report.build(root, figures)
+    print(report.markdown(rep))
+    print(f"wrote {root / 'report.json'}, {root / 'report.md'} and figures in {figures}", file=sys.stderr)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m jamrheo.reproduce", description=__doc__.split("\n")[0])
     mode = ap.add_mutually_exclusive_group(required=True)
     mode.add_argument("--full", action="store_true", help="the real sweep (resumable)")
     mode.add_argument("--quick", action="store_true", help="a small grid end to end, in a temporary folder")
+    mode.add_argument(
+        "--report", action="store_true", help="Tables I-II and Figs. 1-8 from what has finished (jamrheo.report)"
+    )
+    ap.add_argument("--figures", default="docs/figures/reproduction", help="where --report draws its figures")
     ap.add_argument("--stage", default="ABCDEF", help="stages to run, e.g. AB (default: all, in order)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--root", default=str(ROOT), help="where the catalog and the records live")
@@ -220,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
         return 0
+    if args.report:
+        return _report(Path(args.root), Path(args.figures))
     bad = set(args.stage) - set(stages())
     if bad:
         print(f"error: invalid parameter `stage` = {args.stage!r}: unknown stage(s) {sorted(bad)}", file=sys.stderr)
