@@ -59,13 +59,24 @@ def _number(args: argparse.Namespace, name: str) -> float:
     return v
 
 
-def _table(path: str) -> StateTable:
+def _where(args: argparse.Namespace) -> dict[str, str]:
+    """``--where NAME=VALUE`` (repeatable): the scene to keep from data that hold several."""
+    out: dict[str, str] = {}
+    for item in getattr(args, "where", None) or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise _CliError("where", f"expected NAME=VALUE, got {item!r}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _table(path: str, where: dict[str, str] | None = None) -> StateTable:
     p = Path(path)
     if not p.is_file():
         raise _CliError("data", f"no such file: {path}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SkippedPointsWarning)
-        t = load(p)
+        t = load(p, where=where or None)
     for w in caught:
         print(f"note: {w.message}", file=sys.stderr)
     return t
@@ -192,14 +203,17 @@ def _print_fit(res: Any, d: dict[str, Any]) -> None:
         print(f"note: {n}")
 
 
-def _data_contact(path: str, given: str | None) -> str:
-    """The contact law of the data (a catalog's or CSV's ``contact`` column), checked against ``--contact``."""
+def _data_contact(path: str, where: dict[str, str], given: str | None) -> str:
+    """The contact law of the data (``--where contact=..``, a catalog's or CSV's ``contact`` column),
+    checked against ``--contact``."""
     import csv
 
     from ..catalog import is_catalog_path
 
     found: set[str] = set()
-    if is_catalog_path(path):
+    if "contact" in where:
+        found = {where["contact"]}
+    elif is_catalog_path(path):
         from ..catalog import Catalog
 
         with Catalog(path) as cat:
@@ -216,14 +230,18 @@ def _data_contact(path: str, given: str | None) -> str:
     return found.pop() if found else (given or "hooke")
 
 
-def _cmd_refit(args: argparse.Namespace, t: StateTable) -> int:
+def _cmd_refit(args: argparse.Namespace, t: StateTable, path: str) -> int:
     from ..analysis.refit import fit_global
 
     for flag in ("free_exponents", "free_blend", "fix", "no_systematics", "no_collapse"):
         if getattr(args, flag):
             raise _CliError(flag.replace("_", "-"), "does not apply to the refit (--out): its form is fixed")
-    contact = _data_contact(args.data, args.contact)
-    source = {"path": str(args.data)} if args.mu is None else {"path": str(args.data), "selected_mu": args.mu}
+    contact = _data_contact(path, _where(args), args.contact)
+    source: dict[str, Any] = {"path": str(args.data)}
+    if _where(args):
+        source["where"] = _where(args)
+    if args.mu is not None:
+        source["selected_mu"] = args.mu
     gm = fit_global(t, contact=contact, source=source)  # type: ignore[arg-type]
     try:
         text = gm.to_json(args.out)
@@ -263,13 +281,35 @@ def _cmd_refit(args: argparse.Namespace, t: StateTable) -> int:
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
+    """A folder of reproduction records (``*.json.gz``) is read through a temporary catalog."""
+    folder = Path(args.data)
+    if not folder.is_dir():
+        return _fit_path(args, args.data)
+    import tempfile
+
+    from ..catalog import Catalog
+    from ..reproduce import import_records
+
+    if not any(folder.glob("*.json.gz")):
+        raise _CliError("data", f"{folder} is a folder without point records (*.json.gz)")
+    with tempfile.TemporaryDirectory() as tmp:
+        db = Path(tmp) / "records.sqlite"
+        try:
+            with Catalog(db, create=True) as cat:
+                import_records(folder, cat)
+        except (OSError, ValueError, KeyError) as exc:
+            raise _CliError("data", f"cannot read the records in {folder}: {exc}") from None
+        return _fit_path(args, str(db))
+
+
+def _fit_path(args: argparse.Namespace, path: str) -> int:
     from ..analysis.fitting import fit
 
-    t = _table(args.data)
+    t = _table(path, _where(args))
     if args.mu is not None:
         t = t.for_mu(_number(args, "mu"))
     if args.out is not None:
-        return _cmd_refit(args, t)
+        return _cmd_refit(args, t, path)
     if t.mus().size > 1:
         raise _CliError(
             "mu",
@@ -299,7 +339,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_regimes(args: argparse.Namespace) -> int:
     from ..analysis.regimes import local_slopes
 
-    t = _table(args.data)
+    t = _table(args.data, _where(args))
     m_star = model.ModelParams.paper(0.5, args.contact).m_star
     res = local_slopes(t, m_star=m_star)
     rows = [
@@ -327,7 +367,7 @@ def _cmd_regimes(args: argparse.Namespace) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from ..analysis.plots import plot_all
 
-    t = _table(args.data)
+    t = _table(args.data, _where(args))
     params = None
     if args.fit:
         from ..analysis.fitting import fit
@@ -342,7 +382,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 def _cmd_phic(args: argparse.Namespace) -> int:
     from ..analysis.phic import compare
 
-    t = _table(args.data)
+    t = _table(args.data, _where(args))
     if args.mu is not None:
         t = t.for_mu(_number(args, "mu"))
     cmp = compare(t, m_star=model.ModelParams.paper(0.5, args.contact).m_star)
@@ -366,6 +406,11 @@ def _cmd_phic(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     """Add the analysis subcommands to an ``argparse`` subparsers object."""
     contact_kw = {"choices": ("hooke", "hertz"), "default": "hooke", "help": "contact law (default hooke)"}
+    where_kw = {
+        "action": "append",
+        "metavar": "NAME=VALUE",
+        "help": "keep one scene of data that hold several (contact, e, n, ...), e.g. contact=hooke; repeatable",
+    }
 
     p = subparsers.add_parser("model", help="evaluate the blended model at one state point")
     p.add_argument("--phi", required=True, help="volume fraction")
@@ -388,7 +433,11 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=_run("model", _cmd_model))
 
     p = subparsers.add_parser("fit", help="fit phi_c and model constants to a CSV of state points")
-    p.add_argument("data", help="CSV or catalog with columns phi, rate, mu, p, tau [, p_err, tau_err, z, p_std]")
+    p.add_argument(
+        "data",
+        help="CSV, catalog or folder of point records (*.json.gz) with columns phi, rate, mu, p, tau "
+        "[, p_err, tau_err, z, p_std, eta_err]",
+    )
     p.add_argument("--mu", default=None, help="use only rows at this friction coefficient")
     p.add_argument("--free-exponents", action="store_true", help="also fit a and b (m* = a/b)")
     p.add_argument("--free-blend", action="store_true", help="also fit the blend exponents w_qs, w_inert")
@@ -417,12 +466,14 @@ def register(subparsers: Any) -> None:
         help="fit the refit model instead (jamrheo.analysis.refit: global across mu when the data hold several) "
         "and write it here; --json then prints the same document",
     )
+    p.add_argument("--where", **where_kw)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_run("fit", _cmd_fit))
 
     p = subparsers.add_parser("regimes", help="local slope d ln p / d ln rate and regime of every row")
     p.add_argument("data")
     p.add_argument("--contact", **contact_kw)
+    p.add_argument("--where", **where_kw)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_run("regimes", _cmd_regimes))
 
@@ -431,11 +482,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--fit", action="store_true", help="draw the fitted model instead of the paper's constants")
     p.add_argument("--contact", **contact_kw)
+    p.add_argument("--where", **where_kw)
     p.set_defaults(func=_run("plot", _cmd_plot))
 
     p = subparsers.add_parser("phic", help="phi_c three ways: fluctuation peak, separatrix, joint fit")
     p.add_argument("data")
     p.add_argument("--mu", default=None, help="use only rows at this friction coefficient")
     p.add_argument("--contact", **contact_kw)
+    p.add_argument("--where", **where_kw)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_run("phic", _cmd_phic))
