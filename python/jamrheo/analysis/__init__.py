@@ -10,6 +10,7 @@ jamrheo's runs, on another code's runs and on synthetic data (:mod:`jamrheo.test
 ``phic``       phi_c three ways: fluctuation peak, separatrix of the isochores, joint fit
 ``regimes``    local slopes d ln p / d ln rate and the regime of every point
 ``collapse``   scaling collapses of p (Eq. 4) and of the stress ratio (Fig. 8b)
+``refit``      beyond the paper: the blended form refitted across mu, saved to and loaded from JSON
 ``plots``      the paper's figures (matplotlib, no pyplot)
 
 The submodules are not imported here: ``plots`` pulls in matplotlib and the command line imports
