@@ -12,9 +12,16 @@ Procedure
    gives the standard errors of the steady part, and the verdict requires
    enough effective samples for those errors to be trusted.
 3. Stop as soon as ``strain >= min_strain`` and the relative standard errors
-   of p and tau are both <= ``rel_err`` (default 2 %), or at ``max_strain``
-   (then :class:`NotSteadyWarning`).  So no run does more work than its
-   answer needs.
+   of p and tau are both <= ``rel_err`` (default 2 %) and neither p nor the
+   fluctuation kinetic energy trends over the steady part
+   (:func:`jamrheo.stats.drift_test`), or at ``max_strain`` (then
+   :class:`NotSteadyWarning`).  So no run does more work than its answer
+   needs, and a flow that keeps heating (e -> 1 without friction: no steady
+   state exists) is never reported as converged: its result has
+   ``steady=False`` and a reason ``"no steady state: p grows by ..."``.  A
+   flow heating past the softness bound (mean overlap above
+   :data:`MAX_MEAN_OVERLAP` while p grows) stops there rather than run on to
+   the engine's overlap limit.
 4. Measure the steady part (everything after the common transient cut) and
    check the flow for density clustering and crystallisation in the final
    state (:func:`jamrheo.homogeneity.check_homogeneity`) and for shear banding
@@ -39,7 +46,9 @@ All derive from :class:`JamrheoWarning` (a ``UserWarning``) and are also listed
 in :attr:`ShearResult.warnings`:
 
 * :class:`OverlapWarning` -- mean overlap delta/d above 0.07, outside the
-  range where the paper trusts the soft-sphere model (Sec. II).
+  range where the paper trusts the soft-sphere model (Sec. II: "we ensure
+  that the average overlap is small (i.e. delta/d ~ pd/k <~ 0.07)");
+  ``ShearResult.too_soft`` says the same.
 * :class:`NotSteadyWarning` -- the error target was not met within the cap.
 * :class:`InhomogeneousWarning` -- banding, clustering or Q6 above its
   threshold in the final snapshot (see :mod:`jamrheo.homogeneity`).
@@ -63,7 +72,7 @@ from typing import Any
 import numpy as np
 
 from . import _core, homogeneity, runstate, stats
-from ._core import CheckpointError
+from ._core import CheckpointError, SimulationError
 from ._json import json_safe
 from .config import (
     DEFAULT_CHUNK_STRAIN,
@@ -95,6 +104,12 @@ SAMPLES_PER_STRAIN = 200
 MAX_MEAN_OVERLAP = 0.07
 #: Chunk-end snapshots pooled into the velocity profile of the banding check.
 HOMOGENEITY_SNAPSHOTS = 4
+#: Series tested for a trend over the steady part: a flow that heats without
+#: bound shows it in both (see :func:`jamrheo.stats.drift_test`).
+DRIFT_KEYS = ("p", "ke_fluct")
+#: A run whose p grows stops once its largest overlap passes this fraction of
+#: ``ShearConfig.max_overlap`` (see ``_runaway``).
+RUNAWAY_OVERLAP_FRACTION = 0.5
 
 
 class JamrheoWarning(UserWarning):
@@ -208,6 +223,19 @@ class ShearResult:
     #: Messages of every warning emitted.
     warnings: tuple[str, ...]
     engine_version: str
+    #: False when p or the fluctuation kinetic energy trends significantly over
+    #: the steady part (no steady state in the run: the flow heats or cools);
+    #: None for a record written before the test existed.
+    steady: bool | None = None
+    #: Fitted relative change of p and of ke_fluct per unit strain over the
+    #: steady part (slope / mean), and the slopes in standard errors.
+    p_drift: float = math.nan
+    p_drift_z: float = math.nan
+    ke_drift: float = math.nan
+    ke_drift_z: float = math.nan
+    #: Mean overlap above MAX_MEAN_OVERLAP: outside the paper's validity bound
+    #: (an OverlapWarning was emitted).
+    too_soft: bool = False
 
     # ----- serialisation ---------------------------------------------------
 
@@ -260,6 +288,10 @@ class ShearResult:
         }
         kw["reasons"] = tuple(kw["reasons"])
         kw["warnings"] = tuple(kw["warnings"])
+        if "steady" in kw and isinstance(kw["steady"], float):  # null: never tested
+            kw["steady"] = None
+        if "too_soft" not in kw:  # written before the field: it follows from the mean overlap
+            kw["too_soft"] = bool(kw["mean_overlap"] > MAX_MEAN_OVERLAP)
         return cls(**kw)
 
     @classmethod
@@ -328,14 +360,37 @@ def _auto_interval(cfg: ShearConfig) -> int:
 
 
 def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> stats.SteadyState:
-    series = {"p": samples["p"], "tau": samples["tau"]}
+    series = {"p": samples["p"], "tau": samples["tau"], "ke_fluct": samples["ke_fluct"]}
     if extra:
-        series.update(z=samples["z"], mean_overlap=samples["mean_overlap"], ke_fluct=samples["ke_fluct"])
+        series.update(z=samples["z"], mean_overlap=samples["mean_overlap"])
         s = samples["stress"]
         for a in range(3):
             for b in range(3):
                 series[f"s{a}{b}"] = s[:, a, b]
-    return stats.assess(series, rel_err_target=rel_err)
+    return stats.assess(series, rel_err_target=rel_err, drift_keys=DRIFT_KEYS)
+
+
+def _runaway(v: stats.SteadyState | None, samples: Mapping[str, np.ndarray], limit: float) -> str:
+    """Why a heating run should stop now ('' if it should not).
+
+    p grows without a steady state and, over the last tenth of the steady
+    part, the mean overlap is past the softness bound or the largest overlap
+    past RUNAWAY_OVERLAP_FRACTION of the engine's ``max_overlap`` limit (at
+    e = 1 without friction the largest overlap reaches the limit, and the run
+    its SimulationError, while the mean is still ~0.05 d).
+    """
+    if v is None or not (v["p"].drift is not None and v["p"].drift.rising):
+        return ""
+    k = max(1, (samples["p"].size - v.start) // 10)
+    mean_ov, max_ov = float(samples["mean_overlap"][-k:].mean()), float(samples["max_overlap"][-k:].max())
+    if mean_ov > MAX_MEAN_OVERLAP:
+        return f"stopped early: p still grows and the mean overlap {mean_ov:.3g} d is past the {MAX_MEAN_OVERLAP} bound"
+    if max_ov > RUNAWAY_OVERLAP_FRACTION * limit:
+        return (
+            f"stopped early: p still grows and overlaps reach {max_ov:.3g} d, more than "
+            f"{RUNAWAY_OVERLAP_FRACTION:g} of the max_overlap limit {limit:g} (the run would end unstable)"
+        )
+    return ""
 
 
 def shear(
@@ -471,6 +526,7 @@ def shear(
         state.snapshots, maxlen=HOMOGENEITY_SNAPSHOTS
     )
     verdict: stats.SteadyState | None = None
+    stopped = ""
     last_save = time.perf_counter()
     try:
         while state.steps < cap_steps:
@@ -482,10 +538,15 @@ def shear(
             todo = state.steps + k - (sim.step - state.step0)
             if todo < 0:
                 raise CheckpointError("run checkpoint is inconsistent: the engine is past the chunk schedule")
-            if snapshots is not None:
-                _run_with_frames(sim, state, todo, snapshots, snapshot_every)
-            elif todo:
-                sim.run(todo)
+            try:
+                if snapshots is not None:
+                    _run_with_frames(sim, state, todo, snapshots, snapshot_every)
+                elif todo:
+                    sim.run(todo)
+            except SimulationError as err:
+                if verdict is not None and "p" in verdict.drifting and verdict["p"].drift.rising:
+                    err.add_note(f"before it, the flow was heating without bound: {verdict.reasons[0]}")
+                raise
             state.steps += k
             chunk_ends.append((sim.step, sim.positions[:, 2], sim.velocities[:, 0]))
             state.snapshots = list(chunk_ends)
@@ -496,6 +557,9 @@ def shear(
             if progress is not None:
                 progress(_progress(sim.strain, cap, state.steps, wall, verdict, samples))
             if verdict is not None and verdict.converged and state.steps >= least_steps:
+                break
+            stopped = _runaway(verdict, samples, cfg.max_overlap) if state.steps >= least_steps else ""
+            if stopped:  # heating past the model's validity: nothing to wait for
                 break
             if wall >= wall_cap:
                 break
@@ -530,7 +594,7 @@ def shear(
     if checkpoint is not None:
         save()
     wall, cpu = clocks()
-    return _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends))
+    return _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped)
 
 
 def _run_with_frames(
@@ -635,6 +699,7 @@ def _measure(
     cpu: float,
     interval: int,
     snapshots: list[tuple[int, np.ndarray, np.ndarray]],
+    stopped: str = "",
 ) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:
@@ -648,6 +713,8 @@ def _measure(
     empty = _no_information(samples, start)
     if empty:
         converged, reasons = False, (*reasons, empty)
+    if stopped:
+        converged, reasons = False, (*reasons, stopped)
     p, p_err = o["p"].mean, o["p"].se
     tau, tau_err = o["tau"].mean, o["tau"].se
     eta = v.eta.mean if v.eta is not None else math.nan
@@ -664,9 +731,20 @@ def _measure(
     sigma_p = float(np.std(p_steady) / p) if p != 0 else math.nan
     dstrain = rate * sim.dt * interval
 
+    def drift(key: str) -> tuple[float, float]:
+        """(relative change per unit strain, slope in standard errors) of a DRIFT_KEYS series."""
+        d, m = o[key].drift, o[key].mean
+        if d is None or m == 0 or dstrain == 0:
+            return math.nan, math.nan
+        return d.slope / dstrain / abs(m), d.z
+
+    p_drift, p_drift_z = drift("p")
+    ke_drift, ke_drift_z = drift("ke_fluct")
+    too_soft = bool(o["mean_overlap"].mean > MAX_MEAN_OVERLAP)
+
     msgs: list[str] = []
     pending: list[tuple[str, type[JamrheoWarning]]] = []
-    if o["mean_overlap"].mean > MAX_MEAN_OVERLAP:
+    if too_soft:
         pending.append(
             (
                 f"mean overlap delta/d = {o['mean_overlap'].mean:.3g} exceeds {MAX_MEAN_OVERLAP}: "
@@ -675,12 +753,11 @@ def _measure(
             )
         )
     if not converged:
-        pending.append(
-            (
-                f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: " + "; ".join(reasons),
-                NotSteadyWarning,
-            )
-        )
+        if v.drifting:  # the reasons start "no steady state: p grows ..."
+            msg = "; ".join(reasons) + f" (within strain {sim.strain:.3g})"
+        else:
+            msg = f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: " + "; ".join(reasons)
+        pending.append((msg, NotSteadyWarning))
     # Clustering and Q6 from the final state; banding from the velocity profile
     # pooled over the last few chunk-end snapshots of the steady part, since a
     # single snapshot's profile is noisy (~0.05 of rate Lz at N = 2000, phi = 0.6).
@@ -753,4 +830,10 @@ def _measure(
         homogeneous=not inhomogeneous,
         warnings=tuple(msgs),
         engine_version=_core.engine_version(),
+        steady=v.steady,
+        p_drift=p_drift,
+        p_drift_z=p_drift_z,
+        ke_drift=ke_drift,
+        ke_drift_z=ke_drift_z,
+        too_soft=too_soft,
     )

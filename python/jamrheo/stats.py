@@ -13,6 +13,9 @@ This module provides, as plain functions on 1-D numpy arrays:
 * :func:`detect_transient` -- MSER-5 truncation of the start-up transient;
 * :func:`ratio_estimate` -- ``<a>/<b>`` (the stress ratio ``eta = tau/p``)
   with a delta-method error that includes the a-b cross-correlation;
+* :func:`drift_test` -- a linear trend over the steady part, judged against
+  its autocorrelation-aware error (a flow that keeps heating has no steady
+  state, whatever its blocking error says);
 * :func:`assess` -- all of the above for a dict of series, with a
   converged / not converged verdict against a relative-error target.
 
@@ -36,7 +39,7 @@ K. P. White, Simulation 69, 323 (1997); White, Cobb & Spratt (2000) (MSER-5).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -54,6 +57,9 @@ __all__ = [
     "autocorr_standard_error",
     "detect_transient",
     "ratio_estimate",
+    "Drift",
+    "drift_test",
+    "DRIFT_Z",
     "relative_error",
     "assess",
 ]
@@ -68,6 +74,20 @@ SOKAL_C = 5.0
 #: MSER batch size (MSER-5) and the largest truncation, as a fraction of n.
 MSER_BATCH = 5
 MSER_MAX_FRACTION = 0.5
+#: A drift is significant when its slope exceeds this many standard errors
+#: (two-sided; ~6e-5 for a Gaussian slope estimate, so that a run checked
+#: after every chunk is not stopped by a chance excursion).
+DRIFT_Z = 4.0
+#: Fewest samples a drift is judged on (fewer: no verdict, never a drift).
+DRIFT_MIN_SAMPLES = 40
+#: Few-sample widening of the slope error, ``sqrt(1 + DRIFT_NEFF_C / n_eff)``:
+#: with n_eff effective samples in the residuals their error is itself uncertain
+#: and biased low, and z = slope / error spreads wider than a unit normal (by
+#: 1.4x at n_eff = 10, 2.8x at 2, for AR(1) series; calibrated on those).
+DRIFT_NEFF_C = 12.0
+#: Fewest effective samples in the residuals for a drift verdict: below it even
+#: the widened error misses (|z| > 4 in ~7 % of AR(1) series at n_eff = 2).
+DRIFT_MIN_NEFF = 8.0
 
 
 # --------------------------------------------------------------------------
@@ -375,6 +395,78 @@ def ratio_estimate(a, b, alpha: float = BLOCKING_ALPHA) -> RatioEstimate:
 
 
 # --------------------------------------------------------------------------
+# drift
+
+
+@dataclass(frozen=True)
+class Drift:
+    """Linear trend of a series over a window (see :func:`drift_test`)."""
+
+    #: Least-squares slope, per sample.
+    slope: float
+    #: Its standard error, from the autocorrelated residuals.
+    slope_err: float
+    #: ``slope / slope_err``.
+    z: float
+    #: Fitted change across the window over ``|mean|`` (e.g. 0.5: grew by half).
+    change: float
+    #: ``|z| > z_crit`` and ``|change| > rel_tol``.
+    significant: bool
+
+    @property
+    def rising(self) -> bool:
+        return self.significant and self.slope > 0
+
+
+def drift_test(x, rel_tol: float = 0.0, z_crit: float = DRIFT_Z) -> Drift:
+    """Does ``x`` trend up or down over its length, beyond its own fluctuations?
+
+    Fits ``x_t = a + b t`` by least squares.  The samples are correlated, so
+    the error of ``b`` is not the textbook one: for weights that vary slowly
+    compared with the correlation time, ``var(b) = n se_r^2 / S_tt`` with
+    ``S_tt = sum (t - t_mean)^2`` and ``se_r`` the standard error of the mean
+    of the *residuals* ``x_t - a - b t`` (the larger of the blocking and the
+    Sokal-window estimates), widened by ``sqrt(1 + DRIFT_NEFF_C / n_eff)``
+    for the few-sample uncertainty of that error itself (``n_eff =
+    var(r) / se_r^2``).  Detrending first matters: blocking the raw
+    series would read the trend itself as correlation and inflate the error
+    (a pure ramp would never be significant).  Intermittent series (stress
+    near jamming) keep their large, correlated excursions in the residuals,
+    so a burst widens the error instead of faking a trend.
+
+    The drift is ``significant`` when ``|b| / se(b) > z_crit`` and the fitted
+    change across the window exceeds ``rel_tol`` of ``|mean|`` (a trend too
+    small to matter at the precision asked for is not reported).  Series
+    shorter than :data:`DRIFT_MIN_SAMPLES`, residuals with fewer than
+    :data:`DRIFT_MIN_NEFF` effective samples (a window of a few correlation
+    times, where a slow fluctuation and a trend look alike) and constant
+    series give a non-significant result (``slope_err = inf``).
+    """
+    a = _as_series(x)
+    n = a.size
+    nan = float("nan")
+    if n < DRIFT_MIN_SAMPLES or _is_constant(a):
+        return Drift(0.0, float("inf"), 0.0, 0.0, False)
+    t = np.arange(n, dtype=float) - 0.5 * (n - 1)
+    stt = float(t @ t)
+    mean = float(a.mean())
+    b = float(t @ (a - mean)) / stt
+    resid = a - mean - b * t
+    if _is_constant(resid):  # an exact ramp: no noise to compare with
+        se_b = 0.0
+    else:
+        se_r = max(blocking_analysis(resid).se, autocorr_standard_error(resid))
+        n_eff = float(resid.var()) / se_r**2
+        if n_eff < DRIFT_MIN_NEFF:  # the window is a few correlation times: no verdict
+            return Drift(b, float("inf"), 0.0, b * (n - 1) / abs(mean) if mean != 0.0 else nan, False)
+        se_b = float(np.sqrt(n / stt) * se_r * np.sqrt(1.0 + DRIFT_NEFF_C / n_eff))
+    z = b / se_b if se_b > 0 else (float("inf") if b > 0 else float("-inf") if b < 0 else 0.0)
+    change = b * (n - 1) / abs(mean) if mean != 0.0 else nan
+    significant = bool(abs(z) > z_crit and (mean == 0.0 or abs(change) > rel_tol))
+    return Drift(b, se_b, float(z), float(change), significant)
+
+
+# --------------------------------------------------------------------------
 # steady-state assessment
 
 
@@ -403,6 +495,8 @@ class ObservableStats:
     #: True if this observable's error is trustworthy and below the target.
     converged: bool
     notes: tuple[str, ...] = ()
+    #: Trend over the steady part (:func:`drift_test`), for the ``drift_keys`` of :func:`assess`.
+    drift: Drift | None = None
 
 
 @dataclass(frozen=True)
@@ -421,6 +515,13 @@ class SteadyState:
     converged: bool
     #: Human-readable reasons why ``converged`` is False (empty otherwise).
     reasons: tuple[str, ...] = ()
+    #: The ``drift_keys`` whose steady part trends significantly (no steady state).
+    drifting: tuple[str, ...] = ()
+
+    @property
+    def steady(self) -> bool:
+        """No observable tested for drift trends: the window looks stationary."""
+        return not self.drifting
 
     def __getitem__(self, key: str) -> ObservableStats:
         return self.observables[key]
@@ -485,6 +586,7 @@ def assess(
     ratio: tuple[str, str] | None = ("tau", "p"),
     min_eff: float = 20.0,
     c: float = SOKAL_C,
+    drift_keys: Sequence[str] = (),
 ) -> SteadyState:
     """Steady-state means and errors of several observables, with a verdict.
 
@@ -506,6 +608,12 @@ def assess(
     min_eff
         Minimum number of effective independent samples ``n / (2 tau_int)``
         for an error bar to be trusted.
+    drift_keys
+        Series tested for a trend over the steady part (:func:`drift_test`,
+        with ``rel_tol = rel_err_target``).  A significant trend means there
+        is no steady state in the window: the series is listed in
+        ``drifting``, the verdict is not converged and the first reasons say
+        so (``"no steady state: p grows ..."``), whatever the error bars are.
 
     Procedure: MSER-5 transient per requested key (and per ratio series),
     common cut = the largest of these (so all observables and the ratio use
@@ -541,13 +649,29 @@ def assess(
     cuts: dict[str, tuple[int, bool]] = {k: _mser(v, MSER_BATCH, MSER_MAX_FRACTION) for k, v in data.items()}
     start = max((cuts[k][0] for k in cut_keys), default=0)
 
+    drift_keys = tuple(drift_keys)
+    missing = [k for k in drift_keys if k not in data]
+    if missing:
+        raise ValueError(f"assess: drift series missing: {missing}")
     obs = {
         k: _stats_for(k, v, cuts[k][0], start, rel_err_target, min_samples, min_eff, c, cuts[k][1] and k in cut_keys)
         for k, v in data.items()
     }
+    drifting: list[str] = []
+    reasons: list[str] = []
+    for k in drift_keys:
+        d = drift_test(data[k][start:], rel_tol=rel_err_target)
+        obs[k] = replace(obs[k], drift=d)
+        if d.significant:
+            drifting.append(k)
+            way = "grows" if d.slope > 0 else "falls"
+            reasons.append(
+                f"no steady state: {k} {way} by {100 * abs(d.change):.3g} % across the steady part "
+                f"(slope {abs(d.z):.3g} standard errors from zero)"
+            )
 
     eta = None
-    reasons: list[str] = [f"{k}: {note}" for k in keys if k in obs for note in obs[k].notes]
+    reasons += [f"{k}: {note}" for k in keys if k in obs for note in obs[k].notes]
     if use_ratio:
         num, den = data[ratio[0]][start:], data[ratio[1]][start:]
         if den.mean() != 0.0:
@@ -556,4 +680,4 @@ def assess(
             reasons.append("eta: denominator has zero mean")
         if want_eta and eta is not None and not eta.rel_err <= rel_err_target:
             reasons.append(f"eta: relative error {eta.rel_err:.3g} above target {rel_err_target:g}")
-    return SteadyState(obs, int(start), eta, keys, float(rel_err_target), not reasons, tuple(reasons))
+    return SteadyState(obs, int(start), eta, keys, float(rel_err_target), not reasons, tuple(reasons), tuple(drifting))
