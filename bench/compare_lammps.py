@@ -103,6 +103,10 @@ def jamrheo_cmd(a) -> list[str]:
         str(a.steps),
         "--threads",
         str(a.threads),
+        "--e",
+        repr(a.e),
+        "--contact",
+        a.model,
     ]
 
 
@@ -150,16 +154,29 @@ def scene_from(a, **kw) -> Scene:
     return Scene(n=a.n, phi=a.phi, mu=a.mu, rate=a.rate, e=a.e, model=a.model, seed=a.seed, steps=a.steps, **kw)
 
 
+#: LAMMPS configurations raced: `plain` (the GRANULAR pair style as is) and `omp` (the OPENMP
+#: package's styles, `-sf omp -pk omp 1`, one thread per rank); both `newton on`, `neighbor
+#: SKIN bin` with --lmp-skin (0.1, the fastest found).
+LMP_CONFIGS = {"plain": None, "omp": "omp"}
+
+
 def speed(a):
     mach = machine_info()
     lmp, env = find_lmp(a.lmp)
+    configs = [c.strip() for c in a.lmp_configs.split(",") if c.strip()]
+    bad = [c for c in configs if c not in LMP_CONFIGS]
+    if bad or not configs:
+        raise SystemExit(
+            f"error: invalid parameter `--lmp-configs`: {bad or configs} (known: {', '.join(LMP_CONFIGS)})"
+        )
     print(f"# machine: nproc={mach['nproc']} cpu='{mach['cpu_model']}' load={mach['loadavg']}")
     print(
         f"# LAMMPS: {lmp} ({lammps_version(lmp, env)}), LD_LIBRARY_PATH={env['LD_LIBRARY_PATH']}, "
         f"OMP_NUM_THREADS={env['OMP_NUM_THREADS']}, "
         + (f"{a.threads} MPI ranks via {find_mpirun()}" if a.threads > 1 else "1 MPI rank")
+        + f", configurations {', '.join(configs)}, skin {a.lmp_skin}, newton on"
     )
-    s = scene_from(a, observables=False, thermo=max(1, a.steps // 20))
+    s = scene_from(a, observables=False, thermo=max(1, a.steps // 20), skin=a.lmp_skin)
     p = derived(s)
     print(
         f"# scene: N={s.n} phi={s.phi} mu={s.mu} rate={s.rate} model={s.model} e={s.e} "
@@ -173,17 +190,18 @@ def speed(a):
         print("# NOTE:", why)
     else:
         print("# jamrheo:", " ".join(jamrheo_cmd(a)))
-    lam, jam, ratios = [], [], []
+    lam: dict[str, list[float]] = {c: [] for c in configs}
+    jam: list[float] = []
     for i in range(a.repeats):
-        r = run_lammps(s, os.path.join(RUNS, "speed"), a.lmp, nprocs=a.threads, tag=f"speed{i}")
-        if i == 0:
-            print("# LAMMPS command (cwd " + r["cwd"] + "):", " ".join(r["cmd"]))
-        lam.append(r["particle_steps_per_s"])
-        line = (
-            f"repeat {i}: LAMMPS {r['particle_steps_per_s']:.4g} particle-steps/s "
-            f"(loop {r['loop_time']:.3f} s, {r['steps']} steps, {r['natoms']} atoms, "
-            f"{r['cpu_use_percent']}% CPU)"
-        )
+        parts = []
+        for c in configs:
+            r = run_lammps(
+                s, os.path.join(RUNS, "speed"), a.lmp, nprocs=a.threads, tag=f"speed{i}_{c}", suffix=LMP_CONFIGS[c]
+            )
+            if i == 0:
+                print(f"# LAMMPS {c} command (cwd " + r["cwd"] + "):", " ".join(r["cmd"]))
+            lam[c].append(r["particle_steps_per_s"])
+            parts.append(f"LAMMPS {c} {r['particle_steps_per_s']:.4g} ({r['cpu_use_percent']}% CPU)")
         if why is None:
             try:
                 j = run_jamrheo(a)
@@ -192,13 +210,24 @@ def speed(a):
                 why = "jamrheo run failed"
             else:
                 jam.append(j)
-                ratios.append(j / r["particle_steps_per_s"])
-                line += f" | jamrheo {j:.4g} particle-steps/s | ratio jamrheo/LAMMPS {ratios[-1]:.3f}"
-        print(line, flush=True)
-    print(f"LAMMPS  median particle_steps_per_s = {statistics.median(lam):.4g}")
+                best = max(lam[c][-1] for c in configs)
+                parts.append(f"jamrheo {j:.4g} | ratio to this repeat's fastest LAMMPS {j / best:.3f}")
+        print(f"repeat {i}: " + " | ".join(parts), flush=True)
+    med = {c: statistics.median(v) for c, v in lam.items()}
+    for c in configs:
+        print(f"LAMMPS {c} median particle_steps_per_s = {med[c]:.4g} (range {min(lam[c]):.4g}-{max(lam[c]):.4g})")
+    fastest = max(med, key=med.get)
+    print(f"fastest LAMMPS configuration: {fastest}")
+    print(f"LAMMPS  median particle_steps_per_s = {med[fastest]:.4g}")
     if jam:
-        print(f"jamrheo median particle_steps_per_s = {statistics.median(jam):.4g}")
-        print(f"median ratio jamrheo/LAMMPS = {statistics.median(ratios):.3f}")
+        ratios = [j / max(lam[c][k] for c in configs) for k, j in enumerate(jam)]
+        print(
+            f"jamrheo median particle_steps_per_s = {statistics.median(jam):.4g} (range {min(jam):.4g}-{max(jam):.4g})"
+        )
+        print(
+            f"median ratio jamrheo/LAMMPS (fastest configuration of each repeat) = {statistics.median(ratios):.3f} "
+            f"(range {min(ratios):.3f}-{max(ratios):.3f})"
+        )
     else:
         print("jamrheo: not measured (see NOTE above)")
     print(f"# load after: {os.getloadavg()}")
@@ -379,6 +408,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--seed", type=int, default=12345)
     ap.add_argument("--lmp", default=None, help="LAMMPS executable (default: the PyPI wheel's lmp)")
+    ap.add_argument("--lmp-configs", default="plain,omp", help="LAMMPS configurations to race (plain, omp)")
+    ap.add_argument("--lmp-skin", type=float, default=0.1, help="LAMMPS neighbor skin in the speed mode (units of d)")
     ap.add_argument("--physics", action="store_true")
     ap.add_argument("--name", default=None)
     ap.add_argument("--strain", type=float, default=8.0)

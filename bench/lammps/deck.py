@@ -255,8 +255,12 @@ def find_mpirun() -> str | None:
     return shutil.which("mpirun")
 
 
-def lmp_command(lmp: str, deck_path: str, log_path: str, nprocs: int = 1) -> list[str]:
+def lmp_command(lmp: str, deck_path: str, log_path: str, nprocs: int = 1, suffix: str | None = None) -> list[str]:
     cmd = [lmp, "-in", deck_path, "-log", log_path, "-screen", "none", "-nocite"]
+    if suffix == "omp":  # the OPENMP package's styles, one thread per rank
+        cmd += ["-sf", "omp", "-pk", "omp", "1"]
+    elif suffix is not None:
+        raise ValueError(f"invalid parameter `suffix` = {suffix!r}: only 'omp' or None")
     if nprocs > 1:
         mpirun = find_mpirun()
         if mpirun is None:
@@ -272,7 +276,9 @@ def parse_loop_times(log_text: str) -> list[tuple[float, int, int, int]]:
     return [(float(a), int(b), int(c), int(d)) for a, b, c, d in LOOP_RE.findall(log_text)]
 
 
-def run_lammps(s: Scene, workdir: str, lmp: str | None = None, nprocs: int = 1, tag: str = "run") -> dict:
+def run_lammps(
+    s: Scene, workdir: str, lmp: str | None = None, nprocs: int = 1, tag: str = "run", suffix: str | None = None
+) -> dict:
     """Write the deck, run LAMMPS, return timing of the LAST run command (the shear run)."""
     os.makedirs(workdir, exist_ok=True)
     deck = os.path.join(workdir, f"in.{tag}")
@@ -280,7 +286,7 @@ def run_lammps(s: Scene, workdir: str, lmp: str | None = None, nprocs: int = 1, 
     with open(deck, "w") as f:
         f.write(make_deck(s))
     exe, env = find_lmp(lmp)
-    cmd = lmp_command(exe, os.path.basename(deck), os.path.basename(log), nprocs)
+    cmd = lmp_command(exe, os.path.basename(deck), os.path.basename(log), nprocs, suffix)
     r = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True)
     text = open(log).read() if os.path.exists(log) else ""
     if r.returncode != 0:
