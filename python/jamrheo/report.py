@@ -403,8 +403,10 @@ def build(root: Path, figdir: Path | None = None) -> dict[str, Any]:
             failed[f"{float(mu):g}"] = why
         else:
             fits[float(mu)] = f
+    held = _hold_eta_soft(cols, fits)
     rep: dict[str, Any] = {
         "scene": MAIN_SCENE,
+        "eta_soft_held": held,
         "scenes_present": {
             k: {str(v): int(np.sum(cols[k] == v)) for v in np.unique(cols[k])} for k in SCENE if k in cols
         },
@@ -423,6 +425,48 @@ def build(root: Path, figdir: Path | None = None) -> dict[str, Any]:
 
 def _num(x: float | None, fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
+
+
+ETA_SOFT = ("gamma_0", "alpha_2", "beta_2")
+
+
+def _hold_eta_soft(cols: Mapping[str, np.ndarray], fits: dict[float, FitResult]) -> dict[str, Any]:
+    """Where the data cannot determine the stress ratio (mu = 0: its softening sets in beyond the
+    rates run), refit it with eta_soft held at the mean over mu >= 0.1, as the paper fits eta_soft
+    for mu >= 0.1 only and takes one set for all. Returns which mu were refitted, with what."""
+    avg = table_ii(fits)["mu_independent"]
+    hold = {k: avg[k]["value"] for k in ETA_SOFT if avg[k].get("value") is not None}
+    out: dict[str, Any] = {}
+    if len(hold) < len(ETA_SOFT):
+        return out
+    for mu, f in list(fits.items()):
+        if f.stress_ratio is not None or "stress_ratio" not in f.undetermined:
+            continue
+        t = _mu_table(cols, mu, MAIN_SCENE)
+        if t is None:
+            continue
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                g = fit(t, fixed=hold, systematics=False, collapse=False)
+        except FitError as exc:
+            out[f"{mu:g}"] = {"held": hold, "note": str(exc)}
+            continue
+        if g.stress_ratio is None:
+            out[f"{mu:g}"] = {"held": hold, "note": "still undetermined"}
+            continue
+        # Keep the pressure part (with its systematics) of the first fit; take the stress ratio held.
+        fits[mu] = FitResult(
+            mu=f.mu,
+            pressure=f.pressure,
+            stress_ratio=g.stress_ratio,
+            undetermined={},
+            collapse=f.collapse,
+            collapse_note=f.collapse_note,
+            systematics=f.systematics,
+        )
+        out[f"{mu:g}"] = {"held": hold, "chi2_red_stress_ratio": g.stress_ratio.chi2_red}
+    return out
 
 
 def _pm(e: Mapping[str, Any] | None, digits: int = 4) -> str:
@@ -500,6 +544,9 @@ def markdown(rep: Mapping[str, Any]) -> str:
                     f"{r['dp_rel']:+.3f} ± {r['dp_rel_err']:.3f} | "
                     f"{_num(r['sigma'], '.1f')} |"
                 )
+    for mu, h in rep.get("eta_soft_held", {}).items():
+        held = ", ".join(f"{k} = {v:.3g}" for k, v in h["held"].items())
+        lines += ["", f"At mu = {mu} the stress ratio is fitted with eta_soft held at the mu >= 0.1 mean ({held})."]
     if rep.get("fit_failures"):
         lines += ["", "Fits that failed: " + "; ".join(f"mu = {k}: {v}" for k, v in rep["fit_failures"].items())]
     return "\n".join(lines) + "\n"
