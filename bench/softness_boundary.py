@@ -8,7 +8,8 @@ reaches it, the linear extrapolation from the three densest points.  A second ta
 phi, the gamma_hat at which delta/d would reach 0.07: a power law delta/d ~ gamma_hat^m through the two
 highest rates run, extrapolated.  It writes ``docs/figures/softness_boundary.png`` (mean overlap against
 phi per rate, and the boundary in the (phi, gamma_hat) plane) and prints both tables as Markdown.
-``--records DIR`` reads another folder, ``--figure PATH`` writes the figure elsewhere.
+``--records DIR`` reads another folder, ``--figure PATH`` writes the figure elsewhere, ``--check`` also runs
+three N = 250 points beyond the data (mu = 0.5; seconds) to test the extrapolation and marks them.
 """
 
 from __future__ import annotations
@@ -63,10 +64,17 @@ def crossing_phi(points: list[tuple[float, float]]) -> tuple[float, str]:
     return (float((BOUND - icpt) / slope) if slope > 0 else math.inf), "extrapolated"
 
 
+#: The two rates the power law goes through (the grid's highest).
+TOP_RATES = (0.032, 0.1)
+#: Points run beyond the data (``--check``) to test the extrapolation: mu = 0.5, N = 250,
+#: the engine's overlap limit raised to 0.6 so that the start survives these rates.
+CHECKS = ((0.60, 0.15), (0.60, 0.30), (0.66, 0.25))
+
+
 def crossing_rate(by_rate: dict[float, list[tuple[float, float]]], phi: float) -> float:
-    """gamma_hat where delta/d reaches BOUND at this phi: power law through the two highest rates run there."""
+    """gamma_hat where delta/d reaches BOUND at this phi: power law through the TOP_RATES points there."""
     have = sorted((rate, dict(pts)[phi]) for rate, pts in by_rate.items() if phi in dict(pts))
-    if len(have) < 2:
+    if len(have) < 2 or not all(math.isclose(h[0], t) for h, t in zip(have[-2:], TOP_RATES, strict=True)):
         return math.nan
     (r1, o1), (r2, o2) = have[-2], have[-1]
     m = math.log(o2 / o1) / math.log(r2 / r1)
@@ -98,14 +106,31 @@ def tables(data: dict[float, dict[float, list[tuple[float, float]]]]) -> str:
         for phi in sorted(set(phis[::step]) | {phis[-1]}):
             g = crossing_rate(data[mu], phi)
             have = sorted((r, dict(p)[phi]) for r, p in data[mu].items() if phi in dict(p))
-            if len(have) < 2 or not math.isfinite(g):
+            if not math.isfinite(g):
                 continue
             m = math.log(have[-1][1] / have[-2][1]) / math.log(have[-1][0] / have[-2][0])
             lines.append(f"| {mu:g} | {phi:.3f} | {g:.2g} | {m:.2f} |")
     return "\n".join(lines)
 
 
-def figure(data: dict[float, dict[float, list[tuple[float, float]]]], path: Path) -> None:
+def run_checks() -> list[tuple[float, float, float]]:
+    """(phi, gamma_hat, measured mean overlap) of the CHECKS points (a few seconds)."""
+    import warnings
+
+    import jamrheo
+
+    out = []
+    for phi, rate in CHECKS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", jamrheo.JamrheoWarning)
+            r = jamrheo.shear(n=250, phi=phi, mu=0.5, rate=rate, max_overlap=0.6, max_strain=2.0, seed=1)
+        out.append((phi, rate, r.mean_overlap))
+    return out
+
+
+def figure(
+    data: dict[float, dict[float, list[tuple[float, float]]]], path: Path, checks: list[tuple[float, float, float]]
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -120,7 +145,15 @@ def figure(data: dict[float, dict[float, list[tuple[float, float]]]], path: Path
         phi, ov = zip(*data[mu_ref][rate], strict=True)
         a.semilogy(phi, ov, "o-", ms=3, color=cmap(i / max(1, len(rates) - 1)), label=f"gamma_hat = {rate:.2g}")
     a.axhline(BOUND, color="k", ls="--", lw=1)
-    a.text(a.get_xlim()[0], BOUND * 1.08, " 0.07 d: the paper's bound", fontsize=8, va="bottom")
+    a.text(
+        0.5,
+        BOUND * 0.9,
+        "0.07 d: the paper's bound",
+        fontsize=8,
+        va="top",
+        ha="center",
+        transform=a.get_yaxis_transform(),
+    )
     a.set_xlabel("phi")
     a.set_ylabel("mean overlap delta/d")
     a.set_title(f"mu = {mu_ref:g} (Hooke, e = 0.7, N = 2000)")
@@ -133,9 +166,16 @@ def figure(data: dict[float, dict[float, list[tuple[float, float]]]], path: Path
             b.semilogy(*zip(*ok, strict=True), "-", color=f"C{j}", label=f"mu = {mu:g}: delta/d = 0.07 (extrapolated)")
         pts = [(p, r) for r, v in data[mu].items() for p, _ in v]
         b.semilogy(*zip(*pts, strict=True), ".", ms=2, color=f"C{j}", alpha=0.5)
+    for phi, rate, ov in checks:
+        mark = "^" if ov > BOUND else "v"
+        b.semilogy([phi], [rate], mark, color="k", ms=7, mfc="none")
+        b.annotate(f"{ov:.3f}", (phi, rate), textcoords="offset points", xytext=(6, -3), fontsize=7)
     b.set_xlabel("phi")
     b.set_ylabel("gamma_hat")
-    b.set_title("validity boundary (dots: points run, all below 0.07)")
+    b.set_title(
+        "boundary (dots: N = 2000 records, all below 0.07;\ntriangles: N = 250 checks at mu = 0.5, delta/d noted)",
+        fontsize=9,
+    )
     b.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -146,12 +186,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--records", type=Path, default=RECORDS, help="folder of *.json.gz records (read only)")
     ap.add_argument("--figure", type=Path, default=FIGURE, help="where to write the figure")
+    ap.add_argument("--check", action="store_true", help="also run the CHECKS points beyond the data (seconds)")
     args = ap.parse_args()
     data = load(args.records)
     n = sum(len(p) for by in data.values() for p in by.values())
     print(f"{n} state points (seeds averaged) from {args.records}\n")
     print(tables(data))
-    figure(data, args.figure)
+    checks = run_checks() if args.check else []
+    if checks:
+        print("\n| check (mu = 0.5, N = 250) | phi | gamma_hat | measured delta/d |\n|---|---|---|---|")
+        for phi, rate, ov in checks:
+            print(f"| {'beyond' if ov > BOUND else 'below'} | {phi:.2f} | {rate:g} | {ov:.4f} |")
+    figure(data, args.figure, checks)
     print(f"\nfigure: {args.figure}")
 
 

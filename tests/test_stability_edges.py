@@ -91,13 +91,27 @@ def test_a_heating_flow_reports_no_steady_state() -> None:
     assert back.steady is False and back.p_drift == r.p_drift
 
 
-def test_a_runaway_stops_before_the_overlap_limit() -> None:
-    # e = 1 without friction: nothing dissipates; the largest overlap would reach
-    # max_overlap (SimulationError) near strain 17.  The run stops, with a result.
-    with pytest.warns(NotSteadyWarning, match="no steady state"):
-        r = shear(**SMALL, phi=0.5, mu=0.0, e=1.0, rate=1e-2, max_strain=20.0)
-    assert r.strain < 12 and not r.converged and r.steady is False
-    assert any(x.startswith("stopped early: p still grows") for x in r.reasons)
+def test_a_runaway_ends_unstable_and_says_why() -> None:
+    # e = 1 without friction: nothing dissipates; the largest overlap reaches the
+    # engine's max_overlap near strain 17 while the mean is ~0.055 d.  The error says
+    # the flow was heating, and what was measured rides on it, not as a result.
+    with pytest.raises(jamrheo.SimulationError, match="overlap") as caught:
+        shear(**SMALL, phi=0.5, mu=0.0, e=1.0, rate=1e-2, max_strain=20.0)
+    assert any("heating without bound" in n and "p grows" in n for n in caught.value.__notes__)
+    partial = caught.value.partial
+    assert partial.steady is False and not partial.converged and 10 < partial.strain < 20
+    assert "ended by the engine's overlap limit while heating" in partial.reasons
+
+
+def test_heating_past_the_softness_bound_stops_there() -> None:
+    # a softer engine limit lets the mean overlap pass 0.07 d first: the run stops with a result
+    # (the recent mean overlap passes the bound; the steady part's mean, too_soft's measure, may not yet)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OverlapWarning)
+        with pytest.warns(NotSteadyWarning, match="no steady state: p grows"):
+            r = shear(**SMALL, phi=0.5, mu=0.0, e=1.0, rate=3e-2, max_overlap=0.9, max_strain=40.0)
+    assert r.strain < 20 and r.steady is False and not r.converged and r.mean_overlap > 0.04
+    assert any(x.startswith("stopped early: p still grows and the mean overlap") for x in r.reasons)
 
 
 def test_cli_json_carries_the_verdict(capsys: pytest.CaptureFixture[str]) -> None:

@@ -20,8 +20,10 @@ Procedure
    state exists) is never reported as converged: its result has
    ``steady=False`` and a reason ``"no steady state: p grows by ..."``.  A
    flow heating past the softness bound (mean overlap above
-   :data:`MAX_MEAN_OVERLAP` while p grows) stops there rather than run on to
-   the engine's overlap limit.
+   :data:`MAX_MEAN_OVERLAP` while p grows) stops there.  One whose largest
+   overlap reaches the engine's ``max_overlap`` first (e = 1, mu = 0) ends
+   with the engine's :class:`~jamrheo.SimulationError`, noted "heating
+   without bound", and what was measured rides on it as ``err.partial``.
 4. Measure the steady part (everything after the common transient cut) and
    check the flow for density clustering and crystallisation in the final
    state (:func:`jamrheo.homogeneity.check_homogeneity`) and for shear banding
@@ -107,9 +109,6 @@ HOMOGENEITY_SNAPSHOTS = 4
 #: Series tested for a trend over the steady part: a flow that heats without
 #: bound shows it in both (see :func:`jamrheo.stats.drift_test`).
 DRIFT_KEYS = ("p", "ke_fluct")
-#: A run whose p grows stops once its largest overlap passes this fraction of
-#: ``ShearConfig.max_overlap`` (see ``_runaway``).
-RUNAWAY_OVERLAP_FRACTION = 0.5
 
 
 class JamrheoWarning(UserWarning):
@@ -370,26 +369,20 @@ def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> s
     return stats.assess(series, rel_err_target=rel_err, drift_keys=DRIFT_KEYS)
 
 
-def _runaway(v: stats.SteadyState | None, samples: Mapping[str, np.ndarray], limit: float) -> str:
-    """Why a heating run should stop now ('' if it should not).
+def _runaway(v: stats.SteadyState | None, samples: Mapping[str, np.ndarray]) -> str:
+    """Why a heating run should stop now ('' if it should not): p grows without a
+    steady state and the mean overlap of the last tenth of the steady part is past
+    the softness bound, so that whatever follows is outside the model's validity.
 
-    p grows without a steady state and, over the last tenth of the steady
-    part, the mean overlap is past the softness bound or the largest overlap
-    past RUNAWAY_OVERLAP_FRACTION of the engine's ``max_overlap`` limit (at
-    e = 1 without friction the largest overlap reaches the limit, and the run
-    its SimulationError, while the mean is still ~0.05 d).
+    (The largest overlap is no guide: at gamma_hat = 0.1 single collisions reach
+    half the engine's max_overlap in flows that do settle.)
     """
     if v is None or not (v["p"].drift is not None and v["p"].drift.rising):
         return ""
     k = max(1, (samples["p"].size - v.start) // 10)
-    mean_ov, max_ov = float(samples["mean_overlap"][-k:].mean()), float(samples["max_overlap"][-k:].max())
+    mean_ov = float(samples["mean_overlap"][-k:].mean())
     if mean_ov > MAX_MEAN_OVERLAP:
         return f"stopped early: p still grows and the mean overlap {mean_ov:.3g} d is past the {MAX_MEAN_OVERLAP} bound"
-    if max_ov > RUNAWAY_OVERLAP_FRACTION * limit:
-        return (
-            f"stopped early: p still grows and overlaps reach {max_ov:.3g} d, more than "
-            f"{RUNAWAY_OVERLAP_FRACTION:g} of the max_overlap limit {limit:g} (the run would end unstable)"
-        )
     return ""
 
 
@@ -545,7 +538,27 @@ def shear(
                     sim.run(todo)
             except SimulationError as err:
                 if verdict is not None and "p" in verdict.drifting and verdict["p"].drift.rising:
+                    # e -> 1 without friction: nothing settles the heating, and the largest
+                    # overlap reaches the engine's limit.  Say so, and let what was
+                    # measured ride on the error (``err.partial``), never as a result.
                     err.add_note(f"before it, the flow was heating without bound: {verdict.reasons[0]}")
+                    try:
+                        wall, cpu = clocks()
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore")
+                            err.partial = _measure(  # type: ignore[attr-defined]
+                                cfg,
+                                sim,
+                                ctl.rel_err,
+                                sim.step - state.step0,
+                                wall,
+                                cpu,
+                                state.interval,
+                                list(chunk_ends),
+                                "ended by the engine's overlap limit while heating",
+                            )
+                    except Exception:  # noqa: BLE001 -- nothing measurable: the note stands alone
+                        pass
                 raise
             state.steps += k
             chunk_ends.append((sim.step, sim.positions[:, 2], sim.velocities[:, 0]))
@@ -558,7 +571,7 @@ def shear(
                 progress(_progress(sim.strain, cap, state.steps, wall, verdict, samples))
             if verdict is not None and verdict.converged and state.steps >= least_steps:
                 break
-            stopped = _runaway(verdict, samples, cfg.max_overlap) if state.steps >= least_steps else ""
+            stopped = _runaway(verdict, samples) if state.steps >= least_steps else ""
             if stopped:  # heating past the model's validity: nothing to wait for
                 break
             if wall >= wall_cap:
