@@ -345,3 +345,31 @@ def test_sigkill_of_workers_mid_point_resumes_them_bitwise(tmp_path):
         rows = cat.rows()
         assert cat.counts()["done"] == 2 and _by_point(rows) == ref
         assert max(r["attempts"] for r in rows) >= 2
+
+
+def test_second_catalog_in_a_process_keeps_the_wal_alive(tmp_path):
+    """Two catalogs open in one process (a sweep's sink and its reader), then another process's
+    reader closes: the WAL must survive and the first process's later writes must be seen.
+    (Opening the database file with a descriptor of our own and closing it dropped this process's
+    locks, so the other reader took itself for the last user and deleted the live WAL.)"""
+    import subprocess
+    import sys
+
+    db = tmp_path / "runs.sqlite"
+    pts = _points()
+    with Catalog(db, create=True) as cat:
+        cat.add(pts[:1])
+    reader = Catalog(db)
+    sink = Catalog(db, create=True)
+    try:
+        probe = f"import sqlite3; c = sqlite3.connect({str(db)!r}); c.execute('SELECT COUNT(*) FROM points'); c.close()"
+        subprocess.run([sys.executable, "-c", probe], check=True)
+        assert db.with_name(db.name + "-wal").exists()
+        sink.add(pts[1:2])
+        count = "import sqlite3; print(sqlite3.connect({!r}).execute('SELECT COUNT(*) FROM points').fetchone()[0])"
+        out = subprocess.run([sys.executable, "-c", count.format(str(db))], capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == "2"
+        assert len(reader.rows(None)) == 2
+    finally:
+        sink.close()
+        reader.close()

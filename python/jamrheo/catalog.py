@@ -40,7 +40,6 @@ __all__ = ["Catalog", "CatalogError", "SCHEMA_VERSION", "STATUSES", "RESULT_COLU
 APPLICATION_ID = 0x4A524843
 SCHEMA_VERSION = 1
 STATUSES = ("queued", "running", "done", "failed")
-_SQLITE_MAGIC = b"SQLite format 3\x00"
 
 #: Configuration fields, as columns. The engine's overlap limit is called
 #: ``max_overlap_limit`` here, since ``max_overlap`` is the measured maximum.
@@ -167,18 +166,23 @@ class Catalog:
             raise CatalogError(f"{self.path}: no such catalog")
         if not exists and not self.path.parent.is_dir():
             raise CatalogError(f"{self.path}: folder {self.path.parent} does not exist")
-        if exists:
-            try:
-                with open(self.path, "rb") as fh:
-                    head = fh.read(len(_SQLITE_MAGIC))
-            except OSError as err:
-                raise CatalogError(f"{self.path}: cannot read: {err.strerror or err}") from None
-            if head != _SQLITE_MAGIC:
-                raise CatalogError(f"{self.path}: not a jamrheo catalog (not an SQLite file)")
+        if exists and not os.access(self.path, os.R_OK):
+            raise CatalogError(f"{self.path}: cannot read: permission denied")
         try:
             self._db = sqlite3.connect(self.path, isolation_level=None, timeout=60.0)
             self._db.row_factory = sqlite3.Row
             self._db.execute("PRAGMA busy_timeout = 60000")
+            # The file's kind is asked of SQLite, never read through a file of our own: closing
+            # any descriptor of the database drops every POSIX lock this process holds on it, so
+            # another process would then take itself for the last user and delete the live WAL
+            # (seen: a second Catalog in the sweep process, then any reader's close).
+            if exists:
+                try:
+                    self._db.execute("PRAGMA schema_version").fetchone()
+                except sqlite3.DatabaseError as err:
+                    if "not a database" in str(err):
+                        raise CatalogError(f"{self.path}: not a jamrheo catalog (not an SQLite file)") from None
+                    raise
             if exists and self._is_blank():
                 exists = False  # killed while it was being created: nothing was in it yet
             if exists:
