@@ -253,6 +253,10 @@ impl Row for W3 {
         unsafe { W3::load(p).sub(self).store(p) }
     }
     #[inline(always)]
+    fn store_to(self, p: &mut Vector) {
+        unsafe { self.store(p) }
+    }
+    #[inline(always)]
     fn vector(self) -> Vector {
         let mut v = Vector::ZERO;
         unsafe { self.store(&mut v) };

@@ -232,6 +232,8 @@ pub(super) trait Row: Copy {
     fn sub(self, o: Self) -> Self;
     fn add_to(self, p: &mut Vector);
     fn sub_from(self, p: &mut Vector);
+    /// `*p = self`.
+    fn store_to(self, p: &mut Vector);
     fn vector(self) -> Vector;
 }
 
@@ -255,6 +257,10 @@ impl Row for Vector {
     #[inline(always)]
     fn sub_from(self, p: &mut Vector) {
         *p -= self;
+    }
+    #[inline(always)]
+    fn store_to(self, p: &mut Vector) {
+        *p = self;
     }
     #[inline(always)]
     fn vector(self) -> Vector {
