@@ -5,7 +5,9 @@ phi in {0.58, 0.59, 0.60} with N = 1000 (the reproduction uses 2000; half the co
 8 seeds each, with the default stopping rule (rel_err 2 %, min strain 2, cap 20), threads = 1 per run and
 two runs at a time; then two runs with a tight cap (2 strains) that cannot converge.  Every finished run
 is cached in ``bench/results/error_honesty.json`` at once (a rerun skips what is there).
-``python bench/error_honesty.py report`` prints the table from the cache.
+``python bench/error_honesty.py report`` prints the table from the cache, and the strain the reproduction's
+N = 2000 runs at mu = 0.5, gamma_hat = 1e-3 used against phi (from its records, read only): how run length
+grows where the stress is hard to average.
 
 For each phi and observable (p, tau) the table gives the std of the 8 seed means (ddof = 1), the rms of
 the errors the runs state, and their ratio: 1 if the stated errors are honest.  With 8 seeds the ratio's
@@ -143,6 +145,27 @@ def report(data: dict[str, Any], out=sys.stdout) -> None:
         )
 
 
+RECORDS = ROOT / "bench" / "results" / "reproduction" / "points"
+
+
+def run_lengths(out=sys.stdout) -> None:
+    """Strain used per run against phi: the reproduction's records at mu = 0.5, gamma_hat = 1e-3, N = 2000."""
+    import gzip
+
+    rows = []
+    for f in sorted(RECORDS.glob("*.json.gz")):
+        with gzip.open(f, "rt") as fh:
+            d = json.load(fh)
+        c, r = d["config"], d["result"]
+        if c["mu"] == 0.5 and c["rate"] == 1e-3 and c["contact"] == "hooke" and c["n"] == 2000 and c["e"] == 0.7:
+            rows.append((c["phi"], r["strain"], d["control"]["max_strain"], r["converged"], r["p_err"] / r["p"]))
+    if not rows:
+        return
+    print("\n| phi | strain used (cap) | converged | p rel. error |\n|---|---|---|---|", file=out)
+    for phi, strain, cap, conv, rel in sorted(rows):
+        print(f"| {phi:.3f} | {strain:.3g} ({cap:g}) | {'yes' if conv else 'NO'} | {100 * rel:.2g} % |", file=out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -154,6 +177,7 @@ def main() -> None:
         cmd_run(args)
     else:
         report(_load())
+        run_lengths()
 
 
 if __name__ == "__main__":
