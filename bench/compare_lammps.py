@@ -22,6 +22,15 @@ Physics mode:
   p, tau, Z, mean overlap, ... with block-averaged standard errors to bench/lammps/results/NAME.json.
   Sign convention (project): p > 0 in compression, tau > 0 for a positive shear rate
   (tau = -pxz of LAMMPS, whose pressure tensor is positive in compression).
+  With --model hertz the deck runs jamrheo's Hertz material: gamma_n, t_c and dt are read from
+  `cargo run --release -p dem-core --example state_point -- --constants-only 1 ...` (jamrheo's
+  own derivation, contact.rs) and passed to the deck unchanged.
+
+Binary collision (physics mode):
+    python3 bench/compare_lammps.py --physics --collision --name NAME --model hertz [--dt-divisors 1,10,100]
+  one head-on collision of two spheres at jamrheo's Hertz reference speed v0, at jamrheo's dt
+  divided by each divisor; restitution and duration go to bench/lammps/results/NAME.json
+  beside jamrheo's integrated reference values.
 """
 
 from __future__ import annotations
@@ -40,7 +49,16 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(HERE, "lammps"))
-from deck import Scene, derived, find_lmp, find_mpirun, run_lammps  # noqa: E402
+from deck import (  # noqa: E402
+    Scene,
+    collision_from_series,
+    derived,
+    find_lmp,
+    find_mpirun,
+    lmp_command,
+    make_collision_deck,
+    run_lammps,
+)
 
 RUNS = os.path.join(HERE, "lammps", "runs")
 RESULTS = os.path.join(HERE, "lammps", "results")
@@ -256,14 +274,96 @@ def read_ts(path: str) -> tuple[list[str], list[list[float]]]:
     return cols, rows
 
 
+def jamrheo_constants(a) -> dict:
+    """jamrheo's derived contact constants for this state point (its own derivation, contact.rs)."""
+    cmd = ["cargo", "run", "--quiet", "--release", "-p", "dem-core", "--example", "state_point", "--"]
+    cmd += ["--contact", a.model, "--e", repr(a.e), "--mu", repr(a.mu), "--dt-over-tc", repr(1.0 / Scene.dt_frac)]
+    cmd += ["--constants-only", "1"]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"jamrheo constants failed: {' '.join(cmd)}\n{r.stderr[-2000:]}")
+    mat = json.loads(r.stdout)["material"]
+    mat["command"] = " ".join(cmd)
+    return mat
+
+
+def physics_scene(a, mat: dict | None, **kw) -> Scene:
+    """The scene of a physics run; for Hertz with jamrheo's gamma_n, t_c and dt passed in."""
+    if mat is not None:
+        kw.update(gamma_n_override=mat["gamma_n"], tc_override=mat["t_c"], dt_override=mat["dt"])
+    s = scene_from(a, **kw)
+    if mat is not None:  # the deck's own k_n, k_t must be jamrheo's
+        if abs(mat["kn"] - s.kn) > 1e-12 * s.kn or abs(mat["kt"] - s.kn * s.kt_over_kn) > 1e-12 * s.kn:
+            raise SystemExit(f"jamrheo's kn, kt ({mat['kn']}, {mat['kt']}) differ from the deck's")
+        if mat["clamp_normal"]:
+            raise SystemExit("jamrheo clamps the normal force; the deck (no limit_damping) does not")
+    return s
+
+
+def collision(a):
+    """Binary head-on collision at jamrheo's Hertz reference speed, at dt / each divisor."""
+    if a.model != "hertz":
+        sys.exit("--collision checks jamrheo's Hertz reference collision: use --model hertz")
+    mat = jamrheo_constants(a)
+    ref = mat["reference_collision"]
+    lmp, env = find_lmp(a.lmp)
+    wd = os.path.join(RUNS, a.name)
+    os.makedirs(wd, exist_ok=True)
+    runs = []
+    for div in [int(x) for x in a.dt_divisors.split(",")]:
+        s = physics_scene(a, mat)
+        s.dt_override = mat["dt"] / div
+        steps = int(math.ceil(1.5 * ref["duration"] / s.dt_override)) + 10
+        tag = f"coll_dt{div}"
+        with open(os.path.join(wd, f"in.{tag}"), "w") as f:
+            f.write(make_collision_deck(s, ref["v0"], steps, out_file=f"{tag}.dat"))
+        cmd = lmp_command(lmp, f"in.{tag}", f"log.{tag}")
+        r = subprocess.run(cmd, cwd=wd, env=env, capture_output=True, text=True)
+        if r.returncode != 0:
+            sys.exit(f"LAMMPS failed: {' '.join(cmd)}\n{r.stdout[-2000:]}")
+        _, rows = read_ts(os.path.join(wd, f"{tag}.dat"))
+        res = collision_from_series([(row[0], row[1], row[2]) for row in rows], s.d, ref["v0"], s.dt_override)
+        res.update(dt=s.dt_override, dt_divisor=div, dt_over_tc=s.dt_override / mat["t_c"], first_row=rows[0])
+        res["restitution_rel_diff"] = res["restitution"] / ref["restitution"] - 1.0
+        res["duration_rel_diff"] = res["duration"] / ref["duration"] - 1.0
+        runs.append(res)
+        print(
+            f"  dt = jamrheo dt/{div:<4d} e = {res['restitution']:.6f} ({res['restitution_rel_diff']:+.2e})  "
+            f"duration = {res['duration']:.5f} ({res['duration_rel_diff']:+.2e})"
+        )
+    p = derived(physics_scene(a, mat))
+    out = {
+        "name": a.name,
+        "kind": "binary_collision",
+        "engine": "LAMMPS " + lammps_version(lmp, env),
+        "jamrheo_material": mat,
+        "jamrheo_reference": ref,
+        "lammps_pair_style": f"{p['pair_style']} {p['lmp_kn']:.17g} {p['lmp_kt']:.17g} {p['lmp_gamma_n']:.17g} 0 0 1",
+        "note": "two spheres d = 1, rho = 1, starting at r = d with relative speed v0 along the line of "
+        "centres; duration = time until r = d again (linear interpolation between steps), "
+        "e = -(relative speed after) / v0. jamrheo_reference: contact.rs hertz_collision (RK4, "
+        "20000 steps per t_c)",
+        "runs": runs,
+    }
+    os.makedirs(RESULTS, exist_ok=True)
+    path = os.path.join(RESULTS, a.name + ".json")
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"jamrheo reference: e = {ref['restitution']:.6f}, duration = {ref['duration']:.5f}, v0 = {ref['v0']:.6g}")
+    print(f"wrote {path}")
+
+
 def physics(a):
     if not a.name:
         sys.exit("--physics needs --name")
-    s0 = scene_from(a)
+    if a.collision:
+        return collision(a)
+    mat = jamrheo_constants(a) if a.model == "hertz" else None
+    s0 = physics_scene(a, mat)
     p = derived(s0)
     steps = int(math.ceil(a.strain * p["steps_per_strain"]))
     ts_every = a.ts_every or max(10, int(round(p["steps_per_strain"] / 250)))
-    s = scene_from(a, ts_every=ts_every, thermo=max(ts_every, steps // 50), observables=True)
+    s = physics_scene(a, mat, ts_every=ts_every, thermo=max(ts_every, steps // 50), observables=True)
     s.steps = steps
     wd = os.path.join(RUNS, a.name)
     t0 = time.time()
@@ -356,6 +456,10 @@ def physics(a):
                 "pair_style",
             )
         },
+        "constants_source": "jamrheo state_point --constants-only (gamma_n, t_c, dt passed to the deck)"
+        if mat is not None
+        else "deck.py derived (LSD formulas, identical to jamrheo's Hooke material)",
+        "jamrheo_material": mat,
         "run": {
             "shear_steps": steps,
             "total_strain": steps * p["dt"] * s.rate,
@@ -416,6 +520,8 @@ def main(argv=None):
     ap.add_argument("--discard", type=float, default=2.0)
     ap.add_argument("--blocks", type=int, default=10)
     ap.add_argument("--ts-every", type=int, default=0)
+    ap.add_argument("--collision", action="store_true", help="physics mode: the binary Hertz collision check")
+    ap.add_argument("--dt-divisors", default="1,10,100", help="--collision: dt = jamrheo's dt / each of these")
     a = ap.parse_args(argv)
     if a.physics:
         physics(a)

@@ -28,8 +28,20 @@ Contact law mapping (LAMMPS doc pair_gran):
   bracket (springs AND dashpots) is multiplied by sqrt(delta R_eff), R_eff = d/4 for equal spheres.
   The paper multiplies by f = sqrt(delta/d).  Equating  sqrt(delta/d) k = sqrt(delta d/4) K:
      K_n = 2 k_n / d,  K_t = 2 k_t / d,  gamma_n(LAMMPS) = 2 gamma_n(paper) / d   (all x2 for d = 1).
-  For Hertz the deck keeps the LSD gamma_n(paper) and dt = t_c(LSD)/50 (the paper defines e only
-  for the LSD case); the effective restitution of the Hertz contact is then velocity dependent.
+  Units: the paper's k_n and gamma_n keep their Hooke units (f is dimensionless); LAMMPS's Hertz
+  K_n is force/distance^2 and its gamma_n is 1/(time*distance).
+  jamrheo's Hertz material is NOT the Hooke formulas: it sets t_c to the duration of the elastic
+  collision reaching the reference overlap hertz_ref_overlap*d (0.01 d) and gamma_n so that this
+  reference collision restitutes e (crates/dem-core/src/contact.rs).  To run that material pass
+  jamrheo's own constants as ``gamma_n_override`` (the paper's gamma_n, mapped x 2/d here),
+  ``tc_override`` and ``dt_override``; bench/compare_lammps.py --physics --model hertz reads them
+  from the dem-core ``state_point`` example and never re-derives them.  Without the overrides the
+  Hertz deck keeps the LSD gamma_n(paper) and dt = t_c(LSD)/dt_frac (the old behaviour, still used
+  by the speed mode): a different, velocity-dependent material from jamrheo's.
+  The tangential spring of gran/hertz/history is scaled by the same sqrt(delta R_eff) as the
+  normal force, and so is jamrheo's (F_t = -f k_t u), so K_t = 2 k_t/d maps it exactly; the
+  Coulomb cap uses the damped, scaled normal force in both.  LAMMPS 22 Jul 2025 clamps the Hertz
+  normal force at zero only with ``limit_damping`` (not used, like jamrheo's default).
 
 Friction: LAMMPS truncates |F_t| <= xmu |F_n| where F_n *includes* the normal damping term
 (and LAMMPS does not clamp the damped normal force at zero unless ``limit_damping``; we do not
@@ -92,6 +104,10 @@ class Scene:
     ts_every: int = 0  # >0: write the observable time series every ts_every steps
     ts_file: str = "ts.dat"
     observables: bool = True  # compute Z / overlap at thermo/ts steps
+    # jamrheo's derived constants, passed in unchanged (Hertz: see the module docstring)
+    gamma_n_override: float | None = None  # the paper's gamma_n (per unit m_eff; f = sqrt(delta/d))
+    tc_override: float | None = None  # collision time t_c (reported only; dt is dt_override)
+    dt_override: float | None = None  # time step
 
 
 def derived(s: Scene) -> dict:
@@ -102,7 +118,12 @@ def derived(s: Scene) -> dict:
     gamma_n = 2.0 * math.sqrt(w0sq) * le / math.sqrt(math.pi**2 + le**2)
     tc = math.pi / math.sqrt(w0sq - gamma_n**2 / 4.0)
     e_check = math.exp(-gamma_n * math.pi / math.sqrt(4.0 * w0sq - gamma_n**2))
-    dt = tc / s.dt_frac
+    if s.gamma_n_override is not None:
+        gamma_n = s.gamma_n_override
+        e_check = None  # the LSD formula does not apply to the passed-in constant
+    if s.tc_override is not None:
+        tc = s.tc_override
+    dt = s.dt_override if s.dt_override is not None else tc / s.dt_frac
     vol = s.n * m / (s.rho * s.phi)
     L = vol ** (1.0 / 3.0)
     L0 = (s.n * m / (s.rho * min(s.phi, PHI_INSERT))) ** (1.0 / 3.0)
@@ -217,6 +238,69 @@ def make_deck(s: Scene) -> str:
     return "\n".join(lines) + "\n"
 
 
+def make_collision_deck(s: Scene, v0: float, steps: int, out_file: str = "collision.dat") -> str:
+    """Two spheres of the scene's material meeting head on along x at relative speed v0.
+
+    They start just touching (r = d), so contact begins at t = 0; every step writes
+    the centre distance r and the relative velocity to ``out_file``.  Gravity-free,
+    frictionless (a head-on impact has no tangential motion), in a large periodic box.
+    """
+    p = derived(s)
+    box = 10.0 * s.d
+    c = 0.5 * box
+    lines = [
+        f"# jamrheo peer deck (bench/lammps/deck.py): binary {s.model} collision at v0={v0:.12g}",
+        f"# gamma_n(paper)={p['gamma_n']:.12g} t_c={p['tc']:.12g} dt={p['dt']:.12g}",
+        "units lj",
+        "atom_style sphere",
+        "atom_modify map array",
+        "dimension 3",
+        "boundary p p p",
+        "newton on",
+        "comm_modify vel yes",
+        f"region box block 0 {box:.12g} 0 {box:.12g} 0 {box:.12g} units box",
+        "create_box 1 box",
+        f"create_atoms 1 single {c - 0.5 * s.d:.17g} {c:.17g} {c:.17g} units box",
+        f"create_atoms 1 single {c + 0.5 * s.d:.17g} {c:.17g} {c:.17g} units box",
+        f"set group all diameter {s.d:.17g}",
+        f"set group all density {s.rho:.17g}",
+        f"neighbor {s.skin:.12g} bin",
+        "neigh_modify delay 0 every 1 check yes",
+        f"pair_style {p['pair_style']} {p['lmp_kn']:.17g} {p['lmp_kt']:.17g} {p['lmp_gamma_n']:.17g} "
+        f"{p['lmp_gamma_t']:.17g} 0 1",
+        "pair_coeff * *",
+        f"timestep {p['dt']:.17g}",
+        "fix integ all nve/sphere",
+        "group a id 1",
+        "group b id 2",
+        f"velocity a set {0.5 * v0:.17g} 0 0 units box",
+        f"velocity b set {-0.5 * v0:.17g} 0 0 units box",
+        "variable r equal x[2]-x[1]",
+        "variable vrel equal vx[1]-vx[2]",
+        f'fix out all ave/time 1 1 1 v_r v_vrel file {out_file} format " %.17g"',
+        "thermo 1000",
+        f"run {steps}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def collision_from_series(rows: list[tuple[float, float, float]], d: float, v0: float, dt: float) -> dict:
+    """Restitution and duration of a collision from (step, r, vrel) rows starting at r = d.
+
+    Contact lasts while r < d; the exit time is interpolated linearly between the two steps
+    that bracket r = d, and e = -vrel / v0 once the spheres have separated.
+    """
+    inside = False
+    for (s0, r0, _), (s1, r1, v1) in zip(rows, rows[1:]):
+        if r1 < d:
+            inside = True
+        elif inside:
+            frac = (d - r0) / (r1 - r0)
+            t_exit = (s0 + frac * (s1 - s0)) * dt
+            return dict(restitution=-v1 / v0, duration=t_exit, contact_steps=int(s1))
+    raise RuntimeError("the spheres did not separate within the run")
+
+
 # ---------------------------------------------------------------- running helpers
 
 
@@ -313,7 +397,8 @@ def run_lammps(
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     for k, v in asdict(Scene()).items():
-        ap.add_argument("--" + k.replace("_", "-"), type=type(v) if not isinstance(v, bool) else int, default=v)
+        kind = float if v is None else int if isinstance(v, bool) else type(v)
+        ap.add_argument("--" + k.replace("_", "-"), type=kind, default=v)
     ap.add_argument("-o", "--out", default="-", help="deck file ('-' = stdout)")
     a = ap.parse_args(argv)
     s = Scene(**{k: getattr(a, k) for k in asdict(Scene())})

@@ -2,13 +2,19 @@
 //! block standard errors, in the same form as bench/lammps/results/*.json.
 //!
 //! cargo run --release -p dem-core --example state_point -- --phi 0.6 --mu 0.5 --rate 1e-3 --strain 15 --discard 3
+//!
+//! The summary carries the run's derived contact constants (`material`); with
+//! `--constants-only 1` only they are printed, without preparing a packing
+//! (bench/compare_lammps.py hands them to the LAMMPS deck).
 
-use dem_core::{ContactModel, Damping, SimConfig, Simulation};
+use dem_core::contact::{hertz_collision, HERTZ_TC_FACTOR};
+use dem_core::{ContactModel, Damping, Material, SimConfig, Simulation};
 use std::time::Instant;
 
 fn main() {
     let mut c = SimConfig::default();
     let (mut strain, mut discard, mut blocks) = (10.0_f64, 3.0_f64, 10usize);
+    let mut constants_only = false;
     let args: Vec<String> = std::env::args().skip(1).collect();
     for pair in args.chunks(2) {
         let v = pair.get(1).map(String::as_str).unwrap_or("");
@@ -31,11 +37,17 @@ fn main() {
             "--strain" => strain = num(v),
             "--discard" => discard = num(v),
             "--blocks" => blocks = num(v) as usize,
+            "--constants-only" => constants_only = num(v) != 0.0,
             "--contact" => {
                 c.contact = ContactModel::from_name(v).unwrap_or_else(|e| die(&e.to_string()))
             }
             o => die(&format!("unknown option {o}")),
         }
+    }
+    let mat = Material::from_config(&c).unwrap_or_else(|e| die(&e.to_string()));
+    if constants_only {
+        println!("{{\n  \"material\": {}\n}}", material_json(&c, &mat));
+        return;
     }
     let mut sim = Simulation::new(c.clone()).unwrap_or_else(|e| die(&e.to_string()));
     let t0 = Instant::now();
@@ -84,6 +96,7 @@ fn main() {
         sim.step_count(),
         c.n as f64 * sim.step_count() as f64 / wall
     );
+    println!("  \"material\": {},", material_json(&c, sim.material()));
     println!(
         "  \"stats\": {{\"p\": {}, \"tau\": {}, \"z\": {}, \"mean_overlap\": {}}}",
         stat(&|x| x.p),
@@ -92,6 +105,37 @@ fn main() {
         stat(&|x| x.mean_overlap)
     );
     println!("}}");
+}
+
+/// The derived contact constants as JSON; for Hertz also the reference
+/// collision (impact speed, and the restitution and duration of the damped
+/// collision integrated by `hertz_collision`).
+fn material_json(c: &SimConfig, m: &Material) -> String {
+    let mut s = format!(
+        "{{\"contact\": \"{}\", \"kn\": {:e}, \"kt\": {:e}, \"gamma_n\": {:e}, \"gamma_t\": {:e}, \"mu\": {:e}, \"t_c\": {:e}, \"dt\": {:e}, \"restitution\": {:e}, \"clamp_normal\": {}",
+        m.model.name(),
+        m.kn,
+        m.kt,
+        m.gamma_n,
+        m.gamma_t,
+        m.mu,
+        m.t_c,
+        m.dt,
+        m.restitution,
+        m.clamp_normal
+    );
+    if m.model == ContactModel::Hertz {
+        let d = c.diameter;
+        let meff = 0.5 * c.density * std::f64::consts::PI / 6.0 * d.powi(3);
+        let dref = c.hertz_ref_overlap * d;
+        // t_c = HERTZ_TC_FACTOR delta_ref / v_0 (contact.rs) gives back the reference speed.
+        let v0 = HERTZ_TC_FACTOR * dref / m.t_c;
+        let (e, dur) = hertz_collision(m.gamma_n, m.kn / d.sqrt(), meff, v0, m.t_c);
+        s += &format!(
+            ", \"reference_collision\": {{\"delta_ref\": {dref:e}, \"v0\": {v0:e}, \"meff\": {meff:e}, \"restitution\": {e:e}, \"duration\": {dur:e}}}"
+        );
+    }
+    s + "}"
 }
 
 fn die(msg: &str) -> ! {
