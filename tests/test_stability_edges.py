@@ -86,7 +86,7 @@ def test_a_heating_flow_reports_no_steady_state() -> None:
         r = shear(**SMALL, phi=0.3, mu=0.0, e=1.0, rate=1e-2, max_strain=8.0)
     assert not r.converged and r.steady is False
     assert r.reasons[0].startswith("no steady state: p grows")
-    assert r.p_drift > 0.01 and r.p_drift_z > 4 and r.ke_drift > 0
+    assert r.p_drift > 0.01 and r.p_drift_z > stats.DRIFT_Z and r.ke_drift > 0
     back = ShearResult.from_json(r.to_json())
     assert back.steady is False and back.p_drift == r.p_drift
 
@@ -132,7 +132,7 @@ def test_a_steady_dense_run_is_not_flagged(seed: int) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NotSteadyWarning)  # the 2 % target may need more than the cap
         r = shear(n=500, phi=0.58, mu=0.5, rate=1e-2, seed=seed, max_strain=6.0)
-    assert r.steady is True and abs(r.p_drift_z) < 4 and abs(r.ke_drift_z) < 4
+    assert r.steady is True and abs(r.p_drift_z) < stats.DRIFT_Z and abs(r.ke_drift_z) < stats.DRIFT_Z
     assert not any(x.startswith("no steady state") for x in r.reasons)
 
 

@@ -75,9 +75,13 @@ SOKAL_C = 5.0
 MSER_BATCH = 5
 MSER_MAX_FRACTION = 0.5
 #: A drift is significant when its slope exceeds this many standard errors
-#: (two-sided; ~6e-5 for a Gaussian slope estimate, so that a run checked
-#: after every chunk is not stopped by a chance excursion).
-DRIFT_Z = 4.0
+#: (two-sided; ~6e-7 for a Gaussian slope estimate).  Near phi_c the stress
+#: has correlations over ten strains and more, which no error from one run's
+#: series sees, and the z-scores of stationary runs spread 1.5-1.9x wider
+#: than a unit normal (N = 500, phi = 0.58, gamma_hat = 3e-3): 5 keeps their
+#: false-alarm rate below ~1 % while the heating flows of docs/stability.md
+#: reach z = 5-100.
+DRIFT_Z = 5.0
 #: Fewest samples a drift is judged on (fewer: no verdict, never a drift).
 DRIFT_MIN_SAMPLES = 40
 #: Few-sample widening of the slope error, ``sqrt(1 + DRIFT_NEFF_C / n_eff)``:
