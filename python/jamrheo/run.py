@@ -747,7 +747,11 @@ def _measure(
     def drift(key: str) -> tuple[float, float]:
         """(relative change per unit strain, slope in standard errors) of a DRIFT_KEYS series."""
         d, m = o[key].drift, o[key].mean
-        if d is None or m == 0 or dstrain == 0:
+        if d is None:
+            return math.nan, math.nan
+        if d.slope == 0:  # a constant series (no collision yet: p = 0): no drift, whatever its mean
+            return 0.0, d.z
+        if m == 0 or dstrain == 0:
             return math.nan, math.nan
         return d.slope / dstrain / abs(m), d.z
 
