@@ -194,7 +194,9 @@ def speed(a):
         + (f"{a.threads} MPI ranks via {find_mpirun()}" if a.threads > 1 else "1 MPI rank")
         + f", configurations {', '.join(configs)}, skin {a.lmp_skin}, newton on"
     )
-    s = scene_from(a, observables=False, thermo=max(1, a.steps // 20), skin=a.lmp_skin)
+    # Hertz races jamrheo's own material (gamma_n, t_c, dt from state_point), as the physics mode does.
+    mat = jamrheo_constants(a) if a.model == "hertz" else None
+    s = physics_scene(a, mat, observables=False, thermo=max(1, a.steps // 20), skin=a.lmp_skin)
     p = derived(s)
     print(
         f"# scene: N={s.n} phi={s.phi} mu={s.mu} rate={s.rate} model={s.model} e={s.e} "
