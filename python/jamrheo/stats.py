@@ -556,7 +556,10 @@ def _stats_for(
         notes.append(f"only {n} samples after the transient (< {min_samples})")
     if not _is_constant(x):
         if not blk.reliable:
-            notes.append("blocking found no uncorrelated level with enough blocks")
+            # Near phi_c the stress stays correlated over more strain than a run holds: eight
+            # seeds scatter 1.3-1.7x the stated errors there (docs/stability.md), and no blocking
+            # of one run recovers it (the largest blocked error over >= 8 blocks gives 1.57x).
+            notes.append("blocking found no uncorrelated level with enough blocks (the stated error is a lower bound)")
         if not window_found:
             notes.append("Sokal window not reached: series shorter than a few tau_int")
         if n_eff < min_eff:
