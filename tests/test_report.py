@@ -65,7 +65,12 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
         H = model.ModelParams.paper(0.5, "hertz")
         th = synthetic_table(H, mu=0.5, contact="hertz", phis=H.phi_c + offsets, rates=RATES, noise=0.02, seed=5)
         _fill(cat, th, seed=5, n=2000, contact="hertz")
-    rep = report.build(root, root / "figs")
+    # The refitted model is fitted to the same synthetic table, so the misfit map is drawn too.
+    from jamrheo.analysis.refit import fit_global
+    from jamrheo.analysis.table import load
+
+    fit_global(load(root / "runs.sqlite", where={"contact": "hooke", "n": 2000})).to_json(root / "model.json")
+    rep = report.build(root, root / "figs", root / "model.json")
     return root, rep
 
 
@@ -101,6 +106,13 @@ def test_outputs_written(built: tuple[Path, dict]) -> None:
     md = (root / "report.md").read_text()
     assert "| 0.5 | 0.587 |" in md and "finite size" in md
     figs = rep["figures"]
-    for name in ("fig1a_isochores_mu0.5", "fig1b_isochores_mu0.1", "fig6_hertz_collapse", "fig3_series_mu0.5"):
+    for name in (
+        "fig1a_isochores_mu0.5",
+        "fig1b_isochores_mu0.1",
+        "fig6_hertz_collapse",
+        "fig3_series_mu0.5",
+        "fig3d_z_fluctuations_mu0.5",
+        "misfit_map",
+    ):
         assert Path(figs[name]).stat().st_size > 10_000
     assert len(list((root / "figs").glob("*.png"))) == len(figs)

@@ -7,7 +7,8 @@ scene (Hooke, e = 0.7, N = 2000), and writes
 * ``bench/results/reproduction/report.json``: Tables I-II with both kinds of uncertainty, the
   finite-size and restitution checks, the Hertzian fit, the cost, what is missing;
 * ``bench/results/reproduction/report.md``: the same as Markdown tables, for docs/reproduction.md;
-* the figures under ``docs/figures/reproduction/``.
+* the figures under ``docs/figures/reproduction/`` (with the misfit map of the refitted model
+  ``bench/results/model_fit.json`` against the paper's constants).
 
 It works on whatever part of the campaign has finished: a figure or a table row whose data
 are not there yet says so instead of being drawn from too little.
@@ -231,7 +232,13 @@ def cost(cols: Mapping[str, np.ndarray]) -> dict[str, Any]:
 # ----- figures ----------------------------------------------------------------------------------
 
 
-def figures(db: Path, cols: Mapping[str, np.ndarray], fits: Mapping[float, FitResult], outdir: Path) -> dict[str, str]:
+def figures(
+    db: Path,
+    cols: Mapping[str, np.ndarray],
+    fits: Mapping[float, FitResult],
+    outdir: Path,
+    model_file: Path | None = None,
+) -> dict[str, str]:
     """Draw what the data allow; returns {figure: path or the reason it was not drawn}."""
     import matplotlib
 
@@ -273,6 +280,11 @@ def figures(db: Path, cols: Mapping[str, np.ndarray], fits: Mapping[float, FitRe
         P = params(mu) or model.ModelParams.paper(mu)
         save(name, draw(t, P))
     save("fig3_series_mu0.5", _series_figure(db, cols))
+    save("fig3d_z_fluctuations_mu0.5", _z_fluctuation_figure(db, cols))
+    if model_file is not None and model_file.exists():
+        save("misfit_map", _misfit_figure(cols, model_file))
+    else:
+        done["misfit_map"] = f"not drawn: no refit model file ({model_file})"
     save("fig4_restitution", _restitution_figure(cols))
     save("fig7b_eta_rise_all_mu", _eta_rise_figure(cols, fits))
     hertz = _mu_table(cols, 0.5, {**MAIN_SCENE, "contact": "hertz"})
@@ -315,6 +327,75 @@ def _series_figure(db: Path, cols: Mapping[str, np.ndarray]) -> Any:
     ax_z.set_xlabel("strain")
     ax_p.set_title(rf"$\mu = 0.5$, $\hat\gamma = {r0:.2g}$ (paper: $3.2\times10^{{-5}}$)")
     ax_p.legend(fontsize=8, frameon=False)
+    return fig
+
+
+def _z_fluctuation_figure(db: Path, cols: Mapping[str, np.ndarray]) -> Any:
+    """Fig. 3d: sigma_Z / Z against phi at the lowest rate run at mu = 0.5, from the stored series
+    (steady part: after each run's transient)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    sel = _select_mask(cols, MAIN_SCENE) & np.isclose(cols["mu"], 0.5)
+    if not np.any(sel):
+        ax.text(0.5, 0.5, "no data yet", ha="center", transform=ax.transAxes)
+        return fig
+    r0 = float(np.min(cols["rate"][sel]))
+    idx = np.flatnonzero(sel & np.isclose(cols["rate"], r0))
+    phis, ratios = [], []
+    with Catalog(db) as cat:
+        for k in idx:
+            s = cat.series(str(cols["key"][k]))
+            z = s["z"][s["strain"] >= float(np.nan_to_num(cols["transient_strain"][k]))]
+            if z.size > 10 and np.mean(z) > 0:
+                phis.append(float(cols["phi"][k]))
+                ratios.append(float(np.std(z) / np.mean(z)))
+    o = np.argsort(phis)
+    ax.plot(np.asarray(phis)[o], np.asarray(ratios)[o], "s-", color="tab:green", ms=4)
+    ax.axvline(0.587, color="k", ls=":", label=r"paper $\phi_c$")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$\phi$")
+    ax.set_ylabel(r"$\sigma_Z / Z$")
+    ax.set_title(rf"Coordination fluctuations, $\mu = 0.5$, $\hat\gamma = {r0:.2g}$")
+    ax.legend(fontsize=8, frameon=False)
+    return fig
+
+
+def _misfit_figure(cols: Mapping[str, np.ndarray], model_file: Path) -> Any:
+    """The misfit map: p(model) / p(data) - 1 over (phi, gamma_hat) for every mu of the main
+    scene, the refitted model (top) against the paper's constants (bottom). Points the refit was
+    not fitted to (newer than its file) are an out-of-sample check."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import TwoSlopeNorm
+
+    from .analysis.refit import GlobalModel
+
+    gm = GlobalModel.from_json(model_file)
+    mus = [float(m) for m in model.MU_TABLE]
+    fig, axes = plt.subplots(2, len(mus), figsize=(3.0 * len(mus), 6.0), sharex="col", sharey=True)
+    norm = TwoSlopeNorm(vmin=-0.3, vcenter=0.0, vmax=0.3)
+    sc = None
+    for j, mu in enumerate(mus):
+        t = _mu_table(cols, mu, MAIN_SCENE)
+        for i, label in enumerate(("refit", "paper")):
+            ax = axes[i, j]
+            if t is None:
+                ax.text(0.5, 0.5, "no data yet", ha="center", transform=ax.transAxes)
+                continue
+            if label == "refit":
+                pred = gm.pressure_at(t.phi, np.full_like(t.phi, mu), t.rate)
+            else:
+                pred = np.asarray(model.pressure(t.phi, t.rate, params=model.ModelParams.paper(mu)))
+            mis = np.clip(pred / t.p - 1.0, -0.3, 0.3)
+            sc = ax.scatter(t.phi, t.rate, c=mis, cmap="RdBu_r", norm=norm, s=22, edgecolors="none")
+            ax.set_yscale("log")
+            ax.set_title(rf"{label}, $\mu = {mu:g}$", fontsize=9)
+            if i == 1:
+                ax.set_xlabel(r"$\phi$")
+        axes[0, 0].set_ylabel(r"$\hat\gamma$")
+        axes[1, 0].set_ylabel(r"$\hat\gamma$")
+    if sc is not None:
+        fig.colorbar(sc, ax=axes, shrink=0.8, label=r"$p_{model}/p_{data} - 1$ (clipped at $\pm 30\%$)")
     return fig
 
 
@@ -388,8 +469,9 @@ def _eta_rise_figure(cols: Mapping[str, np.ndarray], fits: Mapping[float, FitRes
 # ----- the report -------------------------------------------------------------------------------
 
 
-def build(root: Path, figdir: Path | None = None) -> dict[str, Any]:
-    """Fit, tabulate and draw; write report.json and report.md under ``root``."""
+def build(root: Path, figdir: Path | None = None, model_file: Path | None = None) -> dict[str, Any]:
+    """Fit, tabulate and draw; write report.json and report.md under ``root``. ``model_file``, a
+    refitted model (`jamrheo fit --out`), adds the misfit map."""
     db = root / "runs.sqlite"
     cols = _columns(db)
     fits: dict[float, FitResult] = {}
@@ -417,7 +499,7 @@ def build(root: Path, figdir: Path | None = None) -> dict[str, Any]:
         "cost": cost(cols),
     }
     if figdir is not None:
-        rep["figures"] = figures(db, cols, fits, figdir)
+        rep["figures"] = figures(db, cols, fits, figdir, model_file)
     (root / "report.json").write_text(json.dumps(json_safe(rep), indent=1) + "\n")
     (root / "report.md").write_text(markdown(rep))
     return rep

@@ -209,7 +209,7 @@ def _report(root: Path, figures: Path) -> int:
     if not db.exists():  # a fresh checkout: the records are the data
         with Catalog(db, create=True) as cat:
             import_records(root / "points", cat)
-    rep = report.build(root, figures)
+    rep = report.build(root, figures, Path("bench/results/model_fit.json"))
     print(report.markdown(rep))
     print(f"wrote {root / 'report.json'}, {root / 'report.md'} and figures in {figures}", file=sys.stderr)
     return 0
