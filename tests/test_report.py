@@ -116,3 +116,10 @@ def test_outputs_written(built: tuple[Path, dict]) -> None:
     ):
         assert Path(figs[name]).stat().st_size > 10_000
     assert len(list((root / "figs").glob("*.png"))) == len(figs)
+
+
+def test_rates_only_started_are_left_out() -> None:
+    t = synthetic_table(mu=0.5, phis=[0.55, 0.57, 0.58, 0.59, 0.60], rates=[1e-3, 1e-4], noise=0.0, with_errors=False)
+    started = t.select(~((t.rate == 1e-4) & (t.phi > 0.575)))  # 1e-4 has reached phi 0.57 only
+    assert report.partial_rates(started) == [1e-4]
+    assert report.partial_rates(t) == []

@@ -72,10 +72,20 @@ def _table(cols: Mapping[str, np.ndarray], where: Mapping[str, Any]) -> StateTab
 
 
 def _mu_table(cols: Mapping[str, np.ndarray], mu: float, where: Mapping[str, Any]) -> StateTable | None:
+    """The rows at ``mu``, leaving out rates the campaign has only started: an isochore set cut
+    short at some phi would move the separatrix and the fluctuation peak (see `partial_rates`)."""
     t = _table(cols, where)
     if t is None or not np.any(np.isclose(t.mu, mu)):
         return None
-    return t.for_mu(mu)
+    t = t.for_mu(mu)
+    keep = ~np.isin(t.rate, partial_rates(t))
+    return t.select(keep) if np.any(keep) else None
+
+
+def partial_rates(t: StateTable, share: float = 0.8) -> list[float]:
+    """Rates holding fewer than ``share`` of the largest number of phi values any rate has."""
+    rates, counts = np.unique(t.rate, return_counts=True)
+    return [float(r) for r, c in zip(rates, counts, strict=True) if c < share * counts.max()]
 
 
 # ----- tables -----------------------------------------------------------------------------------
@@ -115,6 +125,10 @@ def table_i(cols: Mapping[str, np.ndarray], fits: Mapping[float, FitResult]) -> 
             continue
         row["points"] = len(t)
         row["lowest_rate"] = float(t.rate.min())
+        full = _table(cols, MAIN_SCENE)
+        left = partial_rates(full.for_mu(float(mu))) if full is not None else []
+        if left:
+            row["rates_left_out"] = left
         if f is not None and f.pressure is not None:
             row["joint_fit"] = _entry(f, "phi_c")
         for name, method in (("separatrix", phic.separatrix), ("fluctuation_peak", phic.fluctuation_peak)):
@@ -584,6 +598,14 @@ def markdown(rep: Mapping[str, Any]) -> str:
             f"{r['lowest_rate']:.2g} |"
         )
     t2 = rep["table_ii"]
+    left = {f"{r['mu']:g}": r["rates_left_out"] for r in rep["table_i"] if r.get("rates_left_out")}
+    if left:
+        lines += [
+            "",
+            "Rates the campaign has only started are left out until their isochores are complete: "
+            + "; ".join(f"mu = {k}: {', '.join(f'{x:g}' for x in v)}" for k, v in left.items())
+            + ".",
+        ]
     lines += [
         "",
         "**Table II**, mu-dependent constants:",
