@@ -389,8 +389,9 @@ def _misfit_figure(cols: Mapping[str, np.ndarray], model_file: Path) -> Any:
     fig, axes = plt.subplots(2, len(mus), figsize=(3.0 * len(mus), 6.0), sharex="col", sharey=True)
     norm = TwoSlopeNorm(vmin=-0.3, vcenter=0.0, vmax=0.3)
     sc = None
+    every = _table(cols, MAIN_SCENE)  # point by point: partial rates included
     for j, mu in enumerate(mus):
-        t = _mu_table(cols, mu, MAIN_SCENE)
+        t = every.for_mu(mu) if every is not None and np.any(np.isclose(every.mu, mu)) else None
         for i, label in enumerate(("refit", "paper")):
             ax = axes[i, j]
             if t is None:
