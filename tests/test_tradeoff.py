@@ -68,9 +68,18 @@ def test_plan_runs_each_measurement_once_and_fixes_the_strain():
 
 def test_quick_study_end_to_end(tmp_path, capsys):
     cat = tmp_path / "t.sqlite"
-    assert main(["tradeoff", "run", str(cat), "--quick", "--workers", "2"]) == 0
+    recs = tmp_path / "records"
+    assert main(["tradeoff", "run", str(cat), "--quick", "--workers", "2", "--records", str(recs)]) == 0
+    assert len(list(recs.glob("*.json.gz"))) == 4  # two dt values x two seeds, one record a run
     assert main(["tradeoff", "report", str(cat), "--quick", "--out", str(tmp_path), "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
+    # The records alone rebuild the study: a fresh catalog reports the same numbers, and a run
+    # on it has nothing left to do.
+    fresh = tmp_path / "fresh.sqlite"
+    assert main(["tradeoff", "report", str(fresh), "--quick", "--json", "--records", str(recs)]) == 0
+    assert json.loads(capsys.readouterr().out) == rows
+    assert main(["tradeoff", "run", str(fresh), "--quick", "--records", str(recs)]) == 0
+    assert "0 runs recorded" in capsys.readouterr().err
     assert sorted(r["value"] for r in rows) == [0.02, 0.1] and all(r["seeds"] == 2 for r in rows)
     assert all(r["cpu_s"] > 0 for r in rows)
     assert (tmp_path / "tradeoff_p.png").stat().st_size > 1000

@@ -26,18 +26,16 @@ temporary folder in a few minutes; the test suite runs it.
 from __future__ import annotations
 
 import argparse
-import gzip
-import json
 import sys
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from ._json import json_safe
 from .catalog import Catalog
 from .config import RunControl
 from .sweep import Point, grid, run_sweep
+from .sweep.records import import_records, write_record
 
 __all__ = ["PAPER_PHI_C", "phi_grid", "stages", "import_records", "write_record", "main"]
 
@@ -96,50 +94,6 @@ def stages() -> dict[str, list[Point]]:
     for mu in (0.5, 0.1, 0.0):
         f += grid(_near(PAPER_PHI_C[mu]), [3.2e-5], mu=mu, n=2000, control=RunControl(max_strain=4.0, **ctl))
     return {"A": a, "B": b, "C": c, "D": d, "E": e, "F": f}
-
-
-# ----- records: what the repository keeps --------------------------------------------------
-
-
-def write_record(folder: Path, key: str, cat: Catalog) -> Path:
-    """Write the record of the done point ``key`` (its result and series) into ``folder``."""
-    row = next(r for r in cat.rows() if r["key"] == key)
-    rec = {
-        "key": key,
-        "config": json.loads(row["config"]),
-        "control": json.loads(row["control"]),
-        "result": json.loads(row["summary"]),
-        "series": {k: v.tolist() for k, v in cat.series(key).items()},
-        "provenance": {
-            k: row[k]
-            for k in ("engine_version", "package_version", "host", "started_at", "ended_at", "cpu_s", "attempts")
-        },
-    }
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{key}.json.gz"
-    tmp = path.with_suffix(".tmp")
-    with gzip.open(tmp, "wt", encoding="utf-8") as fh:
-        json.dump(json_safe(rec), fh, allow_nan=False)
-    tmp.replace(path)
-    return path
-
-
-def import_records(folder: Path, cat: Catalog) -> int:
-    """Record in ``cat`` every point of ``folder`` it does not have as done; returns how many."""
-    have = cat.statuses()
-    n = 0
-    for path in sorted(folder.glob("*.json.gz")):
-        with gzip.open(path, "rt", encoding="utf-8") as fh:
-            rec = json.load(fh)
-        if have.get(rec["key"]) == "done":
-            continue
-        pt = Point.from_spec(rec)
-        if pt.key != rec["key"]:
-            raise ValueError(f"{path}: key does not match its config and control")
-        cat.add([pt])
-        cat.finish(pt.key, {**rec["result"], "series": rec["series"]})
-        n += 1
-    return n
 
 
 def run_full(root: Path, stage_names: Iterable[str], workers: int) -> None:

@@ -288,7 +288,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     import tempfile
 
     from ..catalog import Catalog
-    from ..reproduce import import_records
+    from ..sweep.records import import_records
 
     if not any(folder.glob("*.json.gz")):
         raise _CliError("data", f"{folder} is a folder without point records (*.json.gz)")

@@ -31,6 +31,11 @@ def register(sub: Any) -> None:
     p.add_argument("--obs", default="p", choices=("p", "tau", "eta", "z"), help="observable of the chart")
     p.add_argument("--out", help="report: folder for the chart and the table")
     p.add_argument("--json", action="store_true", help="report: print JSON")
+    p.add_argument(
+        "--records",
+        help="a folder of point records (one .json.gz a done run): imported into the catalog first, "
+        "and `run` writes one for every run it finishes, so a study survives without its catalog",
+    )
     p.set_defaults(func=_cmd)
 
 
@@ -79,14 +84,42 @@ def _cmd(args: argparse.Namespace) -> int:
 
     try:
         st = _study(args)
+        from ..catalog import Catalog
+
+        records = Path(args.records) if args.records else None
+        if records is not None:
+            from ..sweep.records import import_records
+
+            if not records.is_dir() and not (args.action == "run" and records.parent.is_dir()):
+                raise ValueError(f"invalid parameter `records` = {args.records!r}: folder does not exist")
+            if not Path(args.catalog).parent.is_dir():
+                raise ValueError(f"invalid parameter `catalog` = {args.catalog!r}: folder does not exist")
+            if records.is_dir():
+                with Catalog(args.catalog, create=True) as cat:
+                    n = import_records(records, cat)
+                if n:
+                    print(f"imported {n} recorded runs into {args.catalog}", file=sys.stderr)
         if args.action == "run":
             from ..sweep import run_sweep
 
             pts = t.plan(st["points"], st["knobs"], seeds=st["seeds"], base=st["base"], strain=st["strain"])
-            rows = run_sweep(pts, args.catalog, workers=args.workers)
+            on_row = None
+            if records is not None:
+                from ..sweep.records import write_record
+
+                reader = Catalog(args.catalog, create=True)
+
+                def on_row(row: dict[str, Any]) -> None:
+                    if row["status"] == "done":
+                        write_record(records, row["key"], reader)
+
+            try:
+                rows = run_sweep(pts, args.catalog, workers=args.workers, on_row=on_row)
+            finally:
+                if records is not None:
+                    reader.close()
             print(f"{len(rows)} runs recorded in {args.catalog} ({len(pts)} in the study)", file=sys.stderr)
             return EXIT_OK
-        from ..catalog import Catalog
 
         with Catalog(args.catalog) as cat:
             done = cat.rows("done")

@@ -1,0 +1,62 @@
+"""Records: one gzip JSON file a done point (its configuration, run control, result, series and
+provenance), the durable copy of a sweep that a repository keeps.
+
+A catalog is a working file (SQLite, binary, not for version control); its records are small,
+written once, and rebuild it anywhere: :func:`import_records` puts every recorded point into a
+catalog as done, so a sweep started on a fresh checkout runs only what is missing. The
+reproduction campaign keeps its points this way (``bench/results/reproduction/points``), and
+``jamrheo tradeoff run --records DIR`` does the same for a tradeoff study.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+from .._json import json_safe
+from ..catalog import Catalog
+from .points import Point
+
+__all__ = ["write_record", "import_records"]
+
+
+def write_record(folder: Path, key: str, cat: Catalog) -> Path:
+    """Write the record of the done point ``key`` (its result and series) into ``folder``."""
+    row = next(r for r in cat.rows() if r["key"] == key)
+    rec = {
+        "key": key,
+        "config": json.loads(row["config"]),
+        "control": json.loads(row["control"]),
+        "result": json.loads(row["summary"]),
+        "series": {k: v.tolist() for k, v in cat.series(key).items()},
+        "provenance": {
+            k: row[k]
+            for k in ("engine_version", "package_version", "host", "started_at", "ended_at", "cpu_s", "attempts")
+        },
+    }
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{key}.json.gz"
+    tmp = path.with_suffix(".tmp")
+    with gzip.open(tmp, "wt", encoding="utf-8") as fh:
+        json.dump(json_safe(rec), fh, allow_nan=False)
+    tmp.replace(path)
+    return path
+
+
+def import_records(folder: Path, cat: Catalog) -> int:
+    """Record in ``cat`` every point of ``folder`` it does not have as done; returns how many."""
+    have = cat.statuses()
+    n = 0
+    for path in sorted(folder.glob("*.json.gz")):
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            rec = json.load(fh)
+        if have.get(rec["key"]) == "done":
+            continue
+        pt = Point.from_spec(rec)
+        if pt.key != rec["key"]:
+            raise ValueError(f"{path}: key does not match its config and control")
+        cat.add([pt])
+        cat.finish(pt.key, {**rec["result"], "series": rec["series"]})
+        n += 1
+    return n
