@@ -416,15 +416,12 @@ impl<R: Row, const FR: bool, const MO: bool, const OBS: bool> Scatter<'_, '_, R,
                     e.qj.sub_from(at_mut(self.torque, j - p0));
                 }
             } else {
-                // Stored in place, component rows straight into the share:
-                // building the Share on the stack first forwarded a masked
-                // vector store into scalar loads, a stall per cross pair.
+                // In place (a Share built on the stack cost two failed store
+                // forwards); without friction q stays the zero set above.
                 let sh = at_mut(self.shares, o);
                 e.f.store_to(&mut sh.f);
                 if FR {
                     e.qj.store_to(&mut sh.q);
-                } else {
-                    sh.q = Vector::ZERO;
                 }
             }
         }
