@@ -27,7 +27,7 @@ import numpy as np
 from ._json import json_safe
 from .analysis import model, phic
 from .analysis.fitting import FitError, FitResult, fit
-from .analysis.table import SCENE, SkippedPointsWarning, StateTable, TableError, _select_scene
+from .analysis.table import SCENE, StateTable, TableError, _select_scene
 from .catalog import Catalog
 
 __all__ = ["MAIN_SCENE", "PAPER_TABLE_II", "build", "markdown"]
@@ -152,7 +152,7 @@ def table_ii(fits: Mapping[float, FitResult]) -> dict[str, Any]:
         if f is None:
             entry["note"] = "no fit (no data yet, or the fit failed)"
         else:
-            for key in ("alpha_qs", "alpha_int", "alpha_inert", *model_keys_stress()):
+            for key in ("alpha_qs", "alpha_int", "alpha_inert", *STRESS_KEYS):
                 if f.value(key) is not None:
                     entry[key] = _entry(f, key)
             entry["chi2_red_pressure"] = f.pressure.chi2_red if f.pressure else None
@@ -187,19 +187,19 @@ def table_ii(fits: Mapping[float, FitResult]) -> dict[str, Any]:
     return {"per_mu": per_mu, "mu_independent": averaged}
 
 
-def model_keys_stress() -> tuple[str, ...]:
-    return ("eta_s", "I0", "alpha_1", "beta_1", "gamma_0", "alpha_2", "beta_2")
+#: The stress-ratio constants of Eqs. 11-13.
+STRESS_KEYS = ("eta_s", "I0", "alpha_1", "beta_1", "gamma_0", "alpha_2", "beta_2")
 
 
 def checks(cols: Mapping[str, np.ndarray]) -> dict[str, Any]:
     """Finite size (N = 1000/4000 against 2000) and restitution (e = 0.5/0.9 against 0.7) at equal points."""
     out: dict[str, Any] = {}
-    base = {k: v for k, v in MAIN_SCENE.items()}
+    base = MAIN_SCENE
+    ref = _table(cols, base)  # the main scene, once
     for label, vary, values in (("finite_size", "n", (1000, 4000)), ("restitution", "e", (0.5, 0.9))):
         rows = []
         for v in values:
             other = _table(cols, {**base, vary: v})
-            ref = _table(cols, base)
             if other is None or ref is None:
                 continue
             for i in range(len(other)):
@@ -655,7 +655,3 @@ def markdown(rep: Mapping[str, Any]) -> str:
     if rep.get("fit_failures"):
         lines += ["", "Fits that failed: " + "; ".join(f"mu = {k}: {v}" for k, v in rep["fit_failures"].items())]
     return "\n".join(lines) + "\n"
-
-
-def _quiet_load_warnings() -> None:
-    warnings.simplefilter("ignore", SkippedPointsWarning)
