@@ -27,7 +27,7 @@ import numpy as np
 from ._json import json_safe
 from .analysis import model, phic
 from .analysis.fitting import FitError, FitResult, fit
-from .analysis.table import SCENE, StateTable, TableError, _select_scene
+from .analysis.table import SCENE, StateTable, TableError, select_scene
 from .catalog import Catalog
 
 __all__ = ["MAIN_SCENE", "PAPER_TABLE_II", "build", "markdown"]
@@ -63,7 +63,7 @@ def _columns(db: Path) -> dict[str, np.ndarray]:
 def _table(cols: Mapping[str, np.ndarray], where: Mapping[str, Any]) -> StateTable | None:
     """The rows of one scene, or None if there are none."""
     try:
-        sel = _select_scene(dict(cols), where, "catalog")
+        sel = select_scene(dict(cols), where, "catalog")
     except TableError as exc:
         if "no rows" in str(exc):
             return None

@@ -43,6 +43,7 @@ __all__ = [
     "SCENE",
     "TableError",
     "StateTable",
+    "select_scene",
     "load_csv",
     "save_csv",
     "from_records",
@@ -287,10 +288,17 @@ def _plain(v: Any) -> Any:
     return str(v)
 
 
-def _select_scene(
+def select_scene(
     cols: dict[str, NDArray[Any]], where: Mapping[str, Any] | None, source: str
 ) -> dict[str, NDArray[Any]]:
-    """Rows of one scene: apply ``where``, then refuse what still mixes scenes."""
+    """Rows of one scene: apply ``where``, then refuse what still mixes scenes.
+
+    ``cols`` are equal-length columns (at least ``phi``); ``where`` maps scene columns
+    (:data:`SCENE`) to the value wanted; ``source`` names the data in error messages.  Returns
+    the selected rows of every column.  Raises :class:`TableError` for a selection on a
+    column that is not a scene column or is absent, when no row matches, and when the rows
+    left still hold more than one value of a scene column.
+    """
     n = len(cols["phi"])
     keep = np.ones(n, dtype=bool)
     for name, want in (where or {}).items():
@@ -334,7 +342,7 @@ def load_catalog(path: str | Path, *, where: Mapping[str, Any] | None = None) ->
         warnings.warn(f"{path}: skipped {failed} failed point(s)", SkippedPointsWarning, stacklevel=3)
     if cols["phi"].size == 0:
         raise TableError(None, f"{path} has no done points")
-    cols = _select_scene(cols, where, str(path))
+    cols = select_scene(cols, where, str(path))
     return StateTable(**{k: cols[k] for k in REQUIRED + OPTIONAL if k in cols})
 
 
@@ -391,7 +399,7 @@ def load_csv(path: str | Path, *, where: Mapping[str, Any] | None = None) -> Sta
             except ValueError:
                 scene[name] = np.asarray(raw, dtype=object)
     if scene or where:
-        kept = _select_scene({**cols, **scene}, where, str(path))
+        kept = select_scene({**cols, **scene}, where, str(path))
         cols = {k: kept[k] for k in cols}
     return StateTable(**cols)
 
