@@ -80,6 +80,7 @@ __all__ = [
     "fit",
     "pressure_profile",
     "eta_relative_errors",
+    "covariance",
     "Undetermined",
     "Systematics",
     "PRESSURE_VARIANTS",
@@ -105,15 +106,21 @@ class FitError(ValueError):
 
 
 # -- generic helpers ------------------------------------------------------------------
-def _covariance(J: Array, scale: float, names: Sequence[str]) -> Array:
-    """``(J^T J)^-1 * scale`` via SVD of the column-normalised J; refuses singular problems."""
+def covariance(J: Array, scale: float, names: Sequence[str], *, rcond: float = _SINGULAR_RCOND) -> Array:
+    """``(J^T J)^-1 * scale`` via SVD of the column-normalised Jacobian ``J``; refuses singular problems.
+
+    ``names`` label the columns of ``J``.  :class:`FitError` names the parameter the data cannot
+    determine: the first whose Jacobian column is zero or not finite, or, when the smallest
+    singular value is below ``rcond`` times the largest, the one that dominates the degenerate
+    direction (the message lists its partners).  Used by :mod:`jamrheo.analysis.refit` as well.
+    """
     norms = np.linalg.norm(J, axis=0)
     for k, nrm in enumerate(norms):
         if not np.isfinite(nrm) or nrm == 0.0:
             raise FitError(names[k], "the data do not depend on this parameter (zero Jacobian column)")
     Jn = J / norms
     _, s, Vt = np.linalg.svd(Jn, full_matrices=False)
-    if s[-1] < _SINGULAR_RCOND * s[0]:
+    if s[-1] < rcond * s[0]:
         k = int(np.argmax(np.abs(Vt[-1])))
         partners = [names[j] for j in np.argsort(-np.abs(Vt[-1]))[:3] if abs(Vt[-1][j]) > 0.2 and j != k]
         with_ = f" (degenerate with {', '.join(partners)})" if partners else ""
@@ -437,7 +444,7 @@ def fit_pressure(
                 f"point (max {np.max(f):.1%}): data from too few regimes to determine it",
             )
 
-    cov = _covariance(J, scale, free)
+    cov = covariance(J, scale, free)
     sig = np.sqrt(np.diag(cov))
     errs = {k: 0.0 for k in PRESSURE_KEYS}
     for k, s in zip(free, sig, strict=True):
@@ -640,7 +647,7 @@ def fit_stress_ratio(table: StateTable, *, fixed: Mapping[str, float] | None = N
         raise FitError(
             "eta_s", "no data at low inertial number (quasi-static plateau): eta_s and alpha_1 are not separable"
         )
-    cov = _covariance(best.jac, _scale(chi2_red, errors_given), free)
+    cov = covariance(best.jac, _scale(chi2_red, errors_given), free)
     sig = np.sqrt(np.diag(cov))
     errs = {k: 0.0 for k in STRESS_KEYS}
     for k, sk in zip(free, sig, strict=True):

@@ -59,6 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq, least_squares
 
 from . import model
+from .fitting import FitError, covariance
 from .model import INERTIAL, INTERMEDIATE, QUASI_STATIC, ModelDomainError, ModelPoint
 from .table import StateTable
 
@@ -299,15 +300,12 @@ def _fit_part(part: _Part, table: StateTable, kind: str, *, bounded: bool, floor
 
 
 def _covariance(J: Array, scale: float, names: Sequence[str]) -> tuple[Array | None, str | None]:
-    norms = np.linalg.norm(J, axis=0)
-    if np.any(norms == 0.0) or not np.all(np.isfinite(norms)):
-        return None, names[int(np.argmin(norms))]
-    Jn = J / norms
-    _, sv, Vt = np.linalg.svd(Jn, full_matrices=False)
-    if sv[-1] < 1e-10 * sv[0]:
-        return None, names[int(np.argmax(np.abs(Vt[-1])))]
-    cov = (Vt.T / sv**2) @ Vt / np.outer(norms, norms) * scale
-    return cov, None
+    """:func:`~jamrheo.analysis.fitting.covariance`, a singular problem returned as the name of the
+    parameter it blames (errors then omitted) instead of raised."""
+    try:
+        return covariance(J, scale, names, rcond=1e-10), None
+    except FitError as exc:
+        return None, exc.parameter
 
 
 # -- the starts ---------------------------------------------------------------------------
