@@ -235,6 +235,9 @@ class ShearResult:
     #: Mean overlap above MAX_MEAN_OVERLAP: outside the paper's validity bound
     #: (an OverlapWarning was emitted).
     too_soft: bool = False
+    #: With ``settings="auto"``: what was chosen, why, and the predicted bias and cost
+    #: (:meth:`jamrheo.auto.AutoPlan.to_dict`); None otherwise.
+    auto: Mapping[str, Any] | None = None
 
     # ----- serialisation ---------------------------------------------------
 
@@ -401,6 +404,7 @@ def shear(
     control: RunControl | None = None,
     snapshots: str | Path | None = None,
     snapshot_every: float | None = None,
+    settings: str | None = None,
     **overrides: Any,
 ) -> ShearResult:
     """Shear one state point until p and tau are known to ``rel_err`` and measure it.
@@ -437,6 +441,13 @@ def shear(
         Write an extended-XYZ frame (:mod:`jamrheo.snapshots`) into the
         folder ``snapshots`` at every multiple of ``snapshot_every`` strain
         (strain 0 included).  Frames never change the trajectory.
+    settings
+        ``"auto"``: choose N, dt / t_c, the stopping target and the strain cap so that bias plus
+        statistical error meets ``rel_err`` at the least predicted cost, from measured tables
+        (:mod:`jamrheo.auto`); the plan is recorded in :attr:`ShearResult.auto`.  A knob given
+        as a keyword (``n=...``, ``dt_over_tc=...``, ``max_strain``, ``min_strain``) or set in
+        ``config`` / ``control`` to other than its default is kept.  ``None`` or ``"paper"``:
+        the given settings, the paper's by default.
 
     Raises :class:`~jamrheo.InvalidParameterError` for a bad parameter,
     :class:`~jamrheo.SimulationError` if the run blows up, and lets
@@ -469,6 +480,11 @@ def shear(
         check_writable_dir("snapshots", snapshots)
     if checkpoint is not None:
         check_writable_file("checkpoint", checkpoint)
+    if settings not in (None, "paper", "auto"):
+        raise invalid_parameter("settings", settings, "must be 'auto' or 'paper'")
+    if settings == "auto" and resume is not None:
+        raise invalid_parameter("settings", settings, "a resumed run keeps its checkpoint's settings; drop settings")
+    plan: Any = None
     t0, c0 = time.perf_counter(), time.process_time()
     if resume is not None:
         state, sim = runstate.load(resume)
@@ -482,6 +498,11 @@ def shear(
         ctl = RunControl(**{**base, **explicit})
         if cfg.rate == 0:
             raise invalid_parameter("rate", cfg.rate, "shear() needs a non-zero shear rate")
+        if settings == "auto":
+            from . import auto
+
+            plan = auto.plan(cfg, ctl.rel_err, fixed=_given_knobs(config, control, overrides, explicit), control=ctl)
+            cfg, ctl = plan.config, plan.control
         _check_countable(cfg, ctl)
         kwargs = cfg.engine_kwargs()
         interval = cfg.sample_interval if cfg.sample_interval is not None else _auto_interval(cfg)
@@ -607,7 +628,22 @@ def shear(
     if checkpoint is not None:
         save()
     wall, cpu = clocks()
-    return _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped)
+    res = _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped)
+    return res if plan is None else dataclasses.replace(res, auto=json_safe(plan.to_dict()))
+
+
+def _given_knobs(
+    config: ShearConfig | None, control: RunControl | None, overrides: Mapping[str, Any], explicit: Mapping[str, Any]
+) -> set[str]:
+    """The knobs auto settings must keep: given as keywords, or set away from their defaults."""
+    defaults, ctl_defaults = ShearConfig(), RunControl()
+    given = {k for k in ("n", "dt_over_tc") if k in overrides}
+    if config is not None:
+        given |= {k for k in ("n", "dt_over_tc") if getattr(config, k) != getattr(defaults, k)}
+    given |= {k for k in ("max_strain", "min_strain") if k in explicit}
+    if control is not None:
+        given |= {k for k in ("max_strain", "min_strain") if getattr(control, k) != getattr(ctl_defaults, k)}
+    return given
 
 
 def _run_with_frames(

@@ -77,6 +77,13 @@ def register(sub: Any) -> None:
         default=None,
         help="target relative standard error of p and tau (default 0.02)",
     )
+    r.add_argument(
+        "--auto",
+        action="store_true",
+        help="choose n, dt/t_c, the stopping target and the strain cap so that bias plus statistical error "
+        "meets --rel-err at the least predicted cost, from measured tables (given --n, --dt-over-tc, --strain, "
+        "--min-strain are kept); the choice is printed and recorded",
+    )
     r.add_argument("--max-wall", dest="max_wall_s", type=float, help="wall-time cap in seconds")
     r.add_argument(
         "--checkpoint",
@@ -190,6 +197,10 @@ def _summary_text(res: Any) -> str:
         f"cost          strain {res.strain:.3g}, {res.steps} steps, {res.wall_s:.1f} s, "
         f"{res.particle_steps_per_s:.3g} particle-steps/s"
     )
+    if res.auto is not None:
+        from ..auto import describe
+
+        lines.append(describe(res.auto))
     q6 = f"Q6 {res.q6:.3g}" if math.isfinite(res.q6) else "Q6 cannot judge (too few neighbours)"
     lines.append(
         f"homogeneity   banding {res.banding_index:.3g}, clustering {res.clustering_index:.3g}, "
@@ -210,8 +221,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if args.out:
             check_writable_file("out", args.out)
         # With --resume the state point is the checkpoint's; flags given must agree with it.
-        cfg = None if args.resume else ShearConfig(**overrides)
-        extra = overrides if args.resume else {}
+        # With --auto the given flags go in as keywords, so that the knobs they set are kept.
+        cfg = None if args.resume or args.auto else ShearConfig(**overrides)
+        extra = overrides if args.resume or args.auto else {}
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", JamrheoWarning)
             try:
@@ -228,6 +240,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     max_wall_s=args.max_wall_s,
                     progress=line,
                     checkpoint=args.checkpoint,
+                    settings="auto" if args.auto else None,
                 )
             finally:
                 if line is not None:

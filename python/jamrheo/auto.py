@@ -1,0 +1,458 @@
+"""Auto settings: the cheapest N, time step and run length that meet an error target.
+
+``shear(..., settings="auto")`` and ``jamrheo run --auto`` hand the choice of the number of
+spheres, dt / t_c, the stopping target and the strain cap to :func:`plan`, which works from
+measured tables (:data:`TABLES_PATH`, built by :func:`build_tables` from saved runs):
+
+* **bias** of p and tau from the time step and from finite size, each a fitted coefficient with
+  its uncertainty (``b_dt = c_dt * dt/t_c``, ``b_N = c_N / N``), from the tradeoff study's runs
+  (``bench/results/tradeoff/points``);
+* **noise**: how fast a run's relative error falls with strain (``err = A / sqrt(steady strain)``
+  at N = 2000, scaling as ``1 / sqrt(N)``) and how long the transient lasts, per regime, from the
+  reproduction campaign's runs (``bench/results/reproduction/points``);
+* **honesty**: near phi_c the stated error undercounts the seed-to-seed scatter (measured
+  1.3-1.7x, docs/stability.md); the stopping target there is divided by that factor.
+
+The target is on the root-mean-square error of the answer: with a bias estimate b +- s_b the
+expected squared error is ``rel_err_stat^2 + b^2 + s_b^2``, so the stopping rule is given
+``rel_err_stat = sqrt(target^2 - b^2 - s_b^2)``.  Among the candidate (N, dt) the plan takes the
+one of least predicted cost; run length is left to the stopping rule, with a strain cap at twice
+the 90th-percentile prediction.  Outside the tables' domain (another contact law or restitution
+than measured, a regime whose knob was not measured) the knob keeps the paper's value and the plan
+says why: nothing is extrapolated.  Explicit settings win: a knob the caller gives is not chosen.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import DEFAULT_MAX_STRAIN, DEFAULT_MIN_STRAIN, RunControl, ShearConfig, invalid_parameter
+
+__all__ = ["TABLES_PATH", "AutoPlan", "plan", "describe", "load_tables", "build_tables", "read_records", "regime_of"]
+
+#: The measured tables the package ships (rebuild with ``python bench/auto_tables.py``).
+TABLES_PATH = Path(__file__).with_name("data") / "auto_tables.json"
+#: Candidate values; dt only inside the range the bias was measured over.
+DT_CANDIDATES = (1 / 10, 1 / 15, 1 / 20, 1 / 30, 1 / 40, 1 / 50, 1 / 70, 1 / 100)
+N_CANDIDATES = (500, 1000, 2000, 4000, 8000)
+#: The paper's settings: what a knob keeps where no table covers it.
+PAPER = {"n": 2000, "dt_over_tc": 1 / 50}
+#: The range of dt / t_c the time-step bias was measured over (the study's 1/10 ... 1/200).
+DT_RANGE = (1 / 100, 1 / 10)
+#: Distance to phi_c (paper's Table I, interpolated in mu) inside which a point counts as near it.
+NEAR_PHI_C = 0.015
+#: The least share of the target left to the statistics (a bias eating more is not worth its cost).
+MIN_STAT_SHARE = 0.5
+#: The error amplitude of a state point: from this many nearest campaign runs, the distance in
+#: (mu, phi - phi_c, log10 gamma_hat) measured in these units.
+NOISE_NEIGHBOURS = 8
+NOISE_SCALES = (0.2, 0.01, 0.5)
+#: Strain cap: this many times the 90th-percentile predicted strain, within these bounds.
+CAP_FACTOR = 2.0
+CAP_BOUNDS = (4.0, 2 * DEFAULT_MAX_STRAIN)
+#: The forms fitted to a knob's bias, ``b = c x**k`` for each power k: a time step's error may be
+#: first order (contact onsets fall between steps) or second (velocity Verlet on smooth forces), so
+#: both are fitted and their difference counts as model-form uncertainty; finite size as 1/N.
+BIAS_FORMS: dict[str, tuple[int, ...]] = {"dt_over_tc": (1, 2), "n": (-1,)}
+#: Knobs a caller may fix; every other auto choice is still made.
+KNOB_NAMES = ("n", "dt_over_tc", "max_strain", "min_strain")
+
+
+# --------------------------------------------------------------------------
+# regimes
+
+
+def regime_of(phi: float, rate: float, mu: float, contact: str = "hooke") -> tuple[str, bool]:
+    """The paper model's regime at a state point and whether it is within NEAR_PHI_C of phi_c."""
+    from .analysis import model
+
+    m = min(max(float(mu), 0.0), 1.0)  # the model's tables span mu in [0, 1]
+    params = model.ModelParams.paper(m, contact)  # type: ignore[arg-type]
+    reg = str(model.regime(phi, abs(rate), params=params))
+    return reg, abs(phi - params.phi_c) <= NEAR_PHI_C
+
+
+def _regime_key(reg: str, near: bool) -> str:
+    return "near phi_c" if near else reg
+
+
+# --------------------------------------------------------------------------
+# building the tables from saved runs
+
+
+def read_records(folder: str | Path) -> list[dict[str, Any]]:
+    """Every record of a folder (:mod:`jamrheo.sweep.records`) as one flat row: config, control, result."""
+    out = []
+    for path in sorted(Path(folder).glob("*.json.gz")):
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            rec = json.load(fh)
+        if not rec.get("result"):
+            continue
+        row = {**rec["control"], **rec["result"], **rec["config"]}
+        out.append(row)
+    return out
+
+
+def _seed_means(rows: Sequence[Mapping[str, Any]], key: str, obs: str) -> dict[float, tuple[float, float, int]]:
+    """Mean, standard error (seed scatter) and count of ``obs`` per value of ``key``."""
+    groups: dict[float, list[float]] = {}
+    for r in rows:
+        v = r.get(obs)
+        if v is not None and math.isfinite(v):
+            groups.setdefault(float(r[key]), []).append(abs(float(v)))
+    out = {}
+    for x, vals in groups.items():
+        if len(vals) >= 2:
+            a = np.asarray(vals)
+            out[x] = (float(a.mean()), float(a.std(ddof=1) / math.sqrt(a.size)), a.size)
+    return out
+
+
+def _fit_bias(means: Mapping[float, tuple[float, float, int]], f: Any) -> dict[str, Any] | None:
+    """Weighted least squares of ``y = y0 (1 + c f(x))`` (linear in y0 and y0 c): c and its error
+    (None with fewer than three values of x)."""
+    xs = sorted(means)
+    y = np.array([means[x][0] for x in xs])
+    s = np.array([means[x][1] for x in xs])
+    if len(xs) < 3 or not np.all(s > 0):
+        return None
+    A = np.column_stack([np.ones(len(xs)), [f(x) for x in xs]]) / s[:, None]
+    coef, *_ = np.linalg.lstsq(A, y / s, rcond=None)
+    cov = np.linalg.inv(A.T @ A)
+    y0, slope = coef
+    c = slope / y0
+    # delta method for c = slope / y0
+    g = np.array([-slope / y0**2, 1.0 / y0])
+    c_err = float(math.sqrt(g @ cov @ g))
+    resid = y / s - A @ coef
+    dof = len(xs) - 2
+    return {
+        "c": float(c),
+        "c_err": c_err,
+        "chi2_red": float(resid @ resid / dof) if dof > 0 else math.nan,
+        "points": len(xs),
+        "range": [min(xs), max(xs)],
+    }
+
+
+def _tradeoff_bias(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Fitted dt and N bias coefficients per measured regime point of a tradeoff study."""
+    from .tradeoff import BASE, FIXED_STRAIN, REGIME_POINTS
+
+    fixed = [r for r in rows if r.get("max_strain") == r.get("min_strain") == FIXED_STRAIN]
+    out: dict[str, Any] = {}
+    for name, state in REGIME_POINTS.items():
+        mine = [r for r in fixed if all(math.isclose(float(r[k]), v, rel_tol=1e-9) for k, v in state.items())]
+        if not mine:
+            continue
+        reg, near = regime_of(state["phi"], state["rate"], state["mu"])
+        entry: dict[str, Any] = {"state": dict(state), "regime": _regime_key(reg, near)}
+        for knob, power in BIAS_FORMS.items():
+            others = {k: v for k, v in BASE.items() if k != knob}
+            sel = [r for r in mine if all(math.isclose(float(r[k]), v, rel_tol=1e-9) for k, v in others.items())]
+            fits: dict[str, dict[str, Any]] = {}
+            for obs in ("p", "tau"):
+                means = _seed_means(sel, knob, obs)
+                for k in power:
+                    fit = _fit_bias(means, lambda x, k=k: x**k)
+                    if fit is not None:
+                        fits.setdefault(obs, {})[str(k)] = fit
+            if fits:
+                entry[knob] = fits
+        out[name] = entry
+    return out
+
+
+def _noise(rows: Sequence[Mapping[str, Any]]) -> list[list[float]]:
+    """Per Hookean campaign run: [mu, phi - phi_c(mu), log10 gamma_hat, A, transient strain], where
+    A = err x sqrt(steady strain x N / 2000) (the worse of p and tau) is the error a run of unit
+    steady strain at N = 2000 would state."""
+    from .analysis import model
+
+    out = []
+    for r in rows:
+        if r.get("contact") != "hooke" or not r.get("p") or not r.get("tau"):
+            continue
+        steady = float(r["strain"]) - float(r["transient_strain"])
+        errs = [float(r["p_err"]) / abs(float(r["p"])), float(r["tau_err"]) / abs(float(r["tau"]))]
+        if steady <= 0 or not all(math.isfinite(e) for e in errs):
+            continue
+        mu = float(r["mu"])
+        dphi = float(r["phi"]) - model.ModelParams.paper(min(max(mu, 0.0), 1.0)).phi_c
+        a = max(errs) * math.sqrt(steady * float(r["n"]) / 2000.0)
+        out.append([mu, round(dphi, 6), round(math.log10(abs(float(r["rate"]))), 6), a, float(r["transient_strain"])])
+    out.sort()
+    return out
+
+
+def _local_noise(noise: Sequence[Sequence[float]], cfg: ShearConfig) -> dict[str, float]:
+    """Median and 90th percentile of A and of the transient over the NOISE_NEIGHBOURS campaign runs
+    nearest the state point (distance in units of NOISE_SCALES)."""
+    from .analysis import model
+
+    mu = min(max(cfg.mu, 0.0), 1.0)
+    here = np.array([mu, cfg.phi - model.ModelParams.paper(mu).phi_c, math.log10(cfg.gamma_hat)])
+    data = np.asarray(noise, dtype=float)
+    d2 = (((data[:, :3] - here) / np.asarray(NOISE_SCALES)) ** 2).sum(axis=1)
+    near = data[np.argsort(d2)[:NOISE_NEIGHBOURS]]
+    return {
+        "a50": float(np.median(near[:, 3])),
+        "a90": float(np.percentile(near[:, 3], 90)),
+        "transient50": float(np.median(near[:, 4])),
+        "transient90": float(np.percentile(near[:, 4], 90)),
+        "distance": float(math.sqrt(np.sort(d2)[:NOISE_NEIGHBOURS][-1])),
+    }
+
+
+def build_tables(
+    tradeoff_rows: Sequence[Mapping[str, Any]],
+    campaign_rows: Sequence[Mapping[str, Any]],
+    *,
+    honesty_near_phi_c: float,
+    speed: float,
+    sources: Mapping[str, str] | None = None,
+) -> dict[str, Any]:
+    """The tables :func:`plan` works from.
+
+    ``honesty_near_phi_c`` is the measured ratio of seed scatter to stated error near phi_c,
+    ``speed`` the engine's particle-steps per core-second (for the predicted cost only).
+    """
+    return {
+        "version": 1,
+        "domain": {"contact": "hooke", "e": [0.6, 0.8], "mu": [0.0, 1.0]},
+        "bias": _tradeoff_bias(tradeoff_rows),
+        "noise": _noise(campaign_rows),
+        "honesty_near_phi_c": float(honesty_near_phi_c),
+        "speed": float(speed),
+        "sources": dict(sources or {}),
+    }
+
+
+def load_tables(path: str | Path | None = None) -> dict[str, Any]:
+    """The measured tables (the package's unless ``path`` is given)."""
+    with open(TABLES_PATH if path is None else path, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+# --------------------------------------------------------------------------
+# the plan
+
+
+@dataclass(frozen=True)
+class AutoPlan:
+    """What auto chose for a state point, why, and what it predicts."""
+
+    config: ShearConfig
+    control: RunControl
+    regime: str
+    near_phi_c: bool
+    target: float
+    #: Relative error the stopping rule is given (after the bias budget and the honesty factor).
+    stat_target: float
+    #: Predicted relative bias (dt and finite size; the worse of p and tau) and its uncertainty.
+    bias: float
+    bias_err: float
+    #: Predicted strain (median), strain cap and CPU seconds (median) of the run.
+    strain: float
+    cpu_s: float
+    #: Knob -> why it has the value it has.
+    reasons: Mapping[str, str]
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["config"] = {k: d["config"].to_dict()[k] for k in ("n", "dt_over_tc", "sample_interval")}
+        d["control"] = self.control.to_dict()
+        d["reasons"] = dict(self.reasons)
+        return d
+
+    def describe(self) -> str:
+        return describe(self.to_dict())
+
+
+def describe(plan: Mapping[str, Any]) -> str:
+    """A few lines saying what an auto plan (:meth:`AutoPlan.to_dict`, as a result records it) chose and why."""
+    c, ctl = plan["config"], plan["control"]
+    near = ", near phi_c" if plan["near_phi_c"] else ""
+    bias, err = plan["bias"], plan["bias_err"]
+    known = bias is not None and math.isfinite(bias)
+    lines = [
+        f"auto settings for a {plan['target']:.3g} answer ({plan['regime']}{near}):",
+        f"  n = {c['n']}, dt/t_c = 1/{1 / c['dt_over_tc']:.3g}, stopping at {plan['stat_target']:.3g} relative error, "
+        f"strain cap {ctl['max_strain']:.3g}",
+        (f"  predicted bias {100 * bias:+.2f} +- {100 * err:.2f} %, " if known else "  bias not measured here, ")
+        + f"strain ~{plan['strain']:.3g}, ~{plan['cpu_s']:.3g} CPU s",
+    ]
+    lines += [f"  {k}: {v}" for k, v in plan["reasons"].items()]
+    return "\n".join(lines)
+
+
+def _in_domain(cfg: ShearConfig, tables: Mapping[str, Any]) -> str:
+    """'' if the tables cover the scene, else why not."""
+    dom = tables["domain"]
+    if cfg.contact != dom["contact"]:
+        return f"the tables were measured for {dom['contact']} contacts, not {cfg.contact}"
+    if cfg.e is None or not dom["e"][0] <= cfg.e <= dom["e"][1]:
+        return f"the tables were measured for e in [{dom['e'][0]}, {dom['e'][1]}]"
+    if not dom["mu"][0] <= cfg.mu <= dom["mu"][1]:
+        return f"the tables were measured for mu in [{dom['mu'][0]}, {dom['mu'][1]}]"
+    if cfg.polydispersity != 0 or not math.isclose(cfg.kt_over_kn, 2 / 7) or cfg.gamma_t != 0:
+        return "the tables were measured for the paper's monodisperse spheres with k_t/k_n = 2/7, gamma_t = 0"
+    return ""
+
+
+def _knob_bias(tables: Mapping[str, Any], knob: str, regime: str, x: float) -> tuple[float, float, str] | None:
+    """Predicted relative bias of ``knob`` = ``x`` in ``regime`` and its uncertainty, or None if the
+    regime has no table for the knob.
+
+    Each form of :data:`BIAS_FORMS` predicts ``c x**k`` +- its fit error; the prediction is their
+    mean, its uncertainty the largest fit error and half their spread in quadrature.  Over the
+    regime's measured points (mu = 0 and 0.5: the time-step bias differs even in sign) and over p
+    and tau the worst (largest b^2 + s^2) is taken.
+    """
+    worst: tuple[float, float, str] | None = None
+    for name, entry in tables["bias"].items():
+        if entry["regime"] != regime or knob not in entry:
+            continue
+        for obs, forms in entry[knob].items():
+            preds = [(f["c"] * x ** int(k), f["c_err"] * x ** int(k)) for k, f in forms.items()]
+            if not preds:
+                continue
+            b = float(np.mean([v for v, _ in preds]))
+            spread = max(v for v, _ in preds) - min(v for v, _ in preds)
+            sb = math.hypot(max(e for _, e in preds), spread / 2)
+            if worst is None or b * b + sb * sb > worst[0] ** 2 + worst[1] ** 2:
+                worst = (b, sb, f"{name}, {obs}")
+    return worst
+
+
+def plan(
+    config: ShearConfig,
+    rel_err: float = 0.02,
+    *,
+    fixed: Iterable[str] = (),
+    control: RunControl | None = None,
+    tables: Mapping[str, Any] | None = None,
+) -> AutoPlan:
+    """The cheapest settings for ``config``'s state point that meet ``rel_err`` (RMS, bias included).
+
+    ``fixed`` names knobs (:data:`KNOB_NAMES`) the caller set: they keep ``config``'s /
+    ``control``'s values.  ``control`` supplies chunk and wall caps (and any fixed strain knob).
+    """
+    if isinstance(rel_err, bool) or not isinstance(rel_err, (int, float)) or not 0 < rel_err < 1:
+        raise invalid_parameter("rel_err", rel_err, "must lie in (0, 1)")
+    fixed = set(fixed)
+    bad = fixed - set(KNOB_NAMES)
+    if bad:
+        raise invalid_parameter("fixed", sorted(bad), f"auto chooses only {', '.join(KNOB_NAMES)}")
+    tables = load_tables() if tables is None else tables
+    ctl0 = control if control is not None else RunControl()
+    reg, near = regime_of(config.phi, config.rate, config.mu, config.contact)
+    key = _regime_key(reg, near)
+    reasons: dict[str, str] = {}
+    outside = _in_domain(config, tables)
+
+    def measured(knob: str) -> bool:
+        return not outside and _knob_bias(tables, knob, key, PAPER[knob] if knob == "n" else 0.02) is not None
+
+    if "dt_over_tc" in fixed:
+        dts = [config.dt_over_tc]
+        reasons["dt_over_tc"] = "given"
+    elif not measured("dt_over_tc"):
+        dts = [PAPER["dt_over_tc"]]
+        reasons["dt_over_tc"] = f"the paper's: {outside or f'no time-step table for the {key} regime'}"
+    else:
+        dts = [x for x in DT_CANDIDATES if DT_RANGE[0] <= x <= DT_RANGE[1]]
+    if "n" in fixed:
+        ns = [config.n]
+        reasons["n"] = "given"
+    elif not measured("n"):
+        ns = [PAPER["n"]]
+        reasons["n"] = f"the paper's: {outside or f'no finite-size table for the {key} regime'}"
+    else:
+        ns = list(N_CANDIDATES)
+
+    noise = _local_noise(tables["noise"], config)
+    honesty = float(tables["honesty_near_phi_c"]) if near else 1.0
+    min_strain = ctl0.min_strain if "min_strain" in fixed else DEFAULT_MIN_STRAIN
+
+    def bias(n: int, dt: float) -> tuple[float, float, list[str]]:
+        b, var, src = 0.0, 0.0, []
+        for knob, x in (("dt_over_tc", dt), ("n", n)):
+            got = None if outside else _knob_bias(tables, knob, key, x)
+            if got is not None:
+                b += got[0]
+                var += got[1] ** 2
+                src.append(f"{knob} {100 * got[0]:+.2f} +- {100 * got[1]:.2f} % ({got[2]})")
+        return b, math.sqrt(var), src
+
+    best = None
+    for n in ns:
+        for dt in dts:
+            b, sb, src = bias(n, dt)
+            left = rel_err**2 - b**2 - sb**2
+            if left < (MIN_STAT_SHARE * rel_err) ** 2 and len(ns) * len(dts) > 1:
+                continue
+            stat = math.sqrt(max(left, (MIN_STAT_SHARE * rel_err) ** 2))
+            run_target = stat / honesty
+            try:
+                cfg = config.replace(n=n, dt_over_tc=dt)
+            except Exception:  # noqa: BLE001 -- a candidate the engine refuses (box too small, dt past stability)
+                continue
+            steady50 = (noise["a50"] / run_target) ** 2 * 2000.0 / n
+            steady90 = (noise["a90"] / run_target) ** 2 * 2000.0 / n
+            strain50 = max(min_strain, noise["transient50"] + steady50)
+            strain90 = max(min_strain, noise["transient90"] + steady90)
+            cost = n * strain50 * cfg.steps_per_strain()
+            if best is None or cost < best[0]:
+                best = (cost, cfg, b, sb, src, run_target, strain50, strain90)
+    if best is None:
+        raise invalid_parameter(
+            "rel_err", rel_err, "no measured setting reaches this target (the bias alone exceeds it); ask for more"
+        )
+    cost, cfg, b, sb, src, run_target, strain50, strain90 = best
+    for knob in ("dt_over_tc", "n"):
+        reasons.setdefault(knob, "least predicted cost within the target")
+    if src:
+        reasons["bias"] = "; ".join(src)
+    else:  # nothing measured: the bias of the paper's settings is not known here
+        b = sb = math.nan
+    if honesty != 1.0:
+        reasons["rel_err"] = (
+            f"stopping target divided by {honesty:.3g}: near phi_c the stated error undercounts the seed scatter"
+        )
+    if "max_strain" in fixed:
+        cap = ctl0.max_strain
+        reasons["max_strain"] = "given"
+    else:
+        cap = min(max(CAP_FACTOR * strain90, CAP_BOUNDS[0]), CAP_BOUNDS[1])
+        reasons["max_strain"] = (
+            f"{CAP_FACTOR:g} x the 90th-percentile strain predicted from the {NOISE_NEIGHBOURS} nearest campaign runs"
+        )
+    if strain50 > cap:
+        reasons["warning"] = (
+            f"the measured noise predicts ~{strain50:.3g} strains for this target, beyond the cap: "
+            "expect converged=False, or ask for a looser target"
+        )
+    ctl = dataclasses.replace(ctl0, rel_err=run_target, max_strain=cap, min_strain=min(min_strain, cap))
+    return AutoPlan(
+        config=cfg,
+        control=ctl,
+        regime=reg,
+        near_phi_c=near,
+        target=float(rel_err),
+        stat_target=run_target,
+        bias=b,
+        bias_err=sb,
+        strain=strain50,
+        cpu_s=cost / float(tables["speed"]),
+        reasons=reasons,
+    )

@@ -1,0 +1,96 @@
+"""Auto settings (jamrheo.auto): the plan's choices, its bookkeeping, and the tables' fits."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from jamrheo import InvalidParameterError, ShearConfig, ShearResult, auto, shear
+
+INERTIAL = {"phi": 0.525, "mu": 0.3, "rate": 1e-2}
+
+
+def test_the_plan_meets_its_budget_and_looser_targets_cost_less() -> None:
+    cfg = ShearConfig(**INERTIAL)
+    costs = []
+    for target in (0.02, 0.05, 0.1):
+        p = auto.plan(cfg, target)
+        honesty = auto.load_tables()["honesty_near_phi_c"] if p.near_phi_c else 1.0
+        total = math.sqrt((p.stat_target * honesty) ** 2 + p.bias**2 + p.bias_err**2)
+        assert total <= target * (1 + 1e-9)
+        costs.append(p.cpu_s)
+    assert costs[0] > costs[1] >= costs[2]
+
+
+def test_outside_the_tables_the_knobs_keep_the_papers_values() -> None:
+    p = auto.plan(ShearConfig(phi=0.60, mu=0.5, rate=1e-3, contact="hertz"), 0.02)
+    assert (p.config.n, p.config.dt_over_tc) == (2000, 1 / 50)
+    assert "hertz" in p.reasons["n"] and "hertz" in p.reasons["dt_over_tc"]
+    assert math.isnan(p.bias)  # not measured: not claimed to be zero
+
+
+def test_near_phi_c_the_stopping_target_is_tightened_by_the_measured_honesty_factor() -> None:
+    p = auto.plan(ShearConfig(phi=0.59, mu=0.5, rate=1e-2), 0.05)
+    assert p.near_phi_c
+    h = auto.load_tables()["honesty_near_phi_c"]
+    assert h > 1 and p.stat_target < 0.05 / h * (1 + 1e-9)
+
+
+def test_given_knobs_are_kept() -> None:
+    p = auto.plan(ShearConfig(**INERTIAL, n=700), 0.05, fixed={"n"})
+    assert p.config.n == 700 and p.reasons["n"] == "given"
+    with pytest.raises(InvalidParameterError) as e:
+        auto.plan(ShearConfig(**INERTIAL), 0.05, fixed={"phi"})
+    assert e.value.parameter == "fixed"
+
+
+def test_a_target_no_measured_setting_reaches_is_refused() -> None:
+    with pytest.raises(InvalidParameterError) as e:
+        auto.plan(ShearConfig(phi=0.587, mu=0.5, rate=1e-3), 0.002)
+    assert e.value.parameter == "rel_err"
+
+
+def test_the_bias_fit_recovers_a_known_coefficient() -> None:
+    rng = np.random.default_rng(3)
+    rows = []
+    for dt in (0.1, 0.05, 0.02, 0.01, 0.005):
+        for seed in range(8):
+            p = 2.0 * (1 + 0.4 * dt) * (1 + 0.01 * rng.standard_normal())
+            rows.append({"dt_over_tc": dt, "p": p})
+    fit = auto._fit_bias(auto._seed_means(rows, "dt_over_tc", "p"), lambda x: x)
+    assert fit is not None
+    assert abs(fit["c"] - 0.4) < 3 * fit["c_err"] and fit["c_err"] < 0.15
+
+
+def test_shear_auto_records_its_plan_and_round_trips() -> None:
+    res = shear(**INERTIAL, rel_err=0.1, settings="auto")
+    assert res.auto is not None
+    assert res.config.n == res.auto["config"]["n"]
+    assert math.isclose(res.config.dt_over_tc, res.auto["config"]["dt_over_tc"])
+    assert res.auto["target"] == 0.1
+    back = ShearResult.from_json(res.to_json())
+    assert back.auto == json.loads(json.dumps(res.to_dict()["auto"]))
+    kept = shear(**INERTIAL, n=400, rel_err=0.1, max_strain=3.0, settings="auto")
+    assert kept.config.n == 400 and kept.auto["control"]["max_strain"] == 3.0
+
+
+def test_bad_settings_are_refused_by_name(tmp_path) -> None:
+    with pytest.raises(InvalidParameterError) as e:
+        shear(**INERTIAL, settings="fast")
+    assert e.value.parameter == "settings"
+    with pytest.raises(InvalidParameterError) as e:
+        shear(resume=tmp_path / "none.ckpt", settings="auto")
+    assert e.value.parameter == "settings"
+
+
+def test_cli_auto_prints_and_records_the_choice() -> None:
+    cmd = [sys.executable, "-m", "jamrheo", "run", "--auto", "--rel-err", "0.1", "--no-progress", "--json"]
+    cmd += ["--phi", "0.525", "--mu", "0.3", "--rate", "1e-2", "--n", "400"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    rec = json.loads(out.stdout)
+    assert rec["n"] == 400 and rec["auto"]["reasons"]["n"] == "given"
