@@ -403,42 +403,55 @@ def _cmd_phic(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+_WHERE_HELP = "keep one scene of data that hold several (contact, e, n, ...), e.g. contact=hooke; repeatable"
+
+
+def _add_data(p: argparse.ArgumentParser, help: str | None = None, *, mu: bool = False) -> None:
+    """The positional table of state points and, with ``mu``, the selection of one friction."""
+    p.add_argument("data", help=help)
+    if mu:
+        p.add_argument("--mu", default=None, help="use only rows at this friction coefficient")
+
+
+def _add_contact(
+    p: argparse.ArgumentParser, help: str = "contact law (default hooke)", default: str | None = "hooke"
+) -> None:
+    p.add_argument("--contact", choices=("hooke", "hertz"), default=default, help=help)
+
+
+def _add_model_file(p: argparse.ArgumentParser, flag: str, help: str) -> None:
+    """A refit model file: ``--params`` to read, ``--out`` to write."""
+    p.add_argument(flag, default=None, metavar="MODEL.json", help=help)
+
+
+def _add_scene(p: argparse.ArgumentParser, *, json: bool = True) -> None:
+    """``--where`` (one scene of mixed data) and, with ``json``, ``--json``."""
+    p.add_argument("--where", action="append", metavar="NAME=VALUE", help=_WHERE_HELP)
+    if json:
+        p.add_argument("--json", action="store_true")
+
+
 def register(subparsers: Any) -> None:
     """Add the analysis subcommands to an ``argparse`` subparsers object."""
-    contact_kw = {"choices": ("hooke", "hertz"), "default": "hooke", "help": "contact law (default hooke)"}
-    where_kw = {
-        "action": "append",
-        "metavar": "NAME=VALUE",
-        "help": "keep one scene of data that hold several (contact, e, n, ...), e.g. contact=hooke; repeatable",
-    }
-
     p = subparsers.add_parser("model", help="evaluate the blended model at one state point")
     p.add_argument("--phi", required=True, help="volume fraction")
     p.add_argument("--mu", required=True, help="friction coefficient (0..1)")
     p.add_argument("--rate", required=True, help="dimensionless shear rate gamma_hat")
-    p.add_argument(
-        "--contact",
-        choices=("hooke", "hertz"),
-        default=None,
-        help="contact law (default hooke; with --params the model's own, and another is refused)",
-    )
-    p.add_argument(
-        "--params",
-        default=None,
-        metavar="MODEL.json",
-        help="evaluate a fitted model (from `jamrheo fit DATA --out`) instead of the paper's constants",
+    _add_contact(p, "contact law (default hooke; with --params the model's own, and another is refused)", None)
+    _add_model_file(
+        p, "--params", "evaluate a fitted model (from `jamrheo fit DATA --out`) instead of the paper's constants"
     )
     p.add_argument("--extrapolate", action="store_true", help="allow mu outside [0, 1] (paper's constants only)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_run("model", _cmd_model))
 
     p = subparsers.add_parser("fit", help="fit phi_c and model constants to a CSV of state points")
-    p.add_argument(
-        "data",
-        help="CSV, catalog or folder of point records (*.json.gz) with columns phi, rate, mu, p, tau "
+    _add_data(
+        p,
+        "CSV, catalog or folder of point records (*.json.gz) with columns phi, rate, mu, p, tau "
         "[, p_err, tau_err, z, p_std, eta_err]",
+        mu=True,
     )
-    p.add_argument("--mu", default=None, help="use only rows at this friction coefficient")
     p.add_argument("--free-exponents", action="store_true", help="also fit a and b (m* = a/b)")
     p.add_argument("--free-blend", action="store_true", help="also fit the blend exponents w_qs, w_inert")
     p.add_argument(
@@ -453,42 +466,32 @@ def register(subparsers: Any) -> None:
         help="skip the model-form refits and the other phi_c methods (statistical errors only)",
     )
     p.add_argument("--no-collapse", action="store_true", help="skip the collapse exponents a, b")
-    p.add_argument(
-        "--contact",
-        choices=("hooke", "hertz"),
-        default=None,
-        help="contact law (default: the data's own contact column, else hooke)",
-    )
-    p.add_argument(
+    _add_contact(p, "contact law (default: the data's own contact column, else hooke)", None)
+    _add_model_file(
+        p,
         "--out",
-        default=None,
-        metavar="MODEL.json",
-        help="fit the refit model instead (jamrheo.analysis.refit: global across mu when the data hold several) "
+        "fit the refit model instead (jamrheo.analysis.refit: global across mu when the data hold several) "
         "and write it here; --json then prints the same document",
     )
-    p.add_argument("--where", **where_kw)
-    p.add_argument("--json", action="store_true")
+    _add_scene(p)
     p.set_defaults(func=_run("fit", _cmd_fit))
 
     p = subparsers.add_parser("regimes", help="local slope d ln p / d ln rate and regime of every row")
-    p.add_argument("data")
-    p.add_argument("--contact", **contact_kw)
-    p.add_argument("--where", **where_kw)
-    p.add_argument("--json", action="store_true")
+    _add_data(p)
+    _add_contact(p)
+    _add_scene(p)
     p.set_defaults(func=_run("regimes", _cmd_regimes))
 
     p = subparsers.add_parser("plot", help="write the paper's figures for a CSV of state points")
-    p.add_argument("data")
+    _add_data(p)
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--fit", action="store_true", help="draw the fitted model instead of the paper's constants")
-    p.add_argument("--contact", **contact_kw)
-    p.add_argument("--where", **where_kw)
+    _add_contact(p)
+    _add_scene(p, json=False)
     p.set_defaults(func=_run("plot", _cmd_plot))
 
     p = subparsers.add_parser("phic", help="phi_c three ways: fluctuation peak, separatrix, joint fit")
-    p.add_argument("data")
-    p.add_argument("--mu", default=None, help="use only rows at this friction coefficient")
-    p.add_argument("--contact", **contact_kw)
-    p.add_argument("--where", **where_kw)
-    p.add_argument("--json", action="store_true")
+    _add_data(p, mu=True)
+    _add_contact(p)
+    _add_scene(p)
     p.set_defaults(func=_run("phic", _cmd_phic))
