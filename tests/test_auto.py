@@ -59,7 +59,7 @@ def test_the_bias_fit_recovers_a_known_coefficient() -> None:
     rng = np.random.default_rng(3)
     rows = []
     for dt in (0.1, 0.05, 0.02, 0.01, 0.005):
-        for seed in range(8):
+        for _seed in range(8):
             p = 2.0 * (1 + 0.4 * dt) * (1 + 0.01 * rng.standard_normal())
             rows.append({"dt_over_tc": dt, "p": p})
     fit = auto._fit_bias(auto._seed_means(rows, "dt_over_tc", "p"), lambda x: x)
