@@ -20,10 +20,11 @@ def test_the_plan_meets_its_budget_and_looser_targets_cost_less() -> None:
     costs = []
     for target in (0.02, 0.05, 0.1):
         p = auto.plan(cfg, target)
-        honesty = auto.load_tables()["honesty_near_phi_c"] if p.near_phi_c else 1.0
+        honesty = auto.load_tables()["honesty_near_phi_c" if p.near_phi_c else "honesty"]
         total = math.sqrt((p.stat_target * honesty) ** 2 + p.bias**2 + p.bias_err**2)
         assert total <= target * (1 + 1e-9)
         costs.append(p.cpu_s)
+        assert p.control.min_strain == pytest.approx(min(p.strain, p.control.max_strain))
     assert costs[0] > costs[1] >= costs[2]
 
 

@@ -10,8 +10,12 @@ measured tables (:data:`TABLES_PATH`, built by :func:`build_tables` from saved r
 * **noise**: how fast a run's relative error falls with strain (``err = A / sqrt(steady strain)``
   at N = 2000, scaling as ``1 / sqrt(N)``) and how long the transient lasts, per regime, from the
   reproduction campaign's runs (``bench/results/reproduction/points``);
-* **honesty**: near phi_c the stated error undercounts the seed-to-seed scatter (measured
-  1.3-1.7x, docs/stability.md); the stopping target there is divided by that factor.
+* **honesty**: a run's stated (blocking) error undercounts the seed-to-seed scatter of its mean,
+  by a factor pooled over the tradeoff study's fixed-length runs (4 seeds a setting), and by more
+  near phi_c (the error-honesty study, docs/stability.md); the stopping target is divided by it.
+  And a run may not stop before the strain the noise table predicts for its target: the
+  sequential rule otherwise accepts the first stretch whose error estimate happens to dip low
+  (checked in docs/tradeoff.md: without this floor, short auto runs missed their target).
 
 The target is on the root-mean-square error of the answer: with a bias estimate b +- s_b the
 expected squared error is ``rel_err_stat^2 + b^2 + s_b^2``, so the stopping rule is given
@@ -213,24 +217,51 @@ def _local_noise(noise: Sequence[Sequence[float]], cfg: ShearConfig) -> dict[str
     }
 
 
+def pooled_honesty(rows: Sequence[Mapping[str, Any]]) -> float:
+    """sqrt of the mean, over groups of equal fixed-length runs (3+ seeds) and over p and tau, of
+    seed variance / mean squared stated error: how much a stated error undercounts the scatter."""
+    groups: dict[tuple[Any, ...], list[Mapping[str, Any]]] = {}
+    for r in rows:
+        if r.get("max_strain") != r.get("min_strain"):
+            continue
+        key = tuple(r[k] for k in ("phi", "mu", "rate", "n", "dt_over_tc", "skin", "e", "contact"))
+        groups.setdefault(key, []).append(r)
+    ratios = []
+    for rs in groups.values():
+        if len(rs) < 3:
+            continue
+        for obs in ("p", "tau"):
+            v = np.array([abs(float(r[obs])) for r in rs])
+            e = np.array([float(r[f"{obs}_err"]) for r in rs])
+            ratios.append(v.var(ddof=1) / np.mean(e**2))
+    if not ratios:
+        raise ValueError("no group of fixed-length runs with 3 or more seeds to pool")
+    return float(math.sqrt(np.mean(ratios)))
+
+
 def build_tables(
     tradeoff_rows: Sequence[Mapping[str, Any]],
     campaign_rows: Sequence[Mapping[str, Any]],
     *,
     honesty_near_phi_c: float,
     speed: float,
+    honesty: float | None = None,
     sources: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """The tables :func:`plan` works from.
 
     ``honesty_near_phi_c`` is the measured ratio of seed scatter to stated error near phi_c,
+    ``honesty`` the same elsewhere (default: pooled from ``tradeoff_rows``, :func:`pooled_honesty`),
     ``speed`` the engine's particle-steps per core-second (for the predicted cost only).
     """
+    if honesty is None:
+        honesty = pooled_honesty(tradeoff_rows)
     return {
         "version": 1,
         "domain": {"contact": "hooke", "e": [0.6, 0.8], "mu": [0.0, 1.0]},
         "bias": _tradeoff_bias(tradeoff_rows),
         "noise": _noise(campaign_rows),
+        "honesty": float(honesty),
         "honesty_near_phi_c": float(honesty_near_phi_c),
         "speed": float(speed),
         "sources": dict(sources or {}),
@@ -381,7 +412,7 @@ def plan(
         ns = list(N_CANDIDATES)
 
     noise = _local_noise(tables["noise"], config)
-    honesty = float(tables["honesty_near_phi_c"]) if near else 1.0
+    honesty = float(tables["honesty_near_phi_c"] if near else tables["honesty"])
     min_strain = ctl0.min_strain if "min_strain" in fixed else DEFAULT_MIN_STRAIN
 
     def bias(n: int, dt: float) -> tuple[float, float, list[str]]:
@@ -442,7 +473,13 @@ def plan(
             f"the measured noise predicts ~{strain50:.3g} strains for this target, beyond the cap: "
             "expect converged=False, or ask for a looser target"
         )
-    ctl = dataclasses.replace(ctl0, rel_err=run_target, max_strain=cap, min_strain=min(min_strain, cap))
+    if "min_strain" in fixed:
+        least = ctl0.min_strain
+        reasons["min_strain"] = "given"
+    else:  # no stopping before the predicted strain: an early dip of the error estimate is luck
+        least = strain50
+        reasons["min_strain"] = "the median strain the noise table predicts for this target"
+    ctl = dataclasses.replace(ctl0, rel_err=run_target, max_strain=cap, min_strain=min(least, cap))
     return AutoPlan(
         config=cfg,
         control=ctl,
