@@ -1,0 +1,184 @@
+"""Do auto settings meet their target, and what do they cost?  Checked at state points the tables
+were not built from.
+
+    python bench/auto_validation.py run [--workers 2]     # resumable: every finished run is kept
+    python bench/auto_validation.py report [--lammps]     # the table (docs/tradeoff.md)
+
+At each point (off the campaign's phi grid, at rates the tradeoff study did not use):
+* a conservative reference: N = 4000, dt = t_c/100, stopping at 1 %, strain 5-40, 4 seeds;
+* auto runs (``settings="auto"``) at targets of 2 % and 5 %, 4 seeds each (seeds apart from
+  the reference's);
+* the paper's fixed settings: N = 2000, dt = t_c/50, a fixed 20-strain run, 2 seeds.
+A run's error is |x / x_ref - 1| for p and tau; the report gives the RMS over seeds against the
+target (with the reference's own uncertainty), and CPU seconds against the paper's.
+``--lammps`` adds the time to a 2 % answer against LAMMPS running the paper's run: the ratio of
+particle-steps (the paper's 20-strain run over the auto run's median) times jamrheo's speed over
+LAMMPS's, measured side by side at the point by compare_lammps.py's speed mode (best settings).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "bench" / "results" / "auto_validation.json"
+POINTS = {
+    "mu0.3 phi0.525 1e-2": {"phi": 0.525, "mu": 0.3, "rate": 1e-2},
+    "mu1 phi0.545 1e-2": {"phi": 0.545, "mu": 1.0, "rate": 1e-2},
+    "mu0 phi0.60 1e-2": {"phi": 0.60, "mu": 0.0, "rate": 1e-2},
+    "mu0.5 phi0.59 1e-2": {"phi": 0.59, "mu": 0.5, "rate": 1e-2},
+    "mu0.1 phi0.565 3.2e-3": {"phi": 0.565, "mu": 0.1, "rate": 3.2e-3},
+}
+REFERENCE = {"n": 4000, "dt_over_tc": 1 / 100, "rel_err": 0.01, "min_strain": 5.0, "max_strain": 40.0}
+REF_SEEDS = (1, 2, 3, 4)
+AUTO_TARGETS = (0.02, 0.05)
+#: Auto runs by plan version: v1 had no strain floor and the honesty factor near phi_c only
+#: (its results are kept: they are why v2 exists); v2 runs 8 seeds, the first four v1's.
+AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2"}
+AUTO_SEEDS = {"auto": (11, 12, 13, 14), "auto2": (11, 12, 13, 14, 15, 16, 17, 18)}
+CURRENT = "auto2"
+PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
+PAPER_SEEDS = (21, 22)
+KEEP = ("p", "p_err", "tau", "tau_err", "z", "strain", "cpu_s", "converged", "n", "dt_over_tc", "rel_err")
+
+
+def jobs() -> list[tuple[str, str, dict]]:
+    out = []
+    for name, state in POINTS.items():
+        for s in REF_SEEDS:
+            out.append((name, f"ref seed={s}", {**state, **REFERENCE, "seed": s}))
+        for t in AUTO_TARGETS:
+            for s in AUTO_SEEDS[CURRENT]:
+                out.append((name, f"{CURRENT} {t:g} seed={s}", {**state, "rel_err": t, "seed": s, "settings": "auto"}))
+        for s in PAPER_SEEDS:
+            out.append((name, f"paper seed={s}", {**state, **PAPER, "seed": s}))
+    return out
+
+
+def one(kw: dict) -> dict:
+    import warnings
+
+    from jamrheo import shear
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = shear(**kw)
+    s = res.summary()
+    out = {k: s[k] for k in KEEP if k in s}
+    if res.auto is not None:
+        out["auto"] = {
+            k: res.auto[k] for k in ("config", "control", "stat_target", "bias", "bias_err", "strain", "cpu_s")
+        }
+    return out
+
+
+def load() -> dict:
+    return json.loads(OUT.read_text()) if OUT.exists() else {}
+
+
+def cmd_run(args: argparse.Namespace) -> None:
+    done = load()
+    todo = [(p, k, kw) for p, k, kw in jobs() if k not in done.get(p, {})]
+    print(f"{len(todo)} runs to do", flush=True)
+    with ProcessPoolExecutor(args.workers) as ex:
+        futs = {ex.submit(one, kw): (p, k) for p, k, kw in todo}
+        for f in as_completed(futs):
+            p, k = futs[f]
+            done.setdefault(p, {})[k] = f.result()
+            OUT.write_text(json.dumps(done, indent=1, sort_keys=True) + "\n")
+            r = done[p][k]
+            print(f"{p:24s} {k:18s} p={r['p']:.4e} strain={r['strain']:.3g} cpu={r['cpu_s']:.3g}s", flush=True)
+
+
+def speed_ratio(state: dict) -> float:
+    """jamrheo's speed over LAMMPS's at its best configuration, measured side by side at the point
+    (compare_lammps.py's speed mode: median over interleaved repeats)."""
+    cmd = [sys.executable, str(ROOT / "bench" / "compare_lammps.py"), "--phi", str(state["phi"])]
+    cmd += ["--mu", str(state["mu"]), "--rate", str(state["rate"]), "--steps", "10000", "--repeats", "3"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    for line in out.splitlines():
+        if line.startswith("median ratio jamrheo/LAMMPS"):
+            return float(line.split("=")[1].split()[0])
+    raise RuntimeError(f"no speed ratio in compare_lammps.py output:\n{out}")
+
+
+def particle_steps(state: dict, r: dict) -> float:
+    from jamrheo import ShearConfig
+
+    return r["n"] * r["strain"] * ShearConfig(**state, n=r["n"], dt_over_tc=r["dt_over_tc"]).steps_per_strain()
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+
+    done = load()
+    lines = [
+        "| point | settings | runs | N, dt/t_c (median) | strain (median) | CPU s (median) | rms error p | rms error tau "
+        "| within target | cost vs paper |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, state in POINTS.items():
+        runs = done.get(name, {})
+        ref = [r for k, r in runs.items() if k.startswith("ref ")]
+        if len(ref) < 2:
+            continue
+        refm = {o: float(np.mean([r[o] for r in ref])) for o in ("p", "tau")}
+        refe = {o: float(np.std([r[o] for r in ref], ddof=1) / math.sqrt(len(ref))) / refm[o] for o in ("p", "tau")}
+        paper = [r for k, r in runs.items() if k.startswith("paper ")]
+        paper_cpu = float(np.median([r["cpu_s"] for r in paper])) if paper else math.nan
+        groups = [("reference", ref, None)] + [
+            (f"{label} {t:g}", [r for k, r in runs.items() if k.startswith(f"{prefix} {t:g} ")], t)
+            for t in AUTO_TARGETS
+            for prefix, label in AUTO_LABELS.items()
+        ]
+        groups.append(("paper (20 strains)", paper, None))
+        for label, rs, target in groups:
+            if not rs:
+                continue
+            rms = {o: math.sqrt(np.mean([(r[o] / refm[o] - 1) ** 2 for r in rs])) for o in ("p", "tau")}
+            cpu = float(np.median([r["cpu_s"] for r in rs]))
+            within = ""
+            if target is not None:
+                ok = sum(max(abs(r[o] / refm[o] - 1) for o in ("p", "tau")) <= 2 * target for r in rs)
+                within = f"{ok}/{len(rs)} within 2x; rms {'<=' if max(rms.values()) <= target else '>'} target"
+            n = int(np.median([r["n"] for r in rs]))
+            dt = float(np.median([r["dt_over_tc"] for r in rs]))
+            ratio = f"{cpu / paper_cpu:.2f}x" if paper else ""
+            err = f"(ref ±{100 * refe['p']:.1f} %)" if label == "reference" else f"{100 * rms['p']:.1f} %"
+            err_t = f"(ref ±{100 * refe['tau']:.1f} %)" if label == "reference" else f"{100 * rms['tau']:.1f} %"
+            lines.append(
+                f"| {name} | {label} | {len(rs)} | {n}, 1/{1 / dt:.3g} | {np.median([r['strain'] for r in rs]):.3g} "
+                f"| {cpu:.3g} | {err} | {err_t} | {within} | {ratio} |"
+            )
+        if args.lammps and paper:
+            ratio = speed_ratio(state)
+            mine = [r for k, r in runs.items() if k.startswith(f"{CURRENT} 0.02 ")]
+            work = float(np.median([particle_steps(state, r) for r in mine]))
+            work_paper = float(np.median([particle_steps(state, r) for r in paper]))
+            lines.append(
+                f"| {name} | LAMMPS, the paper's run | - | 2000, 1/50 | 20 | | | | jamrheo/LAMMPS speed {ratio:.2f}x "
+                f"| time to a 2 % answer: jamrheo auto {ratio * work_paper / work:.1f}x faster |"
+            )
+    print("\n".join(lines))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--workers", type=int, default=1)
+    rep = sub.add_parser("report")
+    rep.add_argument("--lammps", action="store_true")
+    args = ap.parse_args()
+    {"run": cmd_run, "report": cmd_report}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    main()
