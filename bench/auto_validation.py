@@ -98,10 +98,10 @@ def cmd_run(args: argparse.Namespace) -> None:
             print(f"{p:24s} {k:18s} p={r['p']:.4e} strain={r['strain']:.3g} cpu={r['cpu_s']:.3g}s", flush=True)
 
 
-def speed_ratio(state: dict) -> float:
+def speed_ratio(state: dict, python: str) -> float:
     """jamrheo's speed over LAMMPS's at its best configuration, measured side by side at the point
     (compare_lammps.py's speed mode: median over interleaved repeats)."""
-    cmd = [sys.executable, str(ROOT / "bench" / "compare_lammps.py"), "--phi", str(state["phi"])]
+    cmd = [python, str(ROOT / "bench" / "compare_lammps.py"), "--phi", str(state["phi"])]
     cmd += ["--mu", str(state["mu"]), "--rate", str(state["rate"]), "--steps", "10000", "--repeats", "3"]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     for line in out.splitlines():
@@ -158,7 +158,7 @@ def cmd_report(args: argparse.Namespace) -> None:
                 f"| {cpu:.3g} | {err} | {err_t} | {within} | {ratio} |"
             )
         if args.lammps and paper:
-            ratio = speed_ratio(state)
+            ratio = speed_ratio(state, args.lammps_python)
             mine = [r for k, r in runs.items() if k.startswith(f"{CURRENT} 0.02 ")]
             work = float(np.median([particle_steps(state, r) for r in mine]))
             work_paper = float(np.median([particle_steps(state, r) for r in paper]))
@@ -176,6 +176,11 @@ def main() -> None:
     r.add_argument("--workers", type=int, default=1)
     rep = sub.add_parser("report")
     rep.add_argument("--lammps", action="store_true")
+    rep.add_argument(
+        "--lammps-python",
+        default=sys.executable,
+        help="the Python whose environment has the lammps and mpich wheels (runs compare_lammps.py)",
+    )
     args = ap.parse_args()
     {"run": cmd_run, "report": cmd_report}[args.cmd](args)
 
