@@ -36,15 +36,22 @@ POINTS = {
     "mu0 phi0.60 1e-2": {"phi": 0.60, "mu": 0.0, "rate": 1e-2},
     "mu0.5 phi0.59 1e-2": {"phi": 0.59, "mu": 0.5, "rate": 1e-2},
     "mu0.1 phi0.565 3.2e-3": {"phi": 0.565, "mu": 0.1, "rate": 3.2e-3},
+    "mu0.3 phi0.60 1e-2": {"phi": 0.60, "mu": 0.3, "rate": 1e-2},
+    "mu1 phi0.585 1e-2": {"phi": 0.585, "mu": 1.0, "rate": 1e-2},
 }
+#: Points whose state the tables were later built on (v3 added a near-phi_c time-step study
+#: at this state): in-sample for v3, kept because v1 and v2 ran there out of sample.
+IN_SAMPLE = {"mu0.5 phi0.59 1e-2": "auto3"}
 REFERENCE = {"n": 4000, "dt_over_tc": 1 / 100, "rel_err": 0.01, "min_strain": 5.0, "max_strain": 40.0}
 REF_SEEDS = (1, 2, 3, 4)
 AUTO_TARGETS = (0.02, 0.05)
 #: Auto runs by plan version: v1 had no strain floor and the honesty factor near phi_c only
-#: (its results are kept: they are why v2 exists); v2 runs 8 seeds, the first four v1's.
-AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2"}
+#: (its results are kept: they are why v2 exists); v2 runs 8 seeds, the first four v1's; v3
+#: takes the time-step bias from the measured point nearest in rate (near phi_c: 1e-2 added).
+AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2", "auto3": "auto v3"}
 AUTO_SEEDS = {"auto": (11, 12, 13, 14), "auto2": (11, 12, 13, 14, 15, 16, 17, 18)}
-CURRENT = "auto2"
+AUTO_SEEDS["auto3"] = AUTO_SEEDS["auto2"]
+CURRENT = "auto3"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
 KEEP = ("p", "p_err", "tau", "tau_err", "z", "strain", "cpu_s", "converged", "n", "dt_over_tc", "rel_err")
@@ -142,6 +149,8 @@ def cmd_report(args: argparse.Namespace) -> None:
         for label, rs, target in groups:
             if not rs:
                 continue
+            if IN_SAMPLE.get(name) and label.startswith(AUTO_LABELS[IN_SAMPLE[name]]):
+                label += " (in sample)"
             rms = {o: math.sqrt(np.mean([(r[o] / refm[o] - 1) ** 2 for r in rs])) for o in ("p", "tau")}
             cpu = float(np.median([r["cpu_s"] for r in rs]))
             within = ""

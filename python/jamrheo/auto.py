@@ -340,20 +340,30 @@ def _in_domain(cfg: ShearConfig, tables: Mapping[str, Any]) -> str:
     return ""
 
 
-def _knob_bias(tables: Mapping[str, Any], knob: str, regime: str, x: float) -> tuple[float, float, str] | None:
-    """Predicted relative bias of ``knob`` = ``x`` in ``regime`` and its uncertainty, or None if the
-    regime has no table for the knob.
+def _knob_bias(
+    tables: Mapping[str, Any], knob: str, regime: str, x: float, rate: float
+) -> tuple[float, float, str] | None:
+    """Predicted relative bias of ``knob`` = ``x`` in ``regime`` at shear rate ``rate`` and its
+    uncertainty, or None if the regime has no table for the knob.
 
-    Each form of :data:`BIAS_FORMS` predicts ``c x**k`` +- its fit error; the prediction is their
-    mean, its uncertainty the largest fit error and half their spread in quadrature.  Over the
-    regime's measured points (mu = 0 and 0.5: the time-step bias differs even in sign) and over p
-    and tau the worst (largest b^2 + s^2) is taken.
+    Of the regime's points measured at one friction, the one nearest in log rate stands for the
+    state point (near phi_c the time-step bias at t_c/10 is +13 % at 1e-3 and +0.1 % at 1e-2:
+    rate matters, so points at other rates are not pooled).  Each form of :data:`BIAS_FORMS`
+    predicts ``c x**k`` +- its fit error; the prediction is their mean, its uncertainty the
+    largest error and half their spread in quadrature.  Across frictions (mu = 0 and 0.5: the
+    time-step bias differs even in sign) and over p and tau the worst (largest b^2 + s^2) is taken.
     """
-    worst: tuple[float, float, str] | None = None
+    nearest: dict[float, tuple[float, str, Mapping[str, Any]]] = {}
     for name, entry in tables["bias"].items():
         if entry["regime"] != regime or knob not in entry:
             continue
-        for obs, forms in entry[knob].items():
+        mu = float(entry["state"]["mu"])
+        d = abs(math.log10(float(entry["state"]["rate"])) - math.log10(abs(rate)))
+        if mu not in nearest or d < nearest[mu][0]:
+            nearest[mu] = (d, name, entry[knob])
+    worst: tuple[float, float, str] | None = None
+    for _, name, fits in nearest.values():
+        for obs, forms in fits.items():
             preds = [(f["c"] * x ** int(k), f["c_err"] * x ** int(k)) for k, f in forms.items()]
             if not preds:
                 continue
@@ -392,7 +402,7 @@ def plan(
     outside = _in_domain(config, tables)
 
     def measured(knob: str) -> bool:
-        return not outside and _knob_bias(tables, knob, key, PAPER[knob] if knob == "n" else 0.02) is not None
+        return not outside and _knob_bias(tables, knob, key, PAPER[knob], config.rate) is not None
 
     if "dt_over_tc" in fixed:
         dts = [config.dt_over_tc]
@@ -418,7 +428,7 @@ def plan(
     def bias(n: int, dt: float) -> tuple[float, float, list[str]]:
         b, var, src = 0.0, 0.0, []
         for knob, x in (("dt_over_tc", dt), ("n", n)):
-            got = None if outside else _knob_bias(tables, knob, key, x)
+            got = None if outside else _knob_bias(tables, knob, key, x, config.rate)
             if got is not None:
                 b += got[0]
                 var += got[1] ** 2

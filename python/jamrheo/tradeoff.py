@@ -40,6 +40,9 @@ REGIME_POINTS: dict[str, dict[str, float]] = {
     "mu0 inertial": {"phi": 0.549, "rate": 1e-3, "mu": 0.0},
     "mu0 near phi_c": {"phi": 0.636, "rate": 1e-3, "mu": 0.0},
     "mu0 quasi-static": {"phi": 0.669, "rate": 1e-4, "mu": 0.0},
+    # Near phi_c at a tenth of the cost per strain: the time-step bias there, which 4 seeds at
+    # 1e-3 leave at +-8 %, resolved with 8 seeds (an extra point, not one of the six).
+    "mu0.5 near phi_c 1e-2": {"phi": 0.59, "rate": 1e-2, "mu": 0.5},
 }
 #: Knob values, from the cheapest to the most accurate (the last is the reference).
 KNOBS: dict[str, tuple[float, ...]] = {

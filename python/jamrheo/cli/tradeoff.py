@@ -24,7 +24,7 @@ def register(sub: Any) -> None:
     p.add_argument("action", choices=("run", "report"))
     p.add_argument("catalog", help="the study's catalog (.sqlite)")
     p.add_argument("--quick", action="store_true", help="the small study (one point, two dt, N = 250)")
-    p.add_argument("--regimes", help="comma-separated regime names (default: all six)")
+    p.add_argument("--regimes", help="comma-separated regime names (default: all)")
     p.add_argument("--knobs", help="comma-separated knobs: dt_over_tc,n,rel_err,skin (default: all)")
     p.add_argument("--seeds", type=int, default=4, help="seeds per knob value (default 4)")
     p.add_argument("--workers", type=int, default=1)
