@@ -95,3 +95,20 @@ def test_cli_auto_prints_and_records_the_choice() -> None:
     out = subprocess.run(cmd, capture_output=True, text=True, check=True)
     rec = json.loads(out.stdout)
     assert rec["n"] == 400 and rec["auto"]["reasons"]["n"] == "given"
+
+
+def test_sweep_auto_runs_each_point_with_its_plan(tmp_path) -> None:
+    out = tmp_path / "runs.csv"
+    cmd = [sys.executable, "-m", "jamrheo", "sweep", "--auto", "--rel-err", "0.1", "--no-progress"]
+    cmd += ["--phi", "0.525", "--mu", "0.3", "--rate", "1e-2", "--seed", "1,2", "--out", str(out)]
+    subprocess.run(cmd, capture_output=True, text=True, check=True)
+    import csv
+
+    with out.open() as fh:
+        rows = list(csv.DictReader(fh))
+    want = auto.plan(ShearConfig(**INERTIAL), 0.1)
+    assert len(rows) == 2
+    assert {int(r["n"]) for r in rows} == {want.config.n}
+    for r in rows:
+        assert float(r["max_strain"]) == pytest.approx(want.control.max_strain)
+        assert float(r["rel_err"]) == pytest.approx(want.control.rel_err)

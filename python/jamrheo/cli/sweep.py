@@ -71,6 +71,13 @@ def register(sub: Any) -> None:
     r.add_argument("--strain", type=float, help="strain cap per point (20)")
     r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (2)")
     r.add_argument("--max-wall", dest="max_wall_s", type=float, help="wall-time cap per point, seconds")
+    r.add_argument(
+        "--auto",
+        action="store_true",
+        help="choose n, dt/t_c, the stopping target and the strain cap of every point for --rel-err at the "
+        "least predicted cost (jamrheo run --auto; n, dt_over_tc, strain caps given or set away from their "
+        "defaults are kept)",
+    )
     s = p.add_argument_group("particles")
     s.add_argument("--snapshots", help="folder for extended-XYZ frames (one subfolder per point)")
     s.add_argument("--snapshot-every", dest="snapshot_every", type=float, help="strain between frames")
@@ -213,6 +220,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     try:
         pts = _points(args)
+        if args.auto:
+            pts, control = _auto_points(pts, control, n_given=args.n is not None), {}
         rows = run_sweep(
             pts,
             args.out,
@@ -241,6 +250,25 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     failed = sum(r["status"] == "failed" for r in rows)
     print(f"{len(rows)} points recorded in {args.out} ({failed} failed)", file=sys.stderr)
     return EXIT_OK
+
+
+def _auto_points(pts: list[Any], control: dict[str, Any], *, n_given: bool) -> list[Any]:
+    """Every point with its auto settings (``jamrheo.auto.plan``); the run-control flags go in first."""
+    import dataclasses
+
+    from ..auto import plan
+    from ..config import RunControl, ShearConfig
+
+    cfg0, ctl0 = ShearConfig(), RunControl()
+    out = []
+    for p in pts:
+        ctl = dataclasses.replace(p.control, **control)
+        fixed = {k for k in ("n", "dt_over_tc") if getattr(p.config, k) != getattr(cfg0, k)}
+        fixed |= {"n"} if n_given else set()
+        fixed |= {k for k in ("max_strain", "min_strain") if getattr(ctl, k) != getattr(ctl0, k)}
+        chosen = plan(p.config, ctl.rel_err, fixed=fixed, control=ctl)
+        out.append(type(p)(chosen.config, chosen.control, p.snapshots))
+    return out
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
