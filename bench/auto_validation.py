@@ -11,9 +11,10 @@ At each point (off the campaign's phi grid, at rates the tradeoff study did not 
 * the paper's fixed settings: N = 2000, dt = t_c/50, a fixed 20-strain run, 2 seeds.
 A run's error is |x / x_ref - 1| for p and tau; the report gives the RMS over seeds against the
 target (with the reference's own uncertainty), and CPU seconds against the paper's.
-``--lammps`` adds the time to a 2 % answer against LAMMPS running the paper's run: the ratio of
-particle-steps (the paper's 20-strain run over the auto run's median) times jamrheo's speed over
-LAMMPS's, measured side by side at the point by compare_lammps.py's speed mode (best settings).
+``--lammps`` adds the time to a 2 % answer against LAMMPS running the paper's run: jamrheo's CPU
+time for the paper's 20-strain run over its auto run's (both measured here), times jamrheo's speed
+over LAMMPS's on the paper's settings, measured side by side at the point by compare_lammps.py's
+speed mode (best settings; races kept in bench/results/auto_validation_lammps.txt and reused).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "bench" / "results" / "auto_validation.json"
+RACES = ROOT / "bench" / "results" / "auto_validation_lammps.txt"
 POINTS = {
     "mu0.3 phi0.525 1e-2": {"phi": 0.525, "mu": 0.3, "rate": 1e-2},
     "mu1 phi0.545 1e-2": {"phi": 0.545, "mu": 1.0, "rate": 1e-2},
@@ -105,22 +107,32 @@ def cmd_run(args: argparse.Namespace) -> None:
             print(f"{p:24s} {k:18s} p={r['p']:.4e} strain={r['strain']:.3g} cpu={r['cpu_s']:.3g}s", flush=True)
 
 
-def speed_ratio(state: dict, python: str) -> float:
-    """jamrheo's speed over LAMMPS's at its best configuration, measured side by side at the point
-    (compare_lammps.py's speed mode: median over interleaved repeats)."""
-    cmd = [python, str(ROOT / "bench" / "compare_lammps.py"), "--phi", str(state["phi"])]
-    cmd += ["--mu", str(state["mu"]), "--rate", str(state["rate"]), "--steps", "10000", "--repeats", "3"]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+def _ratio_of(out: str) -> float | None:
     for line in out.splitlines():
         if line.startswith("median ratio jamrheo/LAMMPS"):
             return float(line.split("=")[1].split()[0])
-    raise RuntimeError(f"no speed ratio in compare_lammps.py output:\n{out}")
+    return None
 
 
-def particle_steps(state: dict, r: dict) -> float:
-    from jamrheo import ShearConfig
-
-    return r["n"] * r["strain"] * ShearConfig(**state, n=r["n"], dt_over_tc=r["dt_over_tc"]).steps_per_strain()
+def speed_ratio(state: dict, python: str) -> float:
+    """jamrheo's speed over LAMMPS's at its best configuration, measured side by side at the point
+    (compare_lammps.py's speed mode: median over interleaved repeats); a race already in RACES is
+    reused (delete the file to race again)."""
+    head = f"## {state}"
+    if RACES.exists():
+        for block in RACES.read_text().split("\n## "):
+            block = block if block.startswith("## ") else "## " + block
+            if block.splitlines()[0] == head and (r := _ratio_of(block)) is not None:
+                return r
+    cmd = [python, str(ROOT / "bench" / "compare_lammps.py"), "--phi", str(state["phi"])]
+    cmd += ["--mu", str(state["mu"]), "--rate", str(state["rate"]), "--steps", "10000", "--repeats", "3"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    with RACES.open("a") as fh:  # the races' own lines, kept beside the report
+        fh.write(f"{head}\n{out}\n")
+    r = _ratio_of(out)
+    if r is None:
+        raise RuntimeError(f"no speed ratio in compare_lammps.py output:\n{out}")
+    return r
 
 
 def cmd_report(args: argparse.Namespace) -> None:
@@ -167,13 +179,14 @@ def cmd_report(args: argparse.Namespace) -> None:
                 f"| {cpu:.3g} | {err} | {err_t} | {within} | {ratio} |"
             )
         if args.lammps and paper:
+            # LAMMPS's time for the paper's run over jamrheo's for the auto run: the CPU time of
+            # jamrheo's own paper run over its auto run (measured here, so per-step costs that
+            # differ with dt count), times the speed ratio of the two engines on the paper's run.
             ratio = speed_ratio(state, args.lammps_python)
-            mine = [r for k, r in runs.items() if k.startswith(f"{CURRENT} 0.02 ")]
-            work = float(np.median([particle_steps(state, r) for r in mine]))
-            work_paper = float(np.median([particle_steps(state, r) for r in paper]))
+            mine = float(np.median([r["cpu_s"] for k, r in runs.items() if k.startswith(f"{CURRENT} 0.02 ")]))
             lines.append(
                 f"| {name} | LAMMPS, the paper's run | - | 2000, 1/50 | 20 | | | | jamrheo/LAMMPS speed {ratio:.2f}x "
-                f"| time to a 2 % answer: jamrheo auto {ratio * work_paper / work:.1f}x faster |"
+                f"| time to a 2 % answer: jamrheo auto {ratio * paper_cpu / mine:.1f}x faster |"
             )
     print("\n".join(lines))
 
