@@ -518,7 +518,7 @@ impl SimConfig {
         if !(f > 0.0) {
             return Err(DemError::param("dt_over_tc", f, "must be positive"));
         }
-        if f > MAX_DT_OVER_TC {
+        if f > MAX_DT_OVER_TC && !crate::stability::dt_refusal_lifted() {
             return Err(DemError::param(
                 "dt_over_tc",
                 f,

@@ -1,6 +1,8 @@
 //! The stability limit of the engine's time step, and the refusal of a
 //! configuration beyond it (see [`stable_dt_over_tc`]).
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use crate::config::{ContactModel, SimConfig};
 use crate::contact::Material;
 use crate::error::{DemError, Result};
@@ -71,8 +73,41 @@ pub fn material(c: &SimConfig) -> Result<Material> {
     Ok(m)
 }
 
+/// How many [`with_dt_refusal_lifted`] calls are running.
+static DT_REFUSAL_LIFTS: AtomicUsize = AtomicUsize::new(0);
+
+/// Run `f` with the two time-step refusals (this module's [`check`] and
+/// [`crate::config::MAX_DT_OVER_TC`] in `SimConfig::validate`) lifted; every
+/// other check stays. It exists to measure where the step really fails
+/// (`bench/dt_stability.py`) and to test what a run does past that edge
+/// (`tests/test_dt_edge.py`); a run made inside it is outside the engine's
+/// promise. The lift is process-wide while `f` runs (a simulation validates
+/// its configuration again on the thread pool that prepares it), so it is for
+/// single-threaded bench and test code: a simulation built concurrently on
+/// another thread would skip the refusals too. The refusals come back when
+/// `f` returns or unwinds.
+pub fn with_dt_refusal_lifted<T>(f: impl FnOnce() -> T) -> T {
+    struct Restore;
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            DT_REFUSAL_LIFTS.fetch_sub(1, Ordering::SeqCst);
+        }
+    }
+    DT_REFUSAL_LIFTS.fetch_add(1, Ordering::SeqCst);
+    let _restore = Restore;
+    f()
+}
+
+/// Whether a [`with_dt_refusal_lifted`] call is running.
+pub fn dt_refusal_lifted() -> bool {
+    DT_REFUSAL_LIFTS.load(Ordering::SeqCst) > 0
+}
+
 /// Refuse a time step beyond [`STABILITY_SAFETY`] of the stability limit.
 pub fn check(c: &SimConfig, m: &Material) -> Result<()> {
+    if dt_refusal_lifted() {
+        return Ok(());
+    }
     let limit = stable_dt_over_tc(c, m.gamma_n, m.t_c);
     if c.dt_over_tc > STABILITY_SAFETY * limit {
         return Err(DemError::param(
@@ -141,5 +176,63 @@ mod tests {
         };
         assert!(grow(0.99) < 1.0);
         assert!(grow(1.01) > 1e3);
+    }
+
+    /// The tests that lift the refusal, or count on it, one at a time (the
+    /// lift is process-wide and unit tests run on parallel threads).
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+    fn refused(c: &SimConfig) -> bool {
+        matches!(
+            material(c),
+            Err(DemError::InvalidParameter {
+                name: "dt_over_tc",
+                ..
+            })
+        )
+    }
+
+    /// The lift lets a time step past both refusals through while the closure
+    /// runs, nested or not, and restores them after it, also when it panics.
+    #[test]
+    fn lifting_the_refusal_is_scoped_to_the_closure() {
+        let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let far = SimConfig {
+            dt_over_tc: 0.5, // past MAX_DT_OVER_TC and the stability check
+            ..SimConfig::default()
+        };
+        let near = SimConfig {
+            damping: Damping::Restitution(0.1),
+            dt_over_tc: 0.15, // within the cap, past the stability check (L = 0.293)
+            ..SimConfig::default()
+        };
+        assert!(refused(&far) && refused(&near) && !dt_refusal_lifted());
+        let inside = with_dt_refusal_lifted(|| {
+            let nested = with_dt_refusal_lifted(|| material(&far).is_ok());
+            (nested, material(&far), material(&near), dt_refusal_lifted())
+        });
+        assert!(inside.0 && inside.3);
+        let m = inside.1.expect("lifted");
+        assert!((m.dt - 0.5 * m.t_c).abs() < 1e-12);
+        assert!(inside.2.is_ok());
+        assert!(refused(&far) && refused(&near) && !dt_refusal_lifted());
+        // Other checks stay.
+        let bad = SimConfig {
+            dt_over_tc: 0.5,
+            phi: 0.9,
+            ..SimConfig::default()
+        };
+        assert!(with_dt_refusal_lifted(|| matches!(
+            material(&bad),
+            Err(DemError::InvalidParameter { name: "phi", .. })
+        )));
+        let bad_dt = SimConfig {
+            dt_over_tc: Real::NAN,
+            ..SimConfig::default()
+        };
+        assert!(with_dt_refusal_lifted(|| refused(&bad_dt)));
+        let unwound = std::panic::catch_unwind(|| with_dt_refusal_lifted(|| panic!("inside")));
+        assert!(unwound.is_err());
+        assert!(refused(&far) && !dt_refusal_lifted());
     }
 }

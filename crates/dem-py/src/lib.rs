@@ -20,7 +20,10 @@ mod core_module {
     #[pymodule_export]
     use crate::simulation::PySimulation;
     #[pymodule_export]
-    use crate::simulation::{_panic_for_testing, default_config, engine_version, validate_config};
+    use crate::simulation::{
+        _panic_for_testing, _with_dt_refusal_lifted, default_config, engine_version,
+        validate_config,
+    };
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -677,6 +677,17 @@ pub fn engine_version() -> &'static str {
     dem_core::VERSION
 }
 
+/// Call `f()` with the engine's two time-step refusals lifted for the
+/// simulations it builds (`dem_core::stability::with_dt_refusal_lifted`);
+/// every other check stays. For measuring the stability edge
+/// (bench/dt_stability.py) and testing what a run does past it
+/// (tests/test_dt_edge.py) only: a run made so is outside the engine's promise,
+/// and the lift holds for the whole process while `f` runs.
+#[pyfunction]
+pub fn _with_dt_refusal_lifted<'py>(f: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    dem_core::stability::with_dt_refusal_lifted(|| f.call0())
+}
+
 /// Panic inside the engine's run helper; for testing that a panic surfaces
 /// as EnginePanicError and leaves the interpreter alive.
 #[pyfunction]
