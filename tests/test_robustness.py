@@ -308,7 +308,7 @@ def test_configurations_beyond_the_stability_limit_are_refused(kw: dict) -> None
 
 
 def test_configurations_inside_the_limit_run() -> None:
-    sim = Simulation(n=200, phi=0.55, shear_rate=0.01, restitution=0.001, dt_over_tc=0.05, seed=1)
+    sim = Simulation(n=200, phi=0.55, shear_rate=0.01, restitution=0.001, dt_over_tc=0.03, seed=1)  # limit 0.0349
     sim.run(300)
 
 

@@ -418,11 +418,17 @@ impl Default for SimConfig {
     }
 }
 
-/// Largest allowed dt / t_c whatever the damping. The binding limit is
-/// usually the stability limit of [`crate::stability::stable_dt_over_tc`]
-/// (checked by [`crate::stability::material`] for every new run): at e = 0.7 for equal Hookean spheres
-/// that is 0.565, and 1/5 is 0.35 of it, but strong damping, polydispersity,
-/// a stiff tangential spring or Hertzian stiffening lower it below 1/5.
+/// Largest allowed dt / t_c whatever the damping: a backstop. The binding
+/// limit is the fraction [`crate::stability::stability_safety`] of the
+/// stability limit of [`crate::stability::stable_dt_over_tc`] (checked by
+/// [`crate::stability::material`] for every new run), set from the measured
+/// map in docs/stability.md ("Time step: the measured edge",
+/// `bench/dt_stability.py`); for equal spheres it is below 1/5 at every
+/// restitution (Hooke: 0.3 x 0.635 = 0.19 at e = 1; Hertz at the default
+/// max_overlap: 0.5 x 0.21 = 0.11). 1/5 still caps what the map does not
+/// cover (a Hertzian run with a small max_overlap, whose limit grows as
+/// max_overlap^(-1/4)); it is not itself a measured edge, though no Hookean
+/// edge at e >= 0.5 lies below 0.25 (1.25 x 1/5).
 pub const MAX_DT_OVER_TC: Real = 0.2;
 
 fn finite(name: &'static str, v: Real) -> Result<Real> {

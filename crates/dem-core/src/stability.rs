@@ -8,10 +8,34 @@ use crate::contact::Material;
 use crate::error::{DemError, Result};
 use crate::math::Real;
 
-/// Fraction of the binary-contact stability limit a time step may use: the
-/// stiffest normal mode of a contact network outruns the binary one (a chain:
-/// sqrt 2; a particle caged by several stiff contacts: more).
-pub const STABILITY_SAFETY: Real = 0.5;
+/// Fraction of the binary-contact limit [`stable_dt_over_tc`] a Hookean run's
+/// time step may use. The stiffest modes of a contact network outrun the
+/// binary one, and the measured map (docs/stability.md, "Time step: the
+/// measured edge"; `bench/dt_stability.py`, `bench/results/dt_stability.json`)
+/// puts the edge of a dense frictional packing (mu = 0.5, phi 0.60-0.68,
+/// gamma_hat = 1e-3; N = 500, and the same at 2000) at 0.42 (e = 0.1) to
+/// 0.55 (e = 0.9) of the binary limit: past it the packing heats itself and
+/// p falls by 25-50 % long before anything blows up. A near-elastic oblique
+/// collision (e = 0.99, mu = 0.5) starts to create energy at 0.43. 0.3 keeps
+/// a margin of at least 1.40 below every measured edge (1.40 at e = 0.1,
+/// 1.44 at e = 0.99). The former 0.5, a guess, let e <= 0.3 run past it.
+pub const STABILITY_SAFETY_HOOKE: Real = 0.3;
+
+/// The same for a Hertzian run, whose limit is taken at the stiffest state a
+/// run can reach (delta = max_overlap, default 0.3 d): real contacts are
+/// softer, and the smallest measured edge is 0.80 of the limit (an oblique
+/// e = 0.99 collision reaching 0.1 d; dense packings: 0.84 at mu = 0.5,
+/// phi = 0.68, 0.86 there at 30 x the shear rate). 0.5 keeps a margin of at
+/// least 1.59; the map backs the value it had.
+pub const STABILITY_SAFETY_HERTZ: Real = 0.5;
+
+/// [`STABILITY_SAFETY_HOOKE`] or [`STABILITY_SAFETY_HERTZ`].
+pub fn stability_safety(model: ContactModel) -> Real {
+    match model {
+        ContactModel::Hooke => STABILITY_SAFETY_HOOKE,
+        ContactModel::Hertz => STABILITY_SAFETY_HERTZ,
+    }
+}
 
 /// The largest dt / t_c at which the engine's step stays stable on the
 /// stiffest binary contact of a run.
@@ -103,21 +127,23 @@ pub fn dt_refusal_lifted() -> bool {
     DT_REFUSAL_LIFTS.load(Ordering::SeqCst) > 0
 }
 
-/// Refuse a time step beyond [`STABILITY_SAFETY`] of the stability limit.
+/// Refuse a time step beyond [`stability_safety`] of the stability limit.
 pub fn check(c: &SimConfig, m: &Material) -> Result<()> {
     if dt_refusal_lifted() {
         return Ok(());
     }
     let limit = stable_dt_over_tc(c, m.gamma_n, m.t_c);
-    if c.dt_over_tc > STABILITY_SAFETY * limit {
+    let safety = stability_safety(c.contact);
+    if c.dt_over_tc > safety * limit {
         return Err(DemError::param(
             "dt_over_tc",
             c.dt_over_tc,
             format!(
                 "time step beyond the stability limit: dt/t_c must be <= {:.4} here, \
-                 {STABILITY_SAFETY} x the limit {limit:.4} of velocity Verlet for the stiffest \
-                 binary contact ((omega_0 dt)^2 + 2 gamma dt < 4)",
-                STABILITY_SAFETY * limit
+                 {safety} x the limit {limit:.4} of velocity Verlet for the stiffest \
+                 binary contact ((omega_0 dt)^2 + 2 gamma dt < 4), the fraction a dense \
+                 sheared packing was measured to bear with a margin (docs/stability.md)",
+                safety * limit
             ),
         ));
     }
@@ -127,7 +153,7 @@ pub fn check(c: &SimConfig, m: &Material) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Damping;
+    use crate::config::{Damping, MAX_DT_OVER_TC};
 
     /// The closed form of the limit for equal Hookean spheres: with
     /// l = -ln e, dt/t_c < 2 (sqrt(pi^2 + 2 l^2) - l) / (pi^2 + l^2).
@@ -190,6 +216,54 @@ mod tests {
                 ..
             })
         )
+    }
+
+    /// The smallest edge dt / t_c measured for each (contact, e) over the
+    /// map's scenes (binary collisions; sheared phi 0.55-0.68, mu 0 and 0.5),
+    /// from bench/results/dt_stability.json (docs/stability.md).
+    const MEASURED_EDGES: [(ContactModel, Real, Real); 12] = [
+        (ContactModel::Hooke, 0.1, 0.1232),
+        (ContactModel::Hooke, 0.3, 0.1940),
+        (ContactModel::Hooke, 0.5, 0.2510),
+        (ContactModel::Hooke, 0.7, 0.2951),
+        (ContactModel::Hooke, 0.9, 0.3283),
+        (ContactModel::Hooke, 0.99, 0.2732),
+        (ContactModel::Hertz, 0.1, 0.0466),
+        (ContactModel::Hertz, 0.3, 0.0755),
+        (ContactModel::Hertz, 0.5, 0.1101),
+        (ContactModel::Hertz, 0.7, 0.1432),
+        (ContactModel::Hertz, 0.9, 0.1702),
+        (ContactModel::Hertz, 0.99, 0.1675),
+    ];
+
+    /// The refusal keeps every run at least 1.4 x below the measured edge: the
+    /// largest accepted dt (the refusal's threshold, checked on both sides)
+    /// against the map. Raising a safety fraction or the cap past the map
+    /// fails here.
+    #[test]
+    fn the_refusal_stays_a_margin_below_the_measured_edges() {
+        let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        for (contact, e, edge) in MEASURED_EDGES {
+            for mu in [0.0, 0.5] {
+                let at = |f: Real| SimConfig {
+                    contact,
+                    damping: Damping::Restitution(e),
+                    mu,
+                    dt_over_tc: f,
+                    ..SimConfig::default()
+                };
+                let m = Material::from_config(&at(1e-3)).unwrap();
+                let limit = stable_dt_over_tc(&at(1e-3), m.gamma_n, m.t_c);
+                let allowed = MAX_DT_OVER_TC.min(stability_safety(contact) * limit);
+                assert!(!refused(&at(allowed * (1.0 - 1e-9))));
+                assert!(refused(&at(allowed * (1.0 + 1e-9))));
+                assert!(
+                    1.4 * allowed <= edge,
+                    "{contact:?}, e = {e}, mu = {mu}: dt/t_c up to {allowed:.4} is accepted, \
+                     the measured edge is {edge}"
+                );
+            }
+        }
     }
 
     /// The lift lets a time step past both refusals through while the closure

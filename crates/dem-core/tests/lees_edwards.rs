@@ -206,7 +206,7 @@ fn free_streaming_kinetic_stress_follows_exact_evolution() {
         mu: 0.0,
         sample_interval: 200,
         diameter: 0.05,
-        dt_over_tc: 0.2,
+        dt_over_tc: 0.15, // long steps (no contact ever forms), inside the refusal
         ..SimConfig::default()
     };
     let d = vec![0.05; n];
