@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
-from typing import Any, Final, Literal, TypedDict
+from collections.abc import Callable, Mapping
+from typing import Any, Final, Literal, TypedDict, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -223,6 +223,10 @@ def validate_config(**config: Any) -> MaterialDict:
 def default_config() -> EngineConfig: ...
 def engine_version() -> str: ...
 def _panic_for_testing(message: str) -> None: ...
+_T = TypeVar("_T")
+
+def _with_dt_refusal_lifted(f: Callable[[], _T]) -> _T:
+    """Bench and test only: call ``f`` with the two time-step refusals lifted (process-wide)."""
 
 class JamrheoError(Exception): ...
 
