@@ -43,6 +43,9 @@ REGIME_POINTS: dict[str, dict[str, float]] = {
     # Near phi_c at a tenth of the cost per strain: the time-step bias there, which 4 seeds at
     # 1e-3 leave at +-8 %, resolved with 8 seeds (an extra point, not one of the six).
     "mu0.5 near phi_c 1e-2": {"phi": 0.59, "rate": 1e-2, "mu": 0.5},
+    # Deep in the quasi-static regime at a tenth of the cost per strain of 1e-4 (p_QS ~ 9 p_Int
+    # by the paper's model): the time-step bias of dense flow (an extra point).
+    "mu0.5 quasi-static 1e-3": {"phi": 0.64, "rate": 1e-3, "mu": 0.5},
 }
 #: Knob values, from the cheapest to the most accurate (the last is the reference).
 KNOBS: dict[str, tuple[float, ...]] = {
