@@ -401,25 +401,18 @@ def plan(
     reasons: dict[str, str] = {}
     outside = _in_domain(config, tables)
 
-    def measured(knob: str) -> bool:
-        return not outside and _knob_bias(tables, knob, key, PAPER[knob], config.rate) is not None
+    def candidates(knob: str, values: Sequence[float], table: str) -> list[float]:
+        """The values to try for ``knob``: the given one, the paper's where unmeasured, or ``values``."""
+        if knob in fixed:
+            reasons[knob] = "given"
+            return [getattr(config, knob)]
+        if outside or _knob_bias(tables, knob, key, PAPER[knob], config.rate) is None:
+            reasons[knob] = f"the paper's: {outside or f'no {table} table for the {key} regime'}"
+            return [PAPER[knob]]
+        return list(values)
 
-    if "dt_over_tc" in fixed:
-        dts = [config.dt_over_tc]
-        reasons["dt_over_tc"] = "given"
-    elif not measured("dt_over_tc"):
-        dts = [PAPER["dt_over_tc"]]
-        reasons["dt_over_tc"] = f"the paper's: {outside or f'no time-step table for the {key} regime'}"
-    else:
-        dts = [x for x in DT_CANDIDATES if DT_RANGE[0] <= x <= DT_RANGE[1]]
-    if "n" in fixed:
-        ns = [config.n]
-        reasons["n"] = "given"
-    elif not measured("n"):
-        ns = [PAPER["n"]]
-        reasons["n"] = f"the paper's: {outside or f'no finite-size table for the {key} regime'}"
-    else:
-        ns = list(N_CANDIDATES)
+    dts = candidates("dt_over_tc", [x for x in DT_CANDIDATES if DT_RANGE[0] <= x <= DT_RANGE[1]], "time-step")
+    ns = [int(n) for n in candidates("n", N_CANDIDATES, "finite-size")]
 
     noise = _local_noise(tables["noise"], config)
     honesty = float(tables["honesty_near_phi_c"] if near else tables["honesty"])
