@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parent
 TRADEOFF = ROOT / "results" / "tradeoff" / "points"
 CAMPAIGN = ROOT / "results" / "reproduction" / "points"
 HONESTY = ROOT / "results" / "error_honesty.json"
+SKIN = ROOT / "results" / "skin_speed.json"  # python bench/skin_cost.py --table ...
 
 
 def honesty_ratio(path: Path) -> float:
@@ -61,7 +62,9 @@ def main() -> None:
             "tradeoff": f"bench/results/tradeoff/points ({len(trade)} runs)",
             "campaign": f"bench/results/reproduction/points ({len(camp)} runs)",
             "honesty": "bench/results/error_honesty.json",
+            "skin": "bench/results/skin_speed.json",
         },
+        skin_speed=json.loads(SKIN.read_text())["rows"],
     )
     Path(args.out).write_text(json.dumps(tables, sort_keys=True, allow_nan=False) + "\n")
     print(json.dumps({k: tables[k] for k in ("bias", "honesty_near_phi_c", "speed")}, indent=1))

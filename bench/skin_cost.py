@@ -1,6 +1,13 @@
 """What the Verlet skin costs: shear_bench speed at skins 0.05-0.4 d in three regimes, interleaved.
 
     python bench/skin_cost.py [--repeats 3]
+    python bench/skin_cost.py --table bench/results/skin_speed.json   # the auto settings' table
+
+The second form measures the engine's speed (Python API, CPU time, N = 2000, phi 0.58, mu 0.5)
+over skins and over the strain a step takes (rate x dt/t_c from 2e-6 to 1e-2): the faster a flow
+moves per step, the sooner a thin skin is used up and the more a rebuild costs per step, so the
+best skin grows with it. bench/auto_tables.py puts the table into the auto settings, which pick
+the fastest skin and count its speed in a candidate's cost.
 
 The skin changes which open pairs the list holds and how often it is rebuilt, never which pairs
 touch, so it trades cost alone (the answer moves by rounding only).  Each repeat runs every skin
@@ -35,10 +42,52 @@ def speed(args: list[str], skin: float, steps: int) -> float:
     return float(line.split("=")[1])
 
 
+#: (rate, dt/t_c) of the speed table: the strain a step takes spans 2e-6 to 1e-2.
+TABLE_STEPS = ((1e-4, 1 / 50), (1e-3, 1 / 50), (1e-3, 1 / 10), (1e-2, 1 / 50), (1e-2, 1 / 10), (1e-1, 1 / 10))
+TABLE_SKINS = (0.1, 0.2, 0.3, 0.4)
+
+
+def speed_api(rate: float, dt: float, skin: float, steps: int = 4000) -> float:
+    """Particle-steps per CPU second, after one strain (at most 30 000 steps) to leave the start."""
+    import time
+
+    from jamrheo import Simulation
+
+    sim = Simulation(n=2000, phi=0.58, mu=0.5, shear_rate=rate, dt_over_tc=dt, skin=skin, sample_interval=50, seed=1)
+    sim.run(min(30000, sim.steps_for_strain(1.0)))
+    t0 = time.process_time()
+    sim.run(steps)
+    return 2000 * steps / (time.process_time() - t0)
+
+
+def table(path: str, repeats: int) -> None:
+    import json
+
+    rows = []
+    for rate, dt in TABLE_STEPS:
+        runs = [{s: speed_api(rate, dt, s) for s in TABLE_SKINS} for _ in range(repeats)]
+        for s in TABLE_SKINS:
+            speed = statistics.median(r[s] for r in runs)
+            ratio = statistics.median(r[s] / r[0.1] for r in runs)
+            rows.append({"rate": rate, "dt_over_tc": dt, "skin": s, "speed": speed, "vs_skin_0.1": ratio})
+            print(
+                f"rate {rate:g} dt/t_c 1/{1 / dt:.3g} (strain per step {rate * dt:.2g}) skin {s}: "
+                f"{speed / 1e6:.2f} M p-s/s, x{ratio:.3f} of skin 0.1",
+                flush=True,
+            )
+    Path(path).write_text(
+        json.dumps({"scene": "n 2000, phi 0.58, mu 0.5, e 0.7, hooke", "rows": rows}, indent=1) + "\n"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--table", help="measure the auto settings' skin table into this JSON file instead")
     a = ap.parse_args()
+    if a.table:
+        table(a.table, a.repeats)
+        return
     subprocess.run(
         ["cargo", "build", "--quiet", "--release", "-p", "dem-core", "--example", "shear_bench"], cwd=ROOT, check=True
     )

@@ -112,3 +112,21 @@ def test_sweep_auto_runs_each_point_with_its_plan(tmp_path) -> None:
     for r in rows:
         assert float(r["max_strain"]) == pytest.approx(want.control.max_strain)
         assert float(r["rel_err"]) == pytest.approx(want.control.rel_err)
+
+
+def test_the_skin_follows_the_speed_table_and_a_given_skin_is_kept() -> None:
+    tables = dict(auto.load_tables())
+    rows = []
+    for rate, dt in ((1e-3, 1 / 50), (1e-2, 1 / 10)):
+        for skin in (0.1, 0.2, 0.3):
+            fast = rate * dt > 1e-4 and skin == 0.3
+            rows.append({"rate": rate, "dt_over_tc": dt, "skin": skin, "speed": 1.5e7 if fast else 1e7})
+    tables["skin"] = rows
+    near = ShearConfig(phi=0.59, mu=0.5, rate=1e-2)  # near phi_c at 1e-2: t_c/10 is chosen
+    p = auto.plan(near, 0.05, tables=tables)
+    assert p.config.dt_over_tc == pytest.approx(0.1) and p.config.skin == 0.3
+    assert "speed table" in p.reasons["skin"]
+    slow = auto.plan(ShearConfig(phi=0.62, mu=0.5, rate=1e-4), 0.05, tables=tables)
+    assert slow.config.skin == 0.1
+    kept = auto.plan(near.replace(skin=0.2), 0.05, tables=tables, fixed={"skin"})
+    assert kept.config.skin == 0.2 and kept.reasons["skin"] == "given"

@@ -68,7 +68,11 @@ CAP_BOUNDS = (4.0, 2 * DEFAULT_MAX_STRAIN)
 #: both are fitted and their difference counts as model-form uncertainty; finite size as 1/N.
 BIAS_FORMS: dict[str, tuple[int, ...]] = {"dt_over_tc": (1, 2), "n": (-1,)}
 #: Knobs a caller may fix; every other auto choice is still made.
-KNOB_NAMES = ("n", "dt_over_tc", "max_strain", "min_strain")
+KNOB_NAMES = ("n", "dt_over_tc", "skin", "max_strain", "min_strain")
+#: A skin other than the default is chosen only if the speed table has it this much faster (the
+#: table's repeats scatter by ~10 % on a shared machine: twice that).
+SKIN_GAIN = 1.2
+DEFAULT_SKIN = 0.1
 
 
 # --------------------------------------------------------------------------
@@ -247,6 +251,7 @@ def build_tables(
     speed: float,
     honesty: float | None = None,
     sources: Mapping[str, str] | None = None,
+    skin_speed: Sequence[Mapping[str, Any]] = (),
 ) -> dict[str, Any]:
     """The tables :func:`plan` works from.
 
@@ -264,6 +269,7 @@ def build_tables(
         "honesty": float(honesty),
         "honesty_near_phi_c": float(honesty_near_phi_c),
         "speed": float(speed),
+        "skin": [dict(r) for r in skin_speed],
         "sources": dict(sources or {}),
     }
 
@@ -300,7 +306,7 @@ class AutoPlan:
 
     def to_dict(self) -> dict[str, Any]:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        d["config"] = {k: d["config"].to_dict()[k] for k in ("n", "dt_over_tc", "sample_interval")}
+        d["config"] = {k: d["config"].to_dict()[k] for k in ("n", "dt_over_tc", "skin", "sample_interval")}
         d["control"] = self.control.to_dict()
         d["reasons"] = dict(self.reasons)
         return d
@@ -324,6 +330,29 @@ def describe(plan: Mapping[str, Any]) -> str:
     ]
     lines += [f"  {k}: {v}" for k, v in plan["reasons"].items()]
     return "\n".join(lines)
+
+
+def _skin(tables: Mapping[str, Any], config: ShearConfig, dt: float, given: bool) -> tuple[float, float]:
+    """The skin for time step ``dt`` and the engine speed it predicts (particle-steps per CPU second).
+
+    From the speed table's row nearest in the strain a step takes (rate x dt/t_c): the fastest
+    skin if it beats the default by SKIN_GAIN, else the default; the speed is the table's at that
+    row relative to its row at the paper's step, times the campaign's measured speed.
+    """
+    rows = tables.get("skin") or []
+    if not rows:
+        return config.skin if given else DEFAULT_SKIN, float(tables["speed"])
+    x = math.log10(abs(config.rate) * dt)
+    near = min({(r["rate"], r["dt_over_tc"]) for r in rows}, key=lambda k: abs(math.log10(k[0] * k[1]) - x))
+    here = {r["skin"]: r for r in rows if (r["rate"], r["dt_over_tc"]) == near}
+    ref = [r for r in rows if r["skin"] == DEFAULT_SKIN and math.isclose(r["rate"] * r["dt_over_tc"], 1e-3 / 50)]
+    scale = float(tables["speed"]) / ref[0]["speed"] if ref else float(tables["speed"]) / here[DEFAULT_SKIN]["speed"]
+    if given:
+        pick = min(here, key=lambda s: abs(s - config.skin))
+        return config.skin, here[pick]["speed"] * scale
+    best = max(here, key=lambda s: here[s]["speed"])
+    skin = best if here[best]["speed"] >= SKIN_GAIN * here[DEFAULT_SKIN]["speed"] else DEFAULT_SKIN
+    return skin, here[skin]["speed"] * scale
 
 
 def _in_domain(cfg: ShearConfig, tables: Mapping[str, Any]) -> str:
@@ -437,15 +466,16 @@ def plan(
                 continue
             stat = math.sqrt(max(left, (MIN_STAT_SHARE * rel_err) ** 2))
             run_target = stat / honesty
+            skin, speed = _skin(tables, config, dt, "skin" in fixed)
             try:
-                cfg = config.replace(n=n, dt_over_tc=dt)
+                cfg = config.replace(n=n, dt_over_tc=dt, skin=skin)
             except Exception:  # noqa: BLE001 -- a candidate the engine refuses (box too small, dt past stability)
                 continue
             steady50 = (noise["a50"] / run_target) ** 2 * 2000.0 / n
             steady90 = (noise["a90"] / run_target) ** 2 * 2000.0 / n
             strain50 = max(min_strain, noise["transient50"] + steady50)
             strain90 = max(min_strain, noise["transient90"] + steady90)
-            cost = n * strain50 * cfg.steps_per_strain()
+            cost = n * strain50 * cfg.steps_per_strain() / speed  # CPU seconds
             if best is None or cost < best[0]:
                 best = (cost, cfg, b, sb, src, run_target, strain50, strain90)
     if best is None:
@@ -455,14 +485,20 @@ def plan(
     cost, cfg, b, sb, src, run_target, strain50, strain90 = best
     for knob in ("dt_over_tc", "n"):
         reasons.setdefault(knob, "least predicted cost within the target")
+    if "skin" in fixed:
+        reasons["skin"] = "given"
+    elif cfg.skin != DEFAULT_SKIN:
+        reasons["skin"] = (
+            f"the fastest in the measured speed table at {abs(cfg.rate) * cfg.dt_over_tc:.2g} strain a step"
+        )
     if src:
         reasons["bias"] = "; ".join(src)
     else:  # nothing measured: the bias of the paper's settings is not known here
         b = sb = math.nan
-    if honesty != 1.0:
-        reasons["rel_err"] = (
-            f"stopping target divided by {honesty:.3g}: near phi_c the stated error undercounts the seed scatter"
-        )
+    where = "near phi_c " if near else ""
+    reasons["rel_err"] = (
+        f"stopping target divided by {honesty:.3g}: {where}a run's stated error undercounts the seed scatter by that"
+    )
     if "max_strain" in fixed:
         cap = ctl0.max_strain
         reasons["max_strain"] = "given"
@@ -493,6 +529,6 @@ def plan(
         bias=b,
         bias_err=sb,
         strain=strain50,
-        cpu_s=cost / float(tables["speed"]),
+        cpu_s=cost,
         reasons=reasons,
     )

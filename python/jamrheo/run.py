@@ -445,7 +445,7 @@ def shear(
         ``"auto"``: choose N, dt / t_c, the stopping target and the strain cap so that bias plus
         statistical error meets ``rel_err`` at the least predicted cost, from measured tables
         (:mod:`jamrheo.auto`); the plan is recorded in :attr:`ShearResult.auto`.  A knob given
-        as a keyword (``n=...``, ``dt_over_tc=...``, ``max_strain``, ``min_strain``) or set in
+        as a keyword (``n=...``, ``dt_over_tc=...``, ``skin=...``, ``max_strain``, ``min_strain``) or set in
         ``config`` / ``control`` to other than its default is kept.  ``None`` or ``"paper"``:
         the given settings, the paper's by default.
 
@@ -637,9 +637,9 @@ def _given_knobs(
 ) -> set[str]:
     """The knobs auto settings must keep: given as keywords, or set away from their defaults."""
     defaults, ctl_defaults = ShearConfig(), RunControl()
-    given = {k for k in ("n", "dt_over_tc") if k in overrides}
+    given = {k for k in ("n", "dt_over_tc", "skin") if k in overrides}
     if config is not None:
-        given |= {k for k in ("n", "dt_over_tc") if getattr(config, k) != getattr(defaults, k)}
+        given |= {k for k in ("n", "dt_over_tc", "skin") if getattr(config, k) != getattr(defaults, k)}
     given |= {k for k in ("max_strain", "min_strain") if k in explicit}
     if control is not None:
         given |= {k for k in ("max_strain", "min_strain") if getattr(control, k) != getattr(ctl_defaults, k)}

@@ -263,7 +263,7 @@ def _auto_points(pts: list[Any], control: dict[str, Any], *, n_given: bool) -> l
     out = []
     for p in pts:
         ctl = dataclasses.replace(p.control, **control)
-        fixed = {k for k in ("n", "dt_over_tc") if getattr(p.config, k) != getattr(cfg0, k)}
+        fixed = {k for k in ("n", "dt_over_tc", "skin") if getattr(p.config, k) != getattr(cfg0, k)}
         fixed |= {"n"} if n_given else set()
         fixed |= {k for k in ("max_strain", "min_strain") if getattr(ctl, k) != getattr(ctl0, k)}
         chosen = plan(p.config, ctl.rel_err, fixed=fixed, control=ctl)
