@@ -40,20 +40,22 @@ POINTS = {
     "mu0.1 phi0.565 3.2e-3": {"phi": 0.565, "mu": 0.1, "rate": 3.2e-3},
     "mu0.3 phi0.60 1e-2": {"phi": 0.60, "mu": 0.3, "rate": 1e-2},
     "mu1 phi0.585 1e-2": {"phi": 0.585, "mu": 1.0, "rate": 1e-2},
+    "mu0.3 phi0.63 1e-3": {"phi": 0.63, "mu": 0.3, "rate": 1e-3},
 }
 #: Points whose state the tables were later built on (v3 added a near-phi_c time-step study
 #: at this state): in-sample for v3, kept because v1 and v2 ran there out of sample.
-IN_SAMPLE = {"mu0.5 phi0.59 1e-2": "auto3"}
+IN_SAMPLE = {"mu0.5 phi0.59 1e-2": ("auto3", "auto4")}
 REFERENCE = {"n": 4000, "dt_over_tc": 1 / 100, "rel_err": 0.01, "min_strain": 5.0, "max_strain": 40.0}
 REF_SEEDS = (1, 2, 3, 4)
 AUTO_TARGETS = (0.02, 0.05)
 #: Auto runs by plan version: v1 had no strain floor and the honesty factor near phi_c only
 #: (its results are kept: they are why v2 exists); v2 runs 8 seeds, the first four v1's; v3
-#: takes the time-step bias from the measured point nearest in rate (near phi_c: 1e-2 added).
-AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2", "auto3": "auto v3"}
+#: takes the time-step bias from the measured point nearest in rate (near phi_c: 1e-2 added); v4
+#: chooses the skin from the speed table and has a quasi-static time-step table (phi 0.64, 1e-3).
+AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2", "auto3": "auto v3", "auto4": "auto v4"}
 AUTO_SEEDS = {"auto": (11, 12, 13, 14), "auto2": (11, 12, 13, 14, 15, 16, 17, 18)}
-AUTO_SEEDS["auto3"] = AUTO_SEEDS["auto2"]
-CURRENT = "auto3"
+AUTO_SEEDS["auto3"] = AUTO_SEEDS["auto4"] = AUTO_SEEDS["auto2"]
+CURRENT = "auto4"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
 KEEP = ("p", "p_err", "tau", "tau_err", "z", "strain", "cpu_s", "converged", "n", "dt_over_tc", "rel_err")
@@ -96,6 +98,8 @@ def load() -> dict:
 def cmd_run(args: argparse.Namespace) -> None:
     done = load()
     todo = [(p, k, kw) for p, k, kw in jobs() if k not in done.get(p, {})]
+    if args.no_auto:  # the references and the paper's runs only (they do not depend on the tables)
+        todo = [(p, k, kw) for p, k, kw in todo if "settings" not in kw]
     print(f"{len(todo)} runs to do", flush=True)
     with ProcessPoolExecutor(args.workers) as ex:
         futs = {ex.submit(one, kw): (p, k) for p, k, kw in todo}
@@ -161,7 +165,7 @@ def cmd_report(args: argparse.Namespace) -> None:
         for label, rs, target in groups:
             if not rs:
                 continue
-            if IN_SAMPLE.get(name) and label.startswith(AUTO_LABELS[IN_SAMPLE[name]]):
+            if any(label.startswith(AUTO_LABELS[v] + " ") for v in IN_SAMPLE.get(name, ())):
                 label += " (in sample)"
             rms = {o: math.sqrt(np.mean([(r[o] / refm[o] - 1) ** 2 for r in rs])) for o in ("p", "tau")}
             cpu = float(np.median([r["cpu_s"] for r in rs]))
@@ -196,6 +200,7 @@ def main() -> None:
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run")
     r.add_argument("--workers", type=int, default=1)
+    r.add_argument("--no-auto", action="store_true", help="run only the references and the paper's runs")
     rep = sub.add_parser("report")
     rep.add_argument("--lammps", action="store_true")
     rep.add_argument(
