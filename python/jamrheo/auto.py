@@ -23,7 +23,9 @@ expected squared error is ``rel_err_stat^2 + b^2 + s_b^2``, so the stopping rule
 one of least predicted cost; run length is left to the stopping rule, with a strain cap at twice
 the 90th-percentile prediction.  Outside the tables' domain (another contact law or restitution
 than measured, a regime whose knob was not measured) the knob keeps the paper's value and the plan
-says why: nothing is extrapolated.  Explicit settings win: a knob the caller gives is not chosen.
+says why.  Within a regime the measured point nearest in rate stands for the state point (the plan
+names it): that is a step in rate, checked at 3.2e-3-1e-2 (docs/tradeoff.md), not below 1e-3.
+Explicit settings win: a knob the caller gives is not chosen.
 """
 
 from __future__ import annotations
