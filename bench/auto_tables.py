@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from jamrheo import auto
+from jamrheo.sweep.records import read_records
 
 ROOT = Path(__file__).resolve().parent
 TRADEOFF = ROOT / "results" / "tradeoff" / "points"
@@ -50,8 +51,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(auto.TABLES_PATH))
     args = ap.parse_args()
-    trade = auto.read_records(TRADEOFF)
-    camp = auto.read_records(CAMPAIGN)
+    trade = read_records(TRADEOFF)
+    camp = read_records(CAMPAIGN)
     speeds = [r["particle_steps_per_s"] for r in camp if r.get("particle_steps_per_s")]
     tables = auto.build_tables(
         trade,

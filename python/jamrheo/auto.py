@@ -31,7 +31,6 @@ Explicit settings win: a knob the caller gives is not chosen.
 from __future__ import annotations
 
 import dataclasses
-import gzip
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -43,7 +42,7 @@ import numpy as np
 
 from .config import DEFAULT_MAX_STRAIN, DEFAULT_MIN_STRAIN, RunControl, ShearConfig, invalid_parameter
 
-__all__ = ["TABLES_PATH", "AutoPlan", "plan", "describe", "load_tables", "build_tables", "read_records", "regime_of"]
+__all__ = ["TABLES_PATH", "AutoPlan", "plan", "describe", "load_tables", "build_tables", "regime_of"]
 
 #: The measured tables the package ships (rebuild with ``python bench/auto_tables.py``).
 TABLES_PATH = Path(__file__).with_name("data") / "auto_tables.json"
@@ -97,19 +96,6 @@ def _regime_key(reg: str, near: bool) -> str:
 
 # --------------------------------------------------------------------------
 # building the tables from saved runs
-
-
-def read_records(folder: str | Path) -> list[dict[str, Any]]:
-    """Every record of a folder (:mod:`jamrheo.sweep.records`) as one flat row: config, control, result."""
-    out = []
-    for path in sorted(Path(folder).glob("*.json.gz")):
-        with gzip.open(path, "rt", encoding="utf-8") as fh:
-            rec = json.load(fh)
-        if not rec.get("result"):
-            continue
-        row = {**rec["control"], **rec["result"], **rec["config"]}
-        out.append(row)
-    return out
 
 
 def _seed_means(rows: Sequence[Mapping[str, Any]], key: str, obs: str) -> dict[float, tuple[float, float, int]]:

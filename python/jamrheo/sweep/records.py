@@ -18,7 +18,7 @@ from .._json import json_safe
 from ..catalog import Catalog
 from .points import Point
 
-__all__ = ["write_record", "import_records"]
+__all__ = ["write_record", "import_records", "read_records"]
 
 
 def write_record(folder: Path, key: str, cat: Catalog) -> Path:
@@ -60,3 +60,15 @@ def import_records(folder: Path, cat: Catalog) -> int:
         cat.finish(pt.key, {**rec["result"], "series": rec["series"]})
         n += 1
     return n
+
+
+def read_records(folder: str | Path) -> list[dict]:
+    """Every record of ``folder`` with a result, as one flat row (control, result, config keys;
+    config last, so its fields win): what analysis of saved runs reads without a catalog."""
+    out = []
+    for path in sorted(Path(folder).glob("*.json.gz")):
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            rec = json.load(fh)
+        if rec.get("result"):
+            out.append({**rec["control"], **rec["result"], **rec["config"]})
+    return out
