@@ -311,7 +311,9 @@ def describe(plan: Mapping[str, Any]) -> str:
     known = bias is not None and math.isfinite(bias)
     lines = [
         f"auto settings for a {plan['target']:.3g} answer ({plan['regime']}{near}):",
-        f"  n = {c['n']}, dt/t_c = 1/{1 / c['dt_over_tc']:.3g}, stopping at {plan['stat_target']:.3g} relative error, "
+        f"  n = {c['n']}, dt/t_c = 1/{1 / c['dt_over_tc']:.3g}"
+        + (f", skin {c['skin']:g}" if "skin" in c else "")
+        + f", stopping at {plan['stat_target']:.3g} relative error, "
         f"strain cap {ctl['max_strain']:.3g}",
         (f"  predicted bias {100 * bias:+.2f} +- {100 * err:.2f} %, " if known else "  bias not measured here, ")
         + f"strain ~{plan['strain']:.3g}, ~{plan['cpu_s']:.3g} CPU s",
