@@ -53,7 +53,48 @@ def test_given_knobs_are_kept() -> None:
 def test_a_target_no_measured_setting_reaches_is_refused() -> None:
     with pytest.raises(InvalidParameterError) as e:
         auto.plan(ShearConfig(phi=0.587, mu=0.5, rate=1e-3), 0.002)
+    assert e.value.parameter == "rel_err" and e.value.value == "0.002"
+    assert "least predicted bias" in e.value.reason and "ask for more" in e.value.reason
+    # a given knob without a bias table here (no finite-size table near phi_c) did not tie auto's
+    # hands: still refused
+    with pytest.raises(InvalidParameterError) as e:
+        auto.plan(ShearConfig(phi=0.587, mu=0.5, rate=1e-3, n=700), 0.002, fixed={"n"})
     assert e.value.parameter == "rel_err"
+
+
+def _floored(p: auto.AutoPlan) -> tuple[float, float]:
+    """The plan's statistics share (stopping target x honesty) and its expected RMS error."""
+    honesty = auto.load_tables()["honesty_near_phi_c" if p.near_phi_c else "honesty"]
+    stat = p.stat_target * honesty
+    return stat, math.sqrt(stat**2 + p.bias**2 + p.bias_err**2)
+
+
+def test_a_given_knob_whose_bias_eats_the_target_runs_with_the_statistics_share_floored() -> None:
+    # the paper's step near phi_c at 1e-3: its measured bias (~3 %) exceeds a 2 % target
+    p = auto.plan(ShearConfig(phi=0.59, mu=0.5, rate=1e-3, dt_over_tc=1 / 50), 0.02, fixed={"dt_over_tc"})
+    assert (p.config.n, p.config.dt_over_tc) == (2000, 1 / 50)
+    assert math.hypot(p.bias, p.bias_err) > math.sqrt(1 - auto.MIN_STAT_SHARE**2) * 0.02
+    stat, rms = _floored(p)
+    assert stat == pytest.approx(auto.MIN_STAT_SHARE * 0.02, rel=1e-12)
+    assert rms > 0.02
+    why = p.reasons["bias_budget"]
+    assert "given dt_over_tc" in why and f"~{100 * rms:.2g} %, not 2 %" in why
+    assert "bias_budget" in p.describe()
+    # chosen freely at a target a measured step meets: no floor, no such reason
+    free = auto.plan(ShearConfig(phi=0.59, mu=0.5, rate=1e-3), 0.1)
+    assert "bias_budget" not in free.reasons and _floored(free)[1] <= 0.1 * (1 + 1e-9)
+
+
+def test_with_one_knob_given_the_least_biased_value_of_the_other_is_taken() -> None:
+    # inertial, t_c/10 given (~5 % step bias): no N leaves half of a 2 % target to statistics
+    cfg = ShearConfig(**INERTIAL, dt_over_tc=0.1)
+    p = auto.plan(cfg, 0.02, fixed={"dt_over_tc"})
+    each = {n: auto.plan(cfg.replace(n=n), 0.02, fixed={"n", "dt_over_tc"}) for n in auto.N_CANDIDATES}
+    least = min(each, key=lambda n: each[n].bias ** 2 + each[n].bias_err ** 2)
+    assert p.config.n == least and (p.bias, p.bias_err) == (each[least].bias, each[least].bias_err)
+    assert p.reasons["n"].startswith("least predicted bias")
+    assert _floored(p)[0] == pytest.approx(auto.MIN_STAT_SHARE * 0.02, rel=1e-12)
+    assert all("bias_budget" in q.reasons for q in each.values())
 
 
 def test_the_bias_fit_recovers_a_known_coefficient() -> None:

@@ -19,9 +19,12 @@ measured tables (:data:`TABLES_PATH`, built by :func:`build_tables` from saved r
 
 The target is on the root-mean-square error of the answer: with a bias estimate b +- s_b the
 expected squared error is ``rel_err_stat^2 + b^2 + s_b^2``, so the stopping rule is given
-``rel_err_stat = sqrt(target^2 - b^2 - s_b^2)``.  Among the candidate (N, dt) the plan takes the
-one of least predicted cost; run length is left to the stopping rule, with a strain cap at twice
-the 90th-percentile prediction.  Outside the tables' domain (another contact law or restitution
+``rel_err_stat = sqrt(target^2 - b^2 - s_b^2)``.  Among the candidate (N, dt) whose bias leaves at
+least MIN_STAT_SHARE of the target to the statistics the plan takes the one of least predicted
+cost; if none does, the plan is refused, unless a knob the caller gave carries measured bias: then
+the least-biased candidate runs with the statistics given that share and the plan says the target
+will be missed.  Run length is left to the stopping rule, with a strain cap at twice the
+90th-percentile prediction.  Outside the tables' domain (another contact law or restitution
 than measured, a regime whose knob was not measured) the knob keeps the paper's value and the plan
 says why.  Within a regime the measured point nearest in rate stands for the state point (the plan
 names it): that is a step in rate, checked at 3.2e-3-1e-2 (docs/tradeoff.md), not below 1e-3.
@@ -394,6 +397,248 @@ def _knob_bias(
     return worst
 
 
+@dataclass(frozen=True)
+class _Scene:
+    """What every candidate of one plan shares: the state point, what the tables say about it, and
+    which knobs the caller set."""
+
+    config: ShearConfig
+    tables: Mapping[str, Any]
+    fixed: frozenset[str]
+    #: The paper model's regime, whether near phi_c, and the key of the bias tables' regime.
+    regime: str
+    near: bool
+    key: str
+    #: '' if the tables cover the scene, else why not (:func:`_in_domain`).
+    outside: str
+    #: The noise amplitude and transient here (:func:`_local_noise`).
+    noise: Mapping[str, float]
+    #: How much a stated error undercounts the seed scatter here.
+    honesty: float
+    #: The least strain of any run (the caller's if fixed).
+    min_strain: float
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """One (N, dt) the plan may take and what it predicts for it (:func:`_predict`)."""
+
+    config: ShearConfig
+    #: Predicted relative bias, its uncertainty, and a line per measured knob saying where from.
+    bias: float
+    bias_err: float
+    sources: tuple[str, ...]
+    #: Whether the bias leaves at least MIN_STAT_SHARE of the target to the statistics.
+    share_ok: bool
+    #: The stopping rule's target, the median and 90th-percentile strain, and the median CPU seconds.
+    run_target: float
+    strain50: float
+    strain90: float
+    cost: float
+
+
+def _check_args(rel_err: float, fixed: Iterable[str]) -> frozenset[str]:
+    """``fixed`` as a set, after refusing a target outside (0, 1) or a knob auto does not choose:
+    typed errors naming the parameter, before any table is read."""
+    if isinstance(rel_err, bool) or not isinstance(rel_err, (int, float)) or not 0 < rel_err < 1:
+        raise invalid_parameter("rel_err", rel_err, "must lie in (0, 1)")
+    fixed = frozenset(fixed)
+    bad = fixed - set(KNOB_NAMES)
+    if bad:
+        raise invalid_parameter("fixed", sorted(bad), f"auto chooses only {', '.join(KNOB_NAMES)}")
+    return fixed
+
+
+def _scene(config: ShearConfig, fixed: frozenset[str], ctl0: RunControl, tables: Mapping[str, Any]) -> _Scene:
+    """Look up once what does not depend on the candidate: regime, domain, noise and honesty."""
+    reg, near = regime_of(config.phi, config.rate, config.mu, config.contact)
+    return _Scene(
+        config=config,
+        tables=tables,
+        fixed=fixed,
+        regime=reg,
+        near=near,
+        key=_regime_key(reg, near),
+        outside=_in_domain(config, tables),
+        noise=_local_noise(tables["noise"], config),
+        honesty=float(tables["honesty_near_phi_c"] if near else tables["honesty"]),
+        min_strain=ctl0.min_strain if "min_strain" in fixed else DEFAULT_MIN_STRAIN,
+    )
+
+
+def _measured(scene: _Scene, knob: str) -> bool:
+    """Whether the tables hold a bias for ``knob`` here (whether one exists does not depend on the
+    knob's value): only a measured bias can be traded against cost, or be blamed for a missed target."""
+    return not scene.outside and _knob_bias(scene.tables, knob, scene.key, PAPER[knob], scene.config.rate) is not None
+
+
+def _knob_values(scene: _Scene, knob: str, values: Sequence[float], table: str, reasons: dict[str, str]) -> list[float]:
+    """The values to try for ``knob``: the caller's (explicit settings win), the paper's where no
+    table measures its bias (nothing to trade against cost: the validated default), else ``values``.
+    Records why in ``reasons`` for the first two."""
+    if knob in scene.fixed:
+        reasons[knob] = "given"
+        return [getattr(scene.config, knob)]
+    if not _measured(scene, knob):
+        reasons[knob] = f"the paper's: {scene.outside or f'no {table} table for the {scene.key} regime'}"
+        return [PAPER[knob]]
+    return list(values)
+
+
+def _bias(scene: _Scene, n: int, dt: float) -> tuple[float, float, tuple[str, ...]]:
+    """Predicted relative bias of (n, dt), its uncertainty and its sources: the knobs' measured
+    biases add (both shift the mean the same way a run sees it), their fit errors add in quadrature
+    (separate fits); a knob without a table adds nothing, and with no table at all the plan reports
+    the bias as unknown rather than zero."""
+    b, var, src = 0.0, 0.0, []
+    for knob, x in (("dt_over_tc", dt), ("n", n)):
+        got = None if scene.outside else _knob_bias(scene.tables, knob, scene.key, x, scene.config.rate)
+        if got is not None:
+            b += got[0]
+            var += got[1] ** 2
+            src.append(f"{knob} {100 * got[0]:+.2f} +- {100 * got[1]:.2f} % ({got[2]})")
+    return b, math.sqrt(var), tuple(src)
+
+
+def _stat_share(rel_err: float, b: float, sb: float) -> tuple[float, bool]:
+    """The error left to the statistics by a bias b +- sb, and whether it is at least MIN_STAT_SHARE
+    of the target.
+
+    The target is on the RMS error, ``rel_err^2 = stat^2 + b^2 + sb^2``.  A bias leaving less than
+    the share would buy its cheaper step or smaller N with a run 1/share^2 times longer, so the
+    share is also a floor: below it the statistics get MIN_STAT_SHARE of the target (used only
+    where :func:`_choose` falls back on such a candidate).
+    """
+    left = rel_err**2 - b**2 - sb**2
+    floor = (MIN_STAT_SHARE * rel_err) ** 2
+    return math.sqrt(max(left, floor)), left >= floor
+
+
+def _strains(scene: _Scene, n: int, run_target: float) -> tuple[float, float]:
+    """Median and 90th-percentile strain of a run stopping at ``run_target``: the transient plus
+    the steady strain the noise table's amplitude needs (``err = A / sqrt(steady strain)`` at
+    N = 2000, scaling as 1/sqrt(N)), never less than the least strain."""
+    noise = scene.noise
+    steady50 = (noise["a50"] / run_target) ** 2 * 2000.0 / n
+    steady90 = (noise["a90"] / run_target) ** 2 * 2000.0 / n
+    strain50 = max(scene.min_strain, noise["transient50"] + steady50)
+    strain90 = max(scene.min_strain, noise["transient90"] + steady90)
+    return strain50, strain90
+
+
+def _predict(scene: _Scene, n: int, dt: float, rel_err: float) -> _Candidate | None:
+    """What running (n, dt) predicts: bias, stopping target (the statistics' share over the honesty
+    factor), skin, strain and CPU seconds; None if the engine refuses the setting (box too small,
+    dt past stability), which is then simply not a candidate."""
+    b, sb, src = _bias(scene, n, dt)
+    stat, share_ok = _stat_share(rel_err, b, sb)
+    run_target = stat / scene.honesty
+    skin, speed = _skin(scene.tables, scene.config, dt, "skin" in scene.fixed)
+    try:
+        cfg = scene.config.replace(n=n, dt_over_tc=dt, skin=skin)
+    except Exception:  # noqa: BLE001 -- a candidate the engine refuses (box too small, dt past stability)
+        return None
+    strain50, strain90 = _strains(scene, n, run_target)
+    cost = n * strain50 * cfg.steps_per_strain() / speed  # CPU seconds
+    return _Candidate(cfg, b, sb, src, share_ok, run_target, strain50, strain90, cost)
+
+
+def _choose(scene: _Scene, cands: Sequence[_Candidate], rel_err: float) -> tuple[_Candidate, bool]:
+    """The candidate to run, and whether it had the statistics' share floored.
+
+    The rule: of the candidates whose bias leaves at least MIN_STAT_SHARE of the target to the
+    statistics, the cheapest.  If none does, what happens depends on who set the knobs whose bias
+    is measured.  If auto chose them all, no setting it may choose reaches the target: a typed
+    error naming ``rel_err`` (ask for a looser one) instead of a run predicted to miss it.  If
+    the caller gave one (explicit settings win, and auto could not use it to reach the target),
+    the least-biased candidate runs with the statistics given MIN_STAT_SHARE of the target, and
+    the plan says so (:func:`_plan_reasons`).  The number of candidates plays no part: a single
+    one (both knobs given, or one given and the other unmeasured) follows the same rule.
+    """
+    preferred = [c for c in cands if c.share_ok]
+    if preferred:
+        return min(preferred, key=lambda c: c.cost), False
+    if not cands:
+        raise invalid_parameter(
+            "rel_err", rel_err, "no measured setting reaches this target: the engine refuses every one"
+        )
+    least = min(cands, key=lambda c: (c.bias**2 + c.bias_err**2, c.cost))
+    if any(k in scene.fixed and _measured(scene, k) for k in ("dt_over_tc", "n")):
+        return least, True
+    raise invalid_parameter(
+        "rel_err",
+        rel_err,
+        f"no measured setting reaches this target: the least predicted bias, {100 * least.bias:+.2f} +- "
+        f"{100 * least.bias_err:.2f} % (n = {least.config.n}, dt/t_c = 1/{1 / least.config.dt_over_tc:.3g}), "
+        f"leaves less than {MIN_STAT_SHARE:g} of it to statistics; ask for more",
+    )
+
+
+def _plan_reasons(
+    scene: _Scene, best: _Candidate, floored: bool, rel_err: float, reasons: dict[str, str]
+) -> tuple[float, float]:
+    """Add why the chosen (N, dt), skin, bias and stopping target are what they are to ``reasons``;
+    return the bias and its error as the plan states them (NaN where nothing was measured: an
+    unknown bias is not claimed to be zero)."""
+    free = "least predicted bias: no measured value leaves enough of the target to statistics"
+    for knob in ("dt_over_tc", "n"):
+        reasons.setdefault(knob, free if floored else "least predicted cost within the target")
+    cfg = best.config
+    if "skin" in scene.fixed:
+        reasons["skin"] = "given"
+    elif cfg.skin != DEFAULT_SKIN:
+        reasons["skin"] = (
+            f"the fastest in the measured speed table at {abs(cfg.rate) * cfg.dt_over_tc:.2g} strain a step"
+        )
+    b, sb = best.bias, best.bias_err
+    if best.sources:
+        reasons["bias"] = "; ".join(best.sources)
+    else:  # nothing measured: the bias of the paper's settings is not known here
+        b = sb = math.nan
+    if floored:
+        given = " and ".join(k for k in ("dt_over_tc", "n") if k in scene.fixed and _measured(scene, k))
+        stat = MIN_STAT_SHARE * rel_err
+        rms = math.sqrt(stat**2 + best.bias**2 + best.bias_err**2)
+        reasons["bias_budget"] = (
+            f"the bias ({100 * math.hypot(best.bias, best.bias_err):.2g} % with its uncertainty; given {given}) "
+            f"leaves less than {MIN_STAT_SHARE:g} of the target to statistics: they get {MIN_STAT_SHARE:g} of it, "
+            f"and the expected error is ~{100 * rms:.2g} %, not {100 * rel_err:.3g} %"
+        )
+    where = "near phi_c " if scene.near else ""
+    reasons["rel_err"] = (
+        f"stopping target divided by {scene.honesty:.3g}: "
+        f"{where}a run's stated error undercounts the seed scatter by that"
+    )
+    return b, sb
+
+
+def _strain_limits(scene: _Scene, ctl0: RunControl, best: _Candidate, reasons: dict[str, str]) -> tuple[float, float]:
+    """The strain cap and the least strain, with why in ``reasons``.  The cap (CAP_FACTOR x the
+    90th-percentile prediction, within CAP_BOUNDS) stops a run the noise table misjudged; the least
+    strain is the median prediction, because the sequential rule otherwise accepts the first stretch
+    whose error estimate happens to dip low.  A warning if the median is beyond the cap."""
+    if "max_strain" in scene.fixed:
+        cap = ctl0.max_strain
+        reasons["max_strain"] = "given"
+    else:
+        cap = min(max(CAP_FACTOR * best.strain90, CAP_BOUNDS[0]), CAP_BOUNDS[1])
+        reasons["max_strain"] = (
+            f"{CAP_FACTOR:g} x the 90th-percentile strain predicted from the {NOISE_NEIGHBOURS} nearest campaign runs"
+        )
+    if best.strain50 > cap:
+        reasons["warning"] = (
+            f"the measured noise predicts ~{best.strain50:.3g} strains for this target, beyond the cap: "
+            "expect converged=False, or ask for a looser target"
+        )
+    if "min_strain" in scene.fixed:
+        least = ctl0.min_strain
+        reasons["min_strain"] = "given"
+    else:  # no stopping before the predicted strain: an early dip of the error estimate is luck
+        least = best.strain50
+        reasons["min_strain"] = "the median strain the noise table predicts for this target"
+    return cap, min(least, cap)
+
+
 def plan(
     config: ShearConfig,
     rel_err: float = 0.02,
@@ -406,119 +651,33 @@ def plan(
 
     ``fixed`` names knobs (:data:`KNOB_NAMES`) the caller set: they keep ``config``'s /
     ``control``'s values.  ``control`` supplies chunk and wall caps (and any fixed strain knob).
+    If no measured setting leaves MIN_STAT_SHARE of the target to statistics, the plan is refused
+    (:class:`InvalidParameterError` on ``rel_err``) unless a knob the caller gave carries the
+    measured bias: then the least-biased setting runs and its reasons say the target is missed
+    (:func:`_choose`).
     """
-    if isinstance(rel_err, bool) or not isinstance(rel_err, (int, float)) or not 0 < rel_err < 1:
-        raise invalid_parameter("rel_err", rel_err, "must lie in (0, 1)")
-    fixed = set(fixed)
-    bad = fixed - set(KNOB_NAMES)
-    if bad:
-        raise invalid_parameter("fixed", sorted(bad), f"auto chooses only {', '.join(KNOB_NAMES)}")
-    tables = load_tables() if tables is None else tables
+    fixed = _check_args(rel_err, fixed)
     ctl0 = control if control is not None else RunControl()
-    reg, near = regime_of(config.phi, config.rate, config.mu, config.contact)
-    key = _regime_key(reg, near)
+    scene = _scene(config, fixed, ctl0, load_tables() if tables is None else tables)
     reasons: dict[str, str] = {}
-    outside = _in_domain(config, tables)
-
-    def candidates(knob: str, values: Sequence[float], table: str) -> list[float]:
-        """The values to try for ``knob``: the given one, the paper's where unmeasured, or ``values``."""
-        if knob in fixed:
-            reasons[knob] = "given"
-            return [getattr(config, knob)]
-        if outside or _knob_bias(tables, knob, key, PAPER[knob], config.rate) is None:
-            reasons[knob] = f"the paper's: {outside or f'no {table} table for the {key} regime'}"
-            return [PAPER[knob]]
-        return list(values)
-
-    dts = candidates("dt_over_tc", [x for x in DT_CANDIDATES if DT_RANGE[0] <= x <= DT_RANGE[1]], "time-step")
-    ns = [int(n) for n in candidates("n", N_CANDIDATES, "finite-size")]
-
-    noise = _local_noise(tables["noise"], config)
-    honesty = float(tables["honesty_near_phi_c"] if near else tables["honesty"])
-    min_strain = ctl0.min_strain if "min_strain" in fixed else DEFAULT_MIN_STRAIN
-
-    def bias(n: int, dt: float) -> tuple[float, float, list[str]]:
-        b, var, src = 0.0, 0.0, []
-        for knob, x in (("dt_over_tc", dt), ("n", n)):
-            got = None if outside else _knob_bias(tables, knob, key, x, config.rate)
-            if got is not None:
-                b += got[0]
-                var += got[1] ** 2
-                src.append(f"{knob} {100 * got[0]:+.2f} +- {100 * got[1]:.2f} % ({got[2]})")
-        return b, math.sqrt(var), src
-
-    best = None
-    for n in ns:
-        for dt in dts:
-            b, sb, src = bias(n, dt)
-            left = rel_err**2 - b**2 - sb**2
-            if left < (MIN_STAT_SHARE * rel_err) ** 2 and len(ns) * len(dts) > 1:
-                continue
-            stat = math.sqrt(max(left, (MIN_STAT_SHARE * rel_err) ** 2))
-            run_target = stat / honesty
-            skin, speed = _skin(tables, config, dt, "skin" in fixed)
-            try:
-                cfg = config.replace(n=n, dt_over_tc=dt, skin=skin)
-            except Exception:  # noqa: BLE001 -- a candidate the engine refuses (box too small, dt past stability)
-                continue
-            steady50 = (noise["a50"] / run_target) ** 2 * 2000.0 / n
-            steady90 = (noise["a90"] / run_target) ** 2 * 2000.0 / n
-            strain50 = max(min_strain, noise["transient50"] + steady50)
-            strain90 = max(min_strain, noise["transient90"] + steady90)
-            cost = n * strain50 * cfg.steps_per_strain() / speed  # CPU seconds
-            if best is None or cost < best[0]:
-                best = (cost, cfg, b, sb, src, run_target, strain50, strain90)
-    if best is None:
-        raise invalid_parameter(
-            "rel_err", rel_err, "no measured setting reaches this target (the bias alone exceeds it); ask for more"
-        )
-    cost, cfg, b, sb, src, run_target, strain50, strain90 = best
-    for knob in ("dt_over_tc", "n"):
-        reasons.setdefault(knob, "least predicted cost within the target")
-    if "skin" in fixed:
-        reasons["skin"] = "given"
-    elif cfg.skin != DEFAULT_SKIN:
-        reasons["skin"] = (
-            f"the fastest in the measured speed table at {abs(cfg.rate) * cfg.dt_over_tc:.2g} strain a step"
-        )
-    if src:
-        reasons["bias"] = "; ".join(src)
-    else:  # nothing measured: the bias of the paper's settings is not known here
-        b = sb = math.nan
-    where = "near phi_c " if near else ""
-    reasons["rel_err"] = (
-        f"stopping target divided by {honesty:.3g}: {where}a run's stated error undercounts the seed scatter by that"
-    )
-    if "max_strain" in fixed:
-        cap = ctl0.max_strain
-        reasons["max_strain"] = "given"
-    else:
-        cap = min(max(CAP_FACTOR * strain90, CAP_BOUNDS[0]), CAP_BOUNDS[1])
-        reasons["max_strain"] = (
-            f"{CAP_FACTOR:g} x the 90th-percentile strain predicted from the {NOISE_NEIGHBOURS} nearest campaign runs"
-        )
-    if strain50 > cap:
-        reasons["warning"] = (
-            f"the measured noise predicts ~{strain50:.3g} strains for this target, beyond the cap: "
-            "expect converged=False, or ask for a looser target"
-        )
-    if "min_strain" in fixed:
-        least = ctl0.min_strain
-        reasons["min_strain"] = "given"
-    else:  # no stopping before the predicted strain: an early dip of the error estimate is luck
-        least = strain50
-        reasons["min_strain"] = "the median strain the noise table predicts for this target"
-    ctl = dataclasses.replace(ctl0, rel_err=run_target, max_strain=cap, min_strain=min(least, cap))
+    dt_values = [x for x in DT_CANDIDATES if DT_RANGE[0] <= x <= DT_RANGE[1]]
+    dts = _knob_values(scene, "dt_over_tc", dt_values, "time-step", reasons)
+    ns = [int(n) for n in _knob_values(scene, "n", N_CANDIDATES, "finite-size", reasons)]
+    cands = [c for n in ns for dt in dts if (c := _predict(scene, n, dt, rel_err)) is not None]
+    best, floored = _choose(scene, cands, rel_err)
+    b, sb = _plan_reasons(scene, best, floored, rel_err, reasons)
+    cap, least = _strain_limits(scene, ctl0, best, reasons)
+    ctl = dataclasses.replace(ctl0, rel_err=best.run_target, max_strain=cap, min_strain=least)
     return AutoPlan(
-        config=cfg,
+        config=best.config,
         control=ctl,
-        regime=reg,
-        near_phi_c=near,
+        regime=scene.regime,
+        near_phi_c=scene.near,
         target=float(rel_err),
-        stat_target=run_target,
+        stat_target=best.run_target,
         bias=b,
         bias_err=sb,
-        strain=strain50,
-        cpu_s=cost,
+        strain=best.strain50,
+        cpu_s=best.cost,
         reasons=reasons,
     )
