@@ -65,11 +65,19 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
         H = model.ModelParams.paper(0.5, "hertz")
         th = synthetic_table(H, mu=0.5, contact="hertz", phis=H.phi_c + offsets, rates=RATES, noise=0.02, seed=5)
         _fill(cat, th, seed=5, n=2000, contact="hertz")
+        # A crystallised, banded point far above phi_c, its p 40x below the flowing branch: left out.
+        (xtal,) = grid([0.65], [1e-5], mu=0.5, n=2000)
+        cat.add([xtal])
+        cat.finish(
+            xtal.key, {"p": 1e-4, "p_err": 1e-5, "tau": 1e-5, "tau_err": 1e-6, "q6": 0.45, "banding_index": 0.25}
+        )
     # The refitted model is fitted to the same synthetic table, so the misfit map is drawn too.
     from jamrheo.analysis.refit import fit_global
     from jamrheo.analysis.table import load
 
-    fit_global(load(root / "runs.sqlite", where={"contact": "hooke", "n": 2000})).to_json(root / "model.json")
+    with pytest.warns(UserWarning, match="left out 1 point"):
+        table = load(root / "runs.sqlite", where={"contact": "hooke", "n": 2000})
+    fit_global(table).to_json(root / "model.json")
     rep = report.build(root, root / "figs", root / "model.json")
     return root, rep
 
@@ -116,6 +124,16 @@ def test_outputs_written(built: tuple[Path, dict]) -> None:
     ):
         assert Path(figs[name]).stat().st_size > 10_000
     assert len(list((root / "figs").glob("*.png"))) == len(figs)
+
+
+def test_inhomogeneous_point_is_left_out_and_named(built: tuple[Path, dict]) -> None:
+    root, rep = built
+    (gone,) = rep["left_out_inhomogeneous"]
+    assert (gone["phi"], gone["rate"], gone["mu"], gone["q6"]) == (0.65, 1e-5, 0.5, 0.45)
+    assert "Left out of every fit and table: 1 point(s)" in (root / "report.md").read_text()
+    # Its p, 40x below the flowing branch, would have pulled the fit; phi_c is still found.
+    row = next(r for r in rep["table_i"] if r["mu"] == 0.5)
+    assert row["joint_fit"]["value"] == pytest.approx(model.ModelParams.paper(0.5).phi_c, abs=0.003)
 
 
 def test_rates_only_started_are_left_out() -> None:

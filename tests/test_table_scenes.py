@@ -75,3 +75,24 @@ def test_csv_with_scene_columns_is_checked_too(tmp_path: Path) -> None:
     assert info.value.column == "n"
     t = load_csv(path, where={"n": 2000})
     np.testing.assert_allclose(t.phi, [0.58, 0.62])
+
+
+def test_inhomogeneous_points_are_left_out_unless_kept(tmp_path: Path) -> None:
+    """A banded or crystallised flow is another state: fits of homogeneous shear leave it out and say so."""
+    csv = tmp_path / "t.csv"
+    csv.write_text(
+        "phi,rate,mu,p,tau,banding_index,clustering_index,q6\n"
+        "0.60,1e-3,0.5,0.010,0.004,0.02,0.5,0.03\n"
+        "0.62,1e-3,0.5,0.020,0.008,0.25,0.5,0.03\n"  # banded
+        "0.64,1e-4,0.5,0.001,0.001,0.02,0.5,0.45\n"  # crystallised
+        "0.50,1e-2,0.5,0.002,0.001,0.02,9.0,nan\n"  # clustered (Q6 not judged)
+        "0.55,1e-2,0.5,0.003,0.001,nan,nan,nan\n"  # not judged at all: kept
+    )
+    with pytest.warns(UserWarning, match=r"left out 3 point\(s\).*phi=0.62 .*phi=0.64 .*phi=0.5 "):
+        t = load_csv(csv)
+    np.testing.assert_allclose(np.sort(t.phi), [0.55, 0.60])
+    assert len(load_csv(csv, keep_inhomogeneous=True)) == 5
+    one = tmp_path / "bad.csv"
+    one.write_text("phi,rate,mu,p,tau,q6\n0.64,1e-4,0.5,0.001,0.001,0.45\n")
+    with pytest.warns(UserWarning), pytest.raises(TableError, match="every selected point"):
+        load_csv(one)

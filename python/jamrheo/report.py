@@ -27,7 +27,7 @@ import numpy as np
 from ._json import json_safe
 from .analysis import model, phic
 from .analysis.fitting import FitError, FitResult, fit
-from .analysis.table import SCENE, StateTable, TableError, select_scene
+from .analysis.table import HOMOGENEITY_LIMITS, SCENE, StateTable, TableError, inhomogeneous_rows, select_scene
 from .catalog import Catalog
 
 __all__ = ["MAIN_SCENE", "PAPER_TABLE_II", "build", "markdown"]
@@ -60,25 +60,42 @@ def _columns(db: Path) -> dict[str, np.ndarray]:
     return cols
 
 
-def _table(cols: Mapping[str, np.ndarray], where: Mapping[str, Any]) -> StateTable | None:
-    """The rows of one scene, or None if there are none."""
+def _table(cols: Mapping[str, np.ndarray], where: Mapping[str, Any], *, homogeneous: bool = True) -> StateTable | None:
+    """The rows of one scene, or None if there are none; with ``homogeneous``, only the points
+    whose flow stayed homogeneous simple shear (what the rheology describes; see `left_out`)."""
     try:
         sel = select_scene(dict(cols), where, "catalog")
     except TableError as exc:
         if "no rows" in str(exc):
             return None
         raise
+    if homogeneous:
+        good = ~inhomogeneous_rows(sel)
+        if not np.any(good):
+            return None
+        sel = {k: np.asarray(v)[good] for k, v in sel.items()}
     return StateTable(**{k: sel[k] for k in _COLUMNS if k in sel})
+
+
+def left_out(cols: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
+    """The done points left out of every fit and table because their flow banded, clustered or
+    crystallised, with the indices that say so."""
+    keys = ("phi", "rate", "mu", "contact", "e", "n", *HOMOGENEITY_LIMITS)
+    return [
+        {k: (cols[k][i] if k == "contact" else float(cols[k][i])) for k in keys if k in cols}
+        for i in np.flatnonzero(inhomogeneous_rows(cols))
+    ]
 
 
 def _mu_table(cols: Mapping[str, np.ndarray], mu: float, where: Mapping[str, Any]) -> StateTable | None:
     """The rows at ``mu``, leaving out rates the campaign has only started: an isochore set cut
     short at some phi would move the separatrix and the fluctuation peak (see `partial_rates`)."""
+    every = _table(cols, where, homogeneous=False)  # a rate is complete by its points run
     t = _table(cols, where)
-    if t is None or not np.any(np.isclose(t.mu, mu)):
+    if every is None or t is None or not np.any(np.isclose(t.mu, mu)):
         return None
     t = t.for_mu(mu)
-    keep = ~np.isin(t.rate, partial_rates(t))
+    keep = ~np.isin(t.rate, partial_rates(every.for_mu(mu)))
     return t.select(keep) if np.any(keep) else None
 
 
@@ -510,6 +527,7 @@ def build(root: Path, figdir: Path | None = None, model_file: Path | None = None
         "table_i": table_i(cols, fits),
         "table_ii": table_ii(fits),
         "fit_failures": failed,
+        "left_out_inhomogeneous": left_out(cols),
         "checks": checks(cols),
         "cost": cost(cols),
     }
@@ -652,6 +670,19 @@ def markdown(rep: Mapping[str, Any]) -> str:
     for mu, h in rep.get("eta_soft_held", {}).items():
         held = ", ".join(f"{k} = {v:.3g}" for k, v in h["held"].items())
         lines += ["", f"At mu = {mu} the stress ratio is fitted with eta_soft held at the mu >= 0.1 mean ({held})."]
+    gone = rep.get("left_out_inhomogeneous") or []
+    if gone:
+        lines += [
+            "",
+            f"Left out of every fit and table: {len(gone)} point(s) whose flow was not homogeneous "
+            f"(limits {dict(HOMOGENEITY_LIMITS)}): "
+            + "; ".join(
+                f"{g.get('contact', '')} mu = {g['mu']:g}, phi = {g['phi']:.3f}, rate = {g['rate']:.2g} "
+                f"(banding {g.get('banding_index', float('nan')):.2f}, Q6 {g.get('q6', float('nan')):.2f})"
+                for g in gone
+            )
+            + ".",
+        ]
     if rep.get("fit_failures"):
         lines += ["", "Fits that failed: " + "; ".join(f"mu = {k}: {v}" for k, v in rep["fit_failures"].items())]
     return "\n".join(lines) + "\n"

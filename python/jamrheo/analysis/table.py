@@ -21,7 +21,12 @@ points, e = 0.5/0.7/0.9, N = 1000/2000/4000) is refused unless a selection
 (``where={"contact": "hertz", "e": 0.7}``) leaves one: fitting them together would
 mix different materials as if they were one.  Failed points of a sweep (a
 ``status`` of ``failed``, or empty results in a sweep's CSV) are skipped with a
-:class:`SkippedPointsWarning` that says how many.
+:class:`SkippedPointsWarning` that says how many.  So are, unless
+``keep_inhomogeneous=True``, points whose flow was not homogeneous simple shear (a banding,
+clustering or Q6 index the sweep recorded above the threshold of :mod:`jamrheo.homogeneity`):
+a band or a crystal is another state, with its own stresses, and the rheology of a uniform
+flow says nothing about it (monodisperse frictionless spheres order and band above phi_c at
+gamma_hat <= 1e-4, where the pressure drops up to 40-fold).
 """
 
 from __future__ import annotations
@@ -48,6 +53,8 @@ __all__ = [
     "save_csv",
     "from_records",
     "as_table",
+    "HOMOGENEITY_LIMITS",
+    "inhomogeneous_rows",
 ]
 
 REQUIRED = ("phi", "rate", "mu", "p", "tau")
@@ -259,15 +266,58 @@ def as_table(
     return from_records(data)
 
 
-def load(path: str | Path, *, where: Mapping[str, Any] | None = None) -> StateTable:
+def _limits() -> dict[str, float]:
+    from ..homogeneity import BANDING_WARN, CLUSTERING_WARN, Q6_WARN
+
+    return {"banding_index": BANDING_WARN, "clustering_index": CLUSTERING_WARN, "q6": Q6_WARN}
+
+
+#: The homogeneity indices a sweep records, and the value above which each marks a flow that is
+#: not homogeneous simple shear (the thresholds of the run's own warnings).
+HOMOGENEITY_LIMITS: Mapping[str, float] = _limits()
+
+
+def inhomogeneous_rows(cols: Mapping[str, ArrayLike]) -> NDArray[np.bool_]:
+    """Rows whose recorded banding, clustering or Q6 index lies above its limit (NaN or an
+    absent column: not judged, kept)."""
+    n = len(np.asarray(cols["phi"]))
+    bad = np.zeros(n, dtype=bool)
+    for name, limit in HOMOGENEITY_LIMITS.items():
+        if name in cols:
+            with np.errstate(invalid="ignore"):
+                bad |= np.asarray(cols[name], dtype=float) > limit
+    return bad
+
+
+def _drop_inhomogeneous(cols: dict[str, Any], source: str, keep: bool) -> dict[str, Any]:
+    """``cols`` without the inhomogeneous rows (see the module's docstring), said in a warning."""
+    bad = inhomogeneous_rows(cols)
+    if keep or not np.any(bad):
+        return cols
+    which = ", ".join(
+        f"phi={float(np.asarray(cols['phi'])[i]):g} rate={float(np.asarray(cols['rate'])[i]):g} "
+        f"mu={float(np.asarray(cols['mu'])[i]):g}"
+        for i in np.flatnonzero(bad)
+    )
+    warnings.warn(
+        f"{source}: left out {int(bad.sum())} point(s) whose flow was not homogeneous "
+        f"(banding, clustering or crystallisation past {dict(HOMOGENEITY_LIMITS)}): {which}",
+        SkippedPointsWarning,
+        stacklevel=4,
+    )
+    return {k: np.asarray(v)[~bad] for k, v in cols.items()}
+
+
+def load(path: str | Path, *, where: Mapping[str, Any] | None = None, keep_inhomogeneous: bool = False) -> StateTable:
     """A table from a CSV file or, by its suffix ``.sqlite``/``.db``, a sweep catalog.
 
     ``where`` keeps the rows whose scene columns (:data:`SCENE`) have the given values; what
-    is left must be one scene.
+    is left must be one scene.  Points whose flow was not homogeneous are left out (with a
+    warning) unless ``keep_inhomogeneous``.
     """
     if Path(path).suffix.lower() in (".sqlite", ".db"):
-        return load_catalog(path, where=where)
-    return load_csv(path, where=where)
+        return load_catalog(path, where=where, keep_inhomogeneous=keep_inhomogeneous)
+    return load_csv(path, where=where, keep_inhomogeneous=keep_inhomogeneous)
 
 
 def scenes(cols: Mapping[str, NDArray[Any]]) -> dict[str, dict[Any, int]]:
@@ -328,7 +378,9 @@ def select_scene(
     return cols
 
 
-def load_catalog(path: str | Path, *, where: Mapping[str, Any] | None = None) -> StateTable:
+def load_catalog(
+    path: str | Path, *, where: Mapping[str, Any] | None = None, keep_inhomogeneous: bool = False
+) -> StateTable:
     """The done points of a sweep catalog as a table (one scene; see :func:`load`)."""
     from ..catalog import Catalog, CatalogError
 
@@ -343,10 +395,15 @@ def load_catalog(path: str | Path, *, where: Mapping[str, Any] | None = None) ->
     if cols["phi"].size == 0:
         raise TableError(None, f"{path} has no done points")
     cols = select_scene(cols, where, str(path))
+    cols = _drop_inhomogeneous(cols, str(path), keep_inhomogeneous)
+    if cols["phi"].size == 0:
+        raise TableError(None, f"{path}: every selected point had an inhomogeneous flow")
     return StateTable(**{k: cols[k] for k in REQUIRED + OPTIONAL if k in cols})
 
 
-def load_csv(path: str | Path, *, where: Mapping[str, Any] | None = None) -> StateTable:
+def load_csv(
+    path: str | Path, *, where: Mapping[str, Any] | None = None, keep_inhomogeneous: bool = False
+) -> StateTable:
     """Read a comma-separated table with a header line naming the columns."""
     path = Path(path)
     try:
@@ -372,7 +429,7 @@ def load_csv(path: str | Path, *, where: Mapping[str, Any] | None = None) -> Sta
         if not data:
             raise TableError(None, f"{path} holds no done points")
     cols: dict[str, NDArray[np.float64]] = {}
-    for name in REQUIRED + OPTIONAL:
+    for name in REQUIRED + OPTIONAL + tuple(HOMOGENEITY_LIMITS):
         if name not in header:
             continue
         j = header.index(name)
@@ -401,7 +458,10 @@ def load_csv(path: str | Path, *, where: Mapping[str, Any] | None = None) -> Sta
     if scene or where:
         kept = select_scene({**cols, **scene}, where, str(path))
         cols = {k: kept[k] for k in cols}
-    return StateTable(**cols)
+    cols = _drop_inhomogeneous(cols, str(path), keep_inhomogeneous)
+    if cols["phi"].size == 0:
+        raise TableError(None, f"{path}: every selected point had an inhomogeneous flow")
+    return StateTable(**{k: v for k, v in cols.items() if k in REQUIRED + OPTIONAL})
 
 
 def _drop_failed(header: list[str], data: list[list[str]]) -> tuple[list[list[str]], int]:

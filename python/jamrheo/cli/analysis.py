@@ -70,13 +70,13 @@ def _where(args: argparse.Namespace) -> dict[str, str]:
     return out
 
 
-def _table(path: str, where: dict[str, str] | None = None) -> StateTable:
+def _table(path: str, where: dict[str, str] | None = None, keep_inhomogeneous: bool = False) -> StateTable:
     p = Path(path)
     if not p.is_file():
         raise _CliError("data", f"no such file: {path}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SkippedPointsWarning)
-        t = load(p, where=where or None)
+        t = load(p, where=where or None, keep_inhomogeneous=keep_inhomogeneous)
     for w in caught:
         print(f"note: {w.message}", file=sys.stderr)
     return t
@@ -305,7 +305,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _fit_path(args: argparse.Namespace, path: str) -> int:
     from ..analysis.fitting import fit
 
-    t = _table(path, _where(args))
+    t = _table(path, _where(args), getattr(args, "keep_inhomogeneous", False))
     if args.mu is not None:
         t = t.for_mu(_number(args, "mu"))
     if args.out is not None:
@@ -339,7 +339,7 @@ def _fit_path(args: argparse.Namespace, path: str) -> int:
 def _cmd_regimes(args: argparse.Namespace) -> int:
     from ..analysis.regimes import local_slopes
 
-    t = _table(args.data, _where(args))
+    t = _table(args.data, _where(args), getattr(args, "keep_inhomogeneous", False))
     m_star = model.ModelParams.paper(0.5, args.contact).m_star
     res = local_slopes(t, m_star=m_star)
     rows = [
@@ -367,7 +367,7 @@ def _cmd_regimes(args: argparse.Namespace) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from ..analysis.plots import plot_all
 
-    t = _table(args.data, _where(args))
+    t = _table(args.data, _where(args), getattr(args, "keep_inhomogeneous", False))
     params = None
     if args.fit:
         from ..analysis.fitting import fit
@@ -382,7 +382,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 def _cmd_phic(args: argparse.Namespace) -> int:
     from ..analysis.phic import compare
 
-    t = _table(args.data, _where(args))
+    t = _table(args.data, _where(args), getattr(args, "keep_inhomogeneous", False))
     if args.mu is not None:
         t = t.for_mu(_number(args, "mu"))
     cmp = compare(t, m_star=model.ModelParams.paper(0.5, args.contact).m_star)
@@ -427,6 +427,12 @@ def _add_model_file(p: argparse.ArgumentParser, flag: str, help: str) -> None:
 def _add_scene(p: argparse.ArgumentParser, *, json: bool = True) -> None:
     """``--where`` (one scene of mixed data) and, with ``json``, ``--json``."""
     p.add_argument("--where", action="append", metavar="NAME=VALUE", help=_WHERE_HELP)
+    p.add_argument(
+        "--keep-inhomogeneous",
+        action="store_true",
+        help="keep points whose flow banded, clustered or crystallised (left out by default: "
+        "the rheology of homogeneous shear does not describe them)",
+    )
     if json:
         p.add_argument("--json", action="store_true")
 
