@@ -142,7 +142,7 @@ def table_i(cols: Mapping[str, np.ndarray], fits: Mapping[float, FitResult]) -> 
             continue
         row["points"] = len(t)
         row["lowest_rate"] = float(t.rate.min())
-        full = _table(cols, MAIN_SCENE)
+        full = _table(cols, MAIN_SCENE, homogeneous=False)  # complete by the points run
         left = partial_rates(full.for_mu(float(mu))) if full is not None else []
         if left:
             row["rates_left_out"] = left
