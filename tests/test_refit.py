@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jamrheo.analysis import model
-from jamrheo.analysis.refit import GlobalModel, RefitError, fit_global, table_hash
+from jamrheo.analysis.refit import GlobalModel, RefitError, fit_global, misfit, table_hash
 from jamrheo.analysis.table import StateTable, save_csv
 from jamrheo.cli import main
 
@@ -285,3 +285,22 @@ def test_fit_global_refuses_too_little_data() -> None:
     t = StateTable(phi=[0.5, 0.6], rate=[1e-3, 1e-3], mu=[0.5, 0.5], p=[1e-4, 1e-2], tau=[5e-5, 4e-3])
     with pytest.raises(RefitError, match="data"):
         fit_global(t)
+
+
+def test_misfit_counts_what_the_noise_cannot_explain() -> None:
+    """Within 10 % counts both stresses; beyond noise needs a miss past 10 % and 2 standard errors."""
+    t = StateTable(
+        phi=np.array([0.55, 0.58, 0.60, 0.62]),
+        rate=np.full(4, 1e-3),
+        mu=np.full(4, 0.5),
+        p=np.ones(4),
+        tau=np.ones(4),
+        p_err=np.array([0.01, 0.15, 0.01, 0.01]),
+        tau_err=np.array([0.01, 0.15, 0.01, 0.01]),
+    )
+    p = np.array([1.05, 1.25, 1.25, 1.0])  # in, off within its 15 % error, off past its 1 %, in
+    tau = np.array([0.95, 1.0, 1.0, 1.12])  # the last point's tau misses past its error
+    m = misfit(t, p, tau, np.array(["inertial", "inertial", "intermediate", "quasi-static"]))
+    assert (m["all"].within_10, m["all"].beyond_noise) == (1, 2)
+    assert (m["inertial"].within_10, m["inertial"].beyond_noise) == (1, 0)
+    assert m["all"].p_max == pytest.approx(0.25) and m["all"].tau_max == pytest.approx(0.12)

@@ -366,7 +366,14 @@ def _fit_one_mu(table: StateTable, contact: model.Contact) -> tuple[_PartResult,
 # -- the model ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class RegimeMisfit:
-    """``model/data - 1`` over the points of one regime (``all`` for every point)."""
+    """``model/data - 1`` over the points of one regime (``all`` for every point).
+
+    ``within_10`` counts the points where both p and tau are within 10 %; ``beyond_noise`` those
+    where p or tau misses by more than 10 % *and* by more than twice the point's own standard
+    error (stated errors; where a table has none, every miss past 10 % counts). A point near
+    phi_c whose flow flips between jammed and flowing states can miss by 30 % within its error;
+    ``beyond_noise`` is what the form itself fails to describe.
+    """
 
     regime: str
     n: int
@@ -374,6 +381,8 @@ class RegimeMisfit:
     p_rms: float | None
     tau_max: float | None
     tau_rms: float | None
+    within_10: int = 0
+    beyond_noise: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -382,7 +391,13 @@ class RegimeMisfit:
             "p_rms": self.p_rms,
             "tau_max": self.tau_max,
             "tau_rms": self.tau_rms,
+            "within_10": self.within_10,
+            "beyond_noise": self.beyond_noise,
         }
+
+
+#: The misfit that counts as describing a point (issue 13's target).
+MISFIT_TARGET = 0.10
 
 
 def misfit(table: StateTable, p: ArrayLike, tau: ArrayLike, regimes: ArrayLike) -> dict[str, RegimeMisfit]:
@@ -390,6 +405,11 @@ def misfit(table: StateTable, p: ArrayLike, tau: ArrayLike, regimes: ArrayLike) 
     rp = np.asarray(p, dtype=float) / table.p - 1.0
     rt = np.asarray(tau, dtype=float) / table.tau - 1.0
     reg = np.asarray(regimes).astype(str)
+    zero = np.zeros(len(table))  # a missing error: every miss past the target counts
+    sp = zero if table.p_err is None else np.nan_to_num(table.p_err / table.p)
+    st = zero if table.tau_err is None else np.nan_to_num(np.abs(table.tau_err / table.tau))
+    within = (np.abs(rp) <= MISFIT_TARGET) & (np.abs(rt) <= MISFIT_TARGET)
+    beyond = (np.abs(rp) > np.maximum(MISFIT_TARGET, 2 * sp)) | (np.abs(rt) > np.maximum(MISFIT_TARGET, 2 * st))
     out = {}
     for name in (*REGIMES, "all"):
         k = np.ones(len(table), bool) if name == "all" else reg == name
@@ -403,6 +423,8 @@ def misfit(table: StateTable, p: ArrayLike, tau: ArrayLike, regimes: ArrayLike) 
             float(np.sqrt(np.mean(rp[k] ** 2))),
             float(np.max(np.abs(rt[k]))),
             float(np.sqrt(np.mean(rt[k] ** 2))),
+            int(np.sum(within[k])),
+            int(np.sum(beyond[k])),
         )
     return out
 

@@ -263,7 +263,10 @@ def _cmd_refit(args: argparse.Namespace, t: StateTable, path: str) -> int:
         print("  " + f"{'mu':>5s} " + " ".join(f"{n:>11s}" for n in names))
         for mu, row in f["at_mu"].items():
             print("  " + f"{float(mu):5.2g} " + " ".join(f"{row[n]['value']:11.4g}" for n in names))
-    print(f"{'misfit':14s} {'n':>4s} {'p max':>7s} {'p rms':>7s} {'tau max':>7s} {'tau rms':>7s}   (paper: same)")
+    print(
+        f"{'misfit':14s} {'n':>4s} {'p max':>7s} {'p rms':>7s} {'tau max':>7s} {'tau rms':>7s} "
+        f"{'<=10%':>5s} {'>noise':>6s}   (paper: same)"
+    )
     for reg, m in d["misfit"].items():
         pm = d["paper_misfit"][reg]
         if not m["n"]:
@@ -273,10 +276,12 @@ def _cmd_refit(args: argparse.Namespace, t: StateTable, path: str) -> int:
         print(
             f"{reg:14s} {m['n']:4d} "
             + " ".join(f"{v:7.1%}" for v in cols)
+            + f" {m['within_10']:5d} {m['beyond_noise']:6d}"
             + "   ("
             + " ".join(f"{v:.0%}" for v in ref)
-            + ")"
+            + f" {pm['within_10']} {pm['beyond_noise']})"
         )
+    print("<=10%: p and tau both within 10 %; >noise: p or tau off by more than 10 % and 2 standard errors")
     return EXIT_OK
 
 
