@@ -3,6 +3,7 @@ were not built from.
 
     python bench/auto_validation.py run [--workers 2]     # resumable: every finished run is kept
     python bench/auto_validation.py report [--lammps]     # the table (docs/tradeoff.md)
+    python bench/auto_validation.py chart [--out PNG]     # error against CPU time, LAMMPS beside
 
 At each point (off the campaign's phi grid, at rates the tradeoff study did not use):
 * a conservative reference: N = 4000, dt = t_c/100, stopping at 1 %, strain 5-40, 4 seeds;
@@ -195,6 +196,67 @@ def cmd_report(args: argparse.Namespace) -> None:
     print("\n".join(lines))
 
 
+def _rms_error(rs: list[dict], refm: dict) -> float:
+    """The larger over p and tau of the rms relative error against the reference mean."""
+    return max(math.sqrt(np.mean([(r[o] / refm[o] - 1) ** 2 for r in rs])) for o in ("p", "tau"))
+
+
+def cmd_chart(args: argparse.Namespace) -> None:
+    """Error against CPU seconds at each point: auto at 2 % and 5 %, the paper's run in jamrheo,
+    and LAMMPS running the paper's run (its CPU time = jamrheo's for that run times the speed
+    ratio raced at the point; its error = that of the same protocol in jamrheo, the same physics
+    as cross-checked in docs/validation.md). The reference's own uncertainty is the grey band."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
+
+    done = load()
+    names = [n for n in POINTS if len([k for k in done.get(n, {}) if k.startswith("ref ")]) >= 2]
+    ncol = 4
+    nrow = math.ceil(len(names) / ncol)
+    fig = Figure(figsize=(3.3 * ncol, 2.9 * nrow))
+    FigureCanvasAgg(fig)
+    for k, name in enumerate(names):
+        runs = done[name]
+        ref = [r for key, r in runs.items() if key.startswith("ref ")]
+        refm = {o: float(np.mean([r[o] for r in ref])) for o in ("p", "tau")}
+        refe = max(float(np.std([r[o] for r in ref], ddof=1) / math.sqrt(len(ref))) / refm[o] for o in ("p", "tau"))
+        ax = fig.add_subplot(nrow, ncol, k + 1)
+        ax.axhspan(1e-4, refe, color="0.85", lw=0)
+        ax.axhline(0.02, color="k", lw=0.6, ls=":")
+        paper = [r for key, r in runs.items() if key.startswith("paper ")]
+        series = [
+            (f"auto {t:g}", [r for key, r in runs.items() if key.startswith(f"{CURRENT} {t:g} ")], c)
+            for t, c in zip(AUTO_TARGETS, ("C0", "C9"), strict=True)
+        ]
+        series.append(("jamrheo, paper's run", paper, "C1"))
+        for label, rs, color in series:
+            if rs:
+                cpu = float(np.median([r["cpu_s"] for r in rs]))
+                ax.scatter([cpu], [_rms_error(rs, refm)], color=color, label=label, zorder=3)
+        if paper:
+            ratio = speed_ratio(POINTS[name], args.lammps_python)
+            cpu = float(np.median([r["cpu_s"] for r in paper])) * ratio
+            ax.scatter(
+                [cpu], [_rms_error(paper, refm)], marker="*", s=90, color="C3", label="LAMMPS, paper's run", zorder=3
+            )
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_ylim(1e-3, 0.2)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_title(name, fontsize=8)
+        ax.tick_params(labelsize=7)
+        if k % ncol == 0:
+            ax.set_ylabel("rms error of p, tau (worse)", fontsize=7)
+        if k >= len(names) - ncol:
+            ax.set_xlabel("CPU seconds per run", fontsize=7)
+        if k == 0:
+            ax.legend(fontsize=6, frameon=False)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -208,8 +270,11 @@ def main() -> None:
         default=sys.executable,
         help="the Python whose environment has the lammps and mpich wheels (runs compare_lammps.py)",
     )
+    ch = sub.add_parser("chart")
+    ch.add_argument("--out", default=str(ROOT / "docs" / "figures" / "time_to_answer.png"))
+    ch.add_argument("--lammps-python", default=sys.executable, help="as for report (races are reused if kept)")
     args = ap.parse_args()
-    {"run": cmd_run, "report": cmd_report}[args.cmd](args)
+    {"run": cmd_run, "report": cmd_report, "chart": cmd_chart}[args.cmd](args)
 
 
 if __name__ == "__main__":
