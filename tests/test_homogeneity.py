@@ -10,6 +10,7 @@ import pytest
 
 from jamrheo.homogeneity import (
     BANDING_WARN,
+    BANDING_Z,
     CLUSTERING_WARN,
     Q6_WARN,
     bond_order,
@@ -17,6 +18,7 @@ from jamrheo.homogeneity import (
     clustering_index,
     density_profile,
     neighbour_pairs,
+    persistent_banding,
     shear_banding_index,
     steinhardt_q6,
     velocity_profile,
@@ -283,3 +285,57 @@ def test_check_homogeneity_flags_crystal_and_band():
     vel[:, 0] = rate * (pos[:, 2] - box2[2] / 2)
     rep = check_homogeneity(pos, vel, 1.0, box2, 0.3, rate)
     assert rep.ok, rep.warnings
+
+
+# --------------------------------------------------------------------------
+# a band must persist over the snapshots
+
+
+def _snapshot(rng, rate: float, Lz: float, kick: float = 0.0, band: bool = False, n: int = 2000):
+    """z, vx of n spheres sheared at ``rate`` with velocity noise 0.5 rate Lz / sqrt(n)-ish;
+    ``band`` puts all the shear in the middle half; ``kick`` adds one slab-wide burst (a plastic
+    event) of that size, in rate Lz units, to one of the six slabs."""
+    z = rng.uniform(0, Lz, n)
+    if band:  # flat outside [Lz/4, 3Lz/4], all the velocity difference rate Lz in between
+        u = rate * Lz * (np.clip((z - Lz / 4) / (Lz / 2), 0, 1) - 0.5)
+    else:
+        u = rate * (z - Lz / 2)
+    vx = u + 0.3 * rate * Lz * rng.standard_normal(n)
+    if kick:  # one of six slabs, as the check bins them
+        lo = Lz / 6 * rng.integers(0, 6)
+        vx[(z > lo) & (z < lo + Lz / 6)] += kick * rate * Lz
+    return z, vx
+
+
+def test_a_persistent_band_is_flagged():
+    rng = np.random.default_rng(3)
+    rate, Lz = 1e-4, 12.0
+    b = persistent_banding([_snapshot(rng, rate, Lz, band=True) for _ in range(8)], rate, Lz, 6)
+    assert b.index > 0.15 and b.z > BANDING_Z and b.banded()
+    assert "standard errors over 8 snapshots" in b.describe()
+
+
+def test_one_plastic_burst_is_not_a_band():
+    """Quasi-static flow: seven quiet snapshots and one with a burst of 2 rate Lz. Pooling
+    them passes the threshold (as the former pooled check did); the mean stands within the
+    scatter between snapshots, so it is not a band."""
+    rng = np.random.default_rng(5)
+    rate, Lz = 1e-4, 12.0
+    snaps = [_snapshot(rng, rate, Lz) for _ in range(7)] + [_snapshot(rng, rate, Lz, kick=2.0)]
+    pooled = shear_banding_index(
+        np.concatenate([s[0] for s in snaps]), np.concatenate([s[1] for s in snaps]), rate, Lz, 6
+    )
+    b = persistent_banding(snaps, rate, Lz, 6)
+    assert pooled > BANDING_WARN and b.index > BANDING_WARN
+    assert b.z < BANDING_Z and not b.banded()
+
+
+def test_too_few_snapshots_are_judged_by_the_index():
+    rng = np.random.default_rng(7)
+    rate, Lz = 1e-4, 12.0
+    b = persistent_banding([_snapshot(rng, rate, Lz, kick=2.0)], rate, Lz, 6)
+    assert np.isnan(b.z) and b.snapshots == 1 and b.banded() and "not judged" in b.describe()
+    quiet = persistent_banding([_snapshot(rng, rate, Lz) for _ in range(2)], rate, Lz, 6)
+    assert quiet.index < BANDING_WARN and not quiet.banded()
+    with pytest.raises(ValueError, match="non-zero shear rate"):
+        persistent_banding([_snapshot(rng, rate, Lz)], 0.0, Lz, 6)

@@ -69,7 +69,16 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
         (xtal,) = grid([0.65], [1e-5], mu=0.5, n=2000)
         cat.add([xtal])
         cat.finish(
-            xtal.key, {"p": 1e-4, "p_err": 1e-5, "tau": 1e-5, "tau_err": 1e-6, "q6": 0.45, "banding_index": 0.25}
+            xtal.key,
+            {
+                "p": 1e-4,
+                "p_err": 1e-5,
+                "tau": 1e-5,
+                "tau_err": 1e-6,
+                "q6": 0.45,
+                "banding_index": 0.25,
+                "warnings": ["flow not homogeneous: crystallisation: Q6 0.45 > 0.2"],
+            },
         )
     # The refitted model is fitted to the same synthetic table, so the misfit map is drawn too.
     from jamrheo.analysis.refit import fit_global

@@ -96,3 +96,17 @@ def test_inhomogeneous_points_are_left_out_unless_kept(tmp_path: Path) -> None:
     one.write_text("phi,rate,mu,p,tau,q6\n0.64,1e-4,0.5,0.001,0.001,0.45\n")
     with pytest.warns(UserWarning), pytest.raises(TableError, match="every selected point"):
         load_csv(one)
+
+
+def test_the_runs_verdict_decides_where_it_is_kept(tmp_path: Path) -> None:
+    """A banding index past 0.1 from one plastic burst is not a band if the run said so (its
+    warnings hold the verdict); a verdict of inhomogeneous flow is honoured whatever the index."""
+    csv = tmp_path / "t.csv"
+    csv.write_text(
+        "phi,rate,mu,p,tau,banding_index,q6,warnings\n"
+        "0.62,1e-4,1.0,0.020,0.008,0.33,0.02,\n"
+        "0.64,1e-4,0.0,0.001,0.001,0.05,0.45,flow not homogeneous: crystallisation: Q6 0.45 > 0.2\n"
+    )
+    with pytest.warns(UserWarning, match=r"left out 1 point\(s\).*phi=0.64 "):
+        t = load_csv(csv)
+    np.testing.assert_allclose(t.phi, [0.62])

@@ -24,12 +24,17 @@ density clustering     clustering_index        > CLUSTERING_WARN = 4.0
 crystallisation        steinhardt_q6           > Q6_WARN = 0.2
 =====================  ======================  =============================
 
-:func:`check_homogeneity` runs all three on one snapshot.
+:func:`check_homogeneity` runs all three on one snapshot.  A run's banding verdict
+(:func:`persistent_banding`) asks more of a band: that it persists over the run's last
+snapshots.  In quasi-static flow one plastic event can give a single snapshot an index of 1
+and the next one 0.05; a band is a departure of the *mean* profile, standing
+:data:`BANDING_Z` standard errors (from the snapshot-to-snapshot scatter) from zero.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -39,7 +44,11 @@ from scipy.spatial import cKDTree
 from scipy.special import sph_harm_y
 
 __all__ = [
+    "INHOMOGENEOUS",
     "BANDING_WARN",
+    "BANDING_Z",
+    "Banding",
+    "persistent_banding",
     "CLUSTERING_WARN",
     "Q6_WARN",
     "MIN_BONDS",
@@ -61,6 +70,14 @@ __all__ = [
 #: takes all the shear in half the box gives 0.25; a linear profile gives the
 #: noise floor ~ std(v') / sqrt(N / nbins) / (rate Lz).
 BANDING_WARN = 0.1
+#: A band must persist: the mean residual of its slab over the snapshots must lie this many
+#: standard errors of that mean (from the scatter between snapshots) from zero.  Fewer than
+#: MIN_PERSISTENCE_SNAPSHOTS snapshots cannot show it; the index alone then decides.
+BANDING_Z = 3.0
+MIN_PERSISTENCE_SNAPSHOTS = 3
+#: How a run's warnings begin when its flow was not homogeneous (its verdict, kept in a sweep's
+#: ``warnings`` column).
+INHOMOGENEOUS = "flow not homogeneous"
 #: Clustering: variance of the binned volume across z over its value for
 #: independent uniformly placed particles.  An ideal gas gives 1 (chi-square
 #: spread, ~ +-0.5 for 8 bins; P(>4) ~ 1e-4), a dense homogeneous liquid far
@@ -171,6 +188,54 @@ def shear_banding_index(z, vx, rate: float, Lz: float, nbins: int = _DEFAULT_NBI
     r = prof.value[ok] - rate * (prof.centres[ok] - 0.5 * Lz)
     r0 = np.average(r, weights=prof.count[ok])
     return float(np.max(np.abs(r - r0)) / (abs(rate) * Lz))
+
+
+class Banding(NamedTuple):
+    """The banding of several snapshots: ``index`` of their mean residual profile (as
+    :func:`shear_banding_index`), and ``z``, that slab's mean over its standard error from the
+    snapshot-to-snapshot scatter (NaN below ``MIN_PERSISTENCE_SNAPSHOTS`` snapshots)."""
+
+    index: float
+    z: float
+    snapshots: int
+
+    def banded(self, warn: float = BANDING_WARN, z_crit: float = BANDING_Z) -> bool:
+        """Past the threshold, and persistent where persistence can be judged."""
+        return self.index > warn and not self.z <= z_crit
+
+    def describe(self) -> str:
+        if math.isnan(self.z):
+            return f"{self.snapshots} snapshot(s), persistence not judged"
+        return f"{self.z:.1f} standard errors over {self.snapshots} snapshots"
+
+
+def persistent_banding(snapshots: Sequence[tuple], rate: float, Lz: float, nbins: int = _DEFAULT_NBINS) -> Banding:
+    """Banding of the mean velocity profile over ``snapshots`` (pairs ``(z, vx)``), and how
+    far the largest departure stands from the scatter between snapshots (see :class:`Banding`)."""
+    if not (np.isfinite(rate) and rate != 0.0):
+        raise ValueError("persistent_banding needs a finite non-zero shear rate")
+    rows = []
+    for z, vx in snapshots:
+        prof = velocity_profile(z, vx, Lz, nbins)
+        ok = prof.count > 0
+        if not ok.any():
+            continue
+        r = prof.value - rate * (prof.centres - 0.5 * Lz)
+        r0 = np.average(r[ok], weights=prof.count[ok])
+        rows.append(np.where(ok, r - r0, np.nan) / (abs(rate) * Lz))
+    if not rows:
+        raise ValueError("persistent_banding: no particles")
+    res = np.array(rows)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an always-empty slab
+        mean = np.nanmean(res, axis=0)
+    k = int(np.nanargmax(np.abs(mean)))
+    col = res[:, k][np.isfinite(res[:, k])]
+    z = math.nan
+    if col.size >= MIN_PERSISTENCE_SNAPSHOTS:
+        se = float(np.std(col, ddof=1)) / math.sqrt(col.size)
+        z = abs(float(mean[k])) / se if se > 0 else math.inf
+    return Banding(abs(float(mean[k])), z, len(rows))
 
 
 # --------------------------------------------------------------------------

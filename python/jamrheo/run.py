@@ -27,8 +27,8 @@ Procedure
 4. Measure the steady part (everything after the common transient cut) and
    check the flow for density clustering and crystallisation in the final
    state (:func:`jamrheo.homogeneity.check_homogeneity`) and for shear banding
-   in the velocity profile pooled over the last few chunk ends of the steady
-   part (one snapshot's profile is too noisy near jamming).
+   in the velocity profiles of the last few chunk ends of the steady part: a
+   band must persist over them (:func:`jamrheo.homogeneity.persistent_banding`).
 
 Cost and default caps
 ---------------------
@@ -104,8 +104,8 @@ __all__ = [
 SAMPLES_PER_STRAIN = 200
 #: Largest mean overlap delta/d the paper considers valid (Sec. II).
 MAX_MEAN_OVERLAP = 0.07
-#: Chunk-end snapshots pooled into the velocity profile of the banding check.
-HOMOGENEITY_SNAPSHOTS = 4
+#: Chunk-end snapshots whose velocity profiles the banding check averages (and compares).
+HOMOGENEITY_SNAPSHOTS = 8
 #: Series tested for a trend over the steady part: a flow that heats without
 #: bound shows it in both (see :func:`jamrheo.stats.drift_test`).
 DRIFT_KEYS = ("p", "ke_fluct")
@@ -212,8 +212,9 @@ class ShearResult:
     sample_interval: int
     stage_times: Mapping[str, float]
     neighbor_rebuilds: int
-    #: Homogeneity: banding from the velocity profile pooled over the last
-    #: HOMOGENEITY_SNAPSHOTS chunk ends of the steady part; the rest from the final state.
+    #: Homogeneity: banding, the index of the mean velocity profile over the last
+    #: HOMOGENEITY_SNAPSHOTS chunk ends of the steady part (the warning also needs the band to
+    #: persist over them); the rest from the final state.
     banding_index: float
     clustering_index: float
     q6: float
@@ -811,30 +812,25 @@ def _measure(
         else:
             msg = f"no steady state to rel_err = {rel_err:g} within strain {sim.strain:.3g}: " + "; ".join(reasons)
         pending.append((msg, NotSteadyWarning))
-    # Clustering and Q6 from the final state; banding from the velocity profile
-    # pooled over the last few chunk-end snapshots of the steady part, since a
-    # single snapshot's profile is noisy (~0.05 of rate Lz at N = 2000, phi = 0.6).
+    # Clustering and Q6 from the final state; banding from the velocity profiles of the
+    # chunk-end snapshots of the steady part, which must show a persistent band: one
+    # snapshot's profile is noisy (~0.05 of rate Lz at N = 2000, phi = 0.6), and in
+    # quasi-static flow a single plastic event can push it past 1.
     box = sim.box
     h = homogeneity.check_homogeneity(
         sim.positions, sim.velocities, sim.diameters, box, sim.offset, sim.shear_rate, banding_warn=math.inf
     )
     steady = [snap for snap in snapshots if snap[0] >= int(samples["step"][start])] or snapshots[-1:]
-    banding = homogeneity.shear_banding_index(
-        np.concatenate([snap[1] for snap in steady]),
-        np.concatenate([snap[2] for snap in steady]),
-        sim.shear_rate,
-        float(box[2]),
-        h.nbins,
-    )
+    band = homogeneity.persistent_banding([(s[1], s[2]) for s in steady], sim.shear_rate, float(box[2]), h.nbins)
+    banding = band.index
     inhomogeneous = list(h.warnings)
-    if banding > homogeneity.BANDING_WARN:
+    if band.banded():
         inhomogeneous.insert(
             0,
-            f"shear banding: index {banding:.3g} > {homogeneity.BANDING_WARN:g} "
-            f"(velocity profile of {len(steady)} snapshot(s))",
+            f"shear banding: index {banding:.3g} > {homogeneity.BANDING_WARN:g} ({band.describe()})",
         )
     if inhomogeneous:
-        pending.append(("flow not homogeneous: " + "; ".join(inhomogeneous), InhomogeneousWarning))
+        pending.append((f"{homogeneity.INHOMOGENEOUS}: " + "; ".join(inhomogeneous), InhomogeneousWarning))
     for msg, cls in pending:
         msgs.append(msg)
         warnings.warn(msg, cls, stacklevel=3)

@@ -25,8 +25,9 @@ mix different materials as if they were one.  Failed points of a sweep (a
 ``keep_inhomogeneous=True``, points whose flow was not homogeneous simple shear (a banding,
 clustering or Q6 index the sweep recorded above the threshold of :mod:`jamrheo.homogeneity`):
 a band or a crystal is another state, with its own stresses, and the rheology of a uniform
-flow says nothing about it (monodisperse frictionless spheres order and band above phi_c at
-gamma_hat <= 1e-4, where the pressure drops up to 40-fold).
+flow says nothing about it (monodisperse frictionless spheres order above phi_c at
+gamma_hat <= 3.2e-4, where the pressure drops up to 40-fold).  The run's own verdict, where a
+``warnings`` column keeps it, decides; without one, the indices against their limits do.
 """
 
 from __future__ import annotations
@@ -278,9 +279,14 @@ HOMOGENEITY_LIMITS: Mapping[str, float] = _limits()
 
 
 def inhomogeneous_rows(cols: Mapping[str, ArrayLike]) -> NDArray[np.bool_]:
-    """Rows whose recorded banding, clustering or Q6 index lies above its limit (NaN or an
-    absent column: not judged, kept)."""
+    """Rows whose flow was not homogeneous shear: by the run's own verdict where a ``warnings``
+    column holds it (a band must also persist, which the stored index alone does not say), else
+    by a recorded banding, clustering or Q6 index above its limit (NaN or absent: kept)."""
+    from ..homogeneity import INHOMOGENEOUS
+
     n = len(np.asarray(cols["phi"]))
+    if "warnings" in cols:
+        return np.array([INHOMOGENEOUS in str(w) for w in np.asarray(cols["warnings"], dtype=object)], dtype=bool)
     bad = np.zeros(n, dtype=bool)
     for name, limit in HOMOGENEITY_LIMITS.items():
         if name in cols:
@@ -301,7 +307,8 @@ def _drop_inhomogeneous(cols: dict[str, Any], source: str, keep: bool) -> dict[s
     )
     warnings.warn(
         f"{source}: left out {int(bad.sum())} point(s) whose flow was not homogeneous "
-        f"(banding, clustering or crystallisation past {dict(HOMOGENEITY_LIMITS)}): {which}",
+        f"(banding, clustering or crystallisation: the run's verdict, or an index past "
+        f"{dict(HOMOGENEITY_LIMITS)}): {which}",
         SkippedPointsWarning,
         stacklevel=4,
     )
@@ -446,6 +453,9 @@ def load_csv(
             except ValueError:
                 raise TableError(name, f"non-numeric value {s!r} in data row {i + 1} of {path}") from None
         cols[name] = vals
+    if "warnings" in header:  # the runs' verdicts, text
+        j = header.index("warnings")
+        cols["warnings"] = np.asarray([r[j] if j < len(r) else "" for r in data], dtype=object)  # type: ignore[assignment]
     scene = {}
     for name in SCENE:
         if name in header:
