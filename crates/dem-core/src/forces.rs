@@ -247,7 +247,16 @@ fn forces_blocks<S: Shape, const FR: bool, const MO: bool, const OBS: bool>(
     // Open the next step only after a clean one (an overlap error must leave
     // the state at this step's end).
     let next_bx = next_bx.filter(|_| kick && !(max_ov.is_nan() || max_ov > 0.0));
-    let opened = finish_blocks::<FR>(team, p, nl, shares, mat.dt, kick, next_bx);
+    let opened = finish_blocks::<FR>(
+        team,
+        p,
+        nl,
+        shares,
+        mat.dt,
+        kick,
+        next_bx,
+        kernel == Kernel::Avx512,
+    );
     (max_ov, opened)
 }
 

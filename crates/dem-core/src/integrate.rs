@@ -3,12 +3,18 @@
 //! force shares and then kicks (and, fused, opens the next step) in the same
 //! sweep over its particles.
 
+// The AVX-512 kick and drift (`avx512`); see the SAFETY notes.
+#![allow(unsafe_code)]
+
 use crate::forces::Share;
 use crate::lees_edwards::ShearBox;
 use crate::math::{Real, Vector};
 use crate::neighbor::{NeighborList, PARTICLE_CHUNK};
 use crate::parallel::{chunk_bounds, ends_first, split_by, split_by_or_empty, split_by_ref, Team};
 use crate::particles::Particles;
+
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 
 /// What an opening drift reports: the largest |u|^2 of the non-affine
 /// displacement since the last rebuild (for the rebuild rule), and whether
@@ -21,7 +27,7 @@ pub(crate) struct Drift {
 
 impl Drift {
     /// Both chunks' results in one; a NaN maximum wins.
-    fn merge(self, o: Drift) -> Drift {
+    pub(super) fn merge(self, o: Drift) -> Drift {
         Drift {
             max_u2: if self.max_u2 > o.max_u2 || self.max_u2.is_nan() {
                 self.max_u2
@@ -37,6 +43,7 @@ impl Drift {
 /// when one is given: cross-block shares, then with `kick` the closing half
 /// kick and, with `next_bx`, the next step's opening half kick and drift,
 /// whose result it returns.
+#[allow(clippy::too_many_arguments)] // the pass's inputs, kept apart as in `forces_blocks`
 pub(crate) fn finish_blocks<const FR: bool>(
     team: Option<&Team>,
     p: &mut Particles,
@@ -45,6 +52,7 @@ pub(crate) fn finish_blocks<const FR: bool>(
     dt: Real,
     kick: bool,
     next_bx: Option<&ShearBox>,
+    wide: bool,
 ) -> Option<Drift> {
     let blocks = &nl.blocks;
     let ctx = Finish {
@@ -56,6 +64,7 @@ pub(crate) fn finish_blocks<const FR: bool>(
         dt,
         kick,
         next_bx,
+        wide,
     };
     let torques = split_by_or_empty(FR, &mut p.torque[..], blocks);
     let spins = split_by_or_empty(FR, &mut p.w[..], blocks);
@@ -102,6 +111,8 @@ struct Finish<'a> {
     dt: Real,
     kick: bool,
     next_bx: Option<&'a ShearBox>,
+    /// Kicks and drift by the AVX-512 loop (`avx512::kick_drift8`).
+    wide: bool,
 }
 
 /// Phase 2 for the block starting at `p0` (slices of its particles): each
@@ -160,7 +171,14 @@ fn block_finish<const FR: bool>(
         ii: &ctx.inv_inertia[p0..p0 + n],
     };
     // The opening kick follows the closing one in the same pass.
-    kick_drift(FR, ctx.next_bx.is_some(), chunk, ctx.dt, ctx.next_bx)
+    kick_drift(
+        FR,
+        ctx.next_bx.is_some(),
+        chunk,
+        ctx.dt,
+        ctx.next_bx,
+        ctx.wide,
+    )
 }
 
 /// The slices of one chunk of particles that a kick and drift update
@@ -180,9 +198,30 @@ struct Chunk<'a> {
 /// For each particle of a chunk: a half kick (v += f dt / 2m and, with
 /// friction, w += t dt / 2I), a second one if `twice`, then with `bx` the
 /// drift (`drift_one`), whose result it returns (`Drift::default()` without
-/// one). Zipped loops, so no bounds checks.
+/// one). Zipped loops, so no bounds checks. With `wide`, eight particles at
+/// a time (`avx512::kick_drift8`, the same operations per particle).
 #[inline(always)]
 fn kick_drift(
+    friction: bool,
+    twice: bool,
+    c: Chunk,
+    dt: Real,
+    bx: Option<&ShearBox>,
+    wide: bool,
+) -> Drift {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` only when `Kernel::Avx512` is in use, i.e. the CPU
+        // has AVX-512F/VL.
+        return unsafe { avx512::kick_drift8(friction, twice, c, dt, bx) };
+    }
+    let _ = wide;
+    kick_drift_scalar(friction, twice, c, dt, bx)
+}
+
+/// `kick_drift` one particle at a time.
+#[inline(always)]
+fn kick_drift_scalar(
     friction: bool,
     twice: bool,
     Chunk {
@@ -262,6 +301,7 @@ pub(crate) fn initial_integrate(
     dt: Real,
     friction: bool,
     team: Option<&Team>,
+    wide: bool,
 ) -> Drift {
     let (x, v, u, w) = (&mut p.x[..], &mut p.v[..], &mut p.drift[..], &mut p.w[..]);
     let (f, t, im, ii) = (&p.f[..], &p.torque[..], &p.inv_mass[..], &p.inv_inertia[..]);
@@ -276,7 +316,7 @@ pub(crate) fn initial_integrate(
             im,
             ii,
         };
-        return kick_drift(friction, false, all, dt, Some(bx));
+        return kick_drift(friction, false, all, dt, Some(bx), wide);
     };
     // One phase: spins and translation of a chunk together.
     let b = chunk_bounds(x.len(), PARTICLE_CHUNK);
@@ -300,7 +340,9 @@ pub(crate) fn initial_integrate(
             ii,
         })
         .collect();
-    team.map(chunks, |c| kick_drift(friction, false, c, dt, Some(bx)))
-        .into_iter()
-        .fold(Drift::default(), Drift::merge)
+    team.map(chunks, |c| {
+        kick_drift(friction, false, c, dt, Some(bx), wide)
+    })
+    .into_iter()
+    .fold(Drift::default(), Drift::merge)
 }

@@ -268,7 +268,14 @@ impl Simulation {
             Some(done) => done,
             None => {
                 self.bx.advance(dt);
-                initial_integrate(&mut self.particles, &self.bx, dt, friction, team)
+                initial_integrate(
+                    &mut self.particles,
+                    &self.bx,
+                    dt,
+                    friction,
+                    team,
+                    self.kernel == Kernel::Avx512,
+                )
             }
         };
         if drift.non_finite {
