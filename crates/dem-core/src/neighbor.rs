@@ -101,7 +101,7 @@ impl CellGrid {
 
     #[inline]
     fn coord(n: usize, size: Real, x: Real) -> usize {
-        ((x / size).floor() as isize).clamp(0, n as isize - 1) as usize
+        floor_isize(x / size).clamp(0, n as isize - 1) as usize
     }
 
     #[inline]
@@ -110,11 +110,6 @@ impl CellGrid {
         let cy = Self::coord(n[1], size.y, x.y);
         let cz = Self::coord(n[2], size.z, x.z);
         (cz * n[1] + cy) * n[0] + cx
-    }
-
-    fn members(&self, cx: usize, cy: usize, cz: usize) -> &[u32] {
-        let c = (cz * self.n[1] + cy) * self.n[0] + cx;
-        &self.members[self.start[c] as usize..self.start[c + 1] as usize]
     }
 }
 
@@ -149,6 +144,38 @@ pub fn block_bounds(n: usize, lz: Real, reach: Real) -> Vec<usize> {
     (0..=nb).map(|b| b * n / nb).collect()
 }
 
+/// `x.floor() as isize` (saturating, NaN to 0) without the libm call that
+/// baseline x86-64 makes of `floor`: truncate, then step down where that
+/// went up.
+#[inline(always)]
+fn floor_isize(x: Real) -> isize {
+    let t = x as isize;
+    if (t as Real) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
+/// `c.rem_euclid(n)`: one conditional shift for the cells next to the
+/// grid, an integer division (tens of cycles) only beyond them.
+#[inline(always)]
+fn wrap_cell(c: isize, n: usize) -> usize {
+    let n = n as isize;
+    let w = if c < 0 {
+        c + n
+    } else if c >= n {
+        c - n
+    } else {
+        c
+    };
+    if (0..n).contains(&w) {
+        w as usize
+    } else {
+        c.rem_euclid(n) as usize
+    }
+}
+
 /// Partners j > i of particle i within r_i + r_j + skin, ascending.
 fn row_of(
     i: usize,
@@ -159,7 +186,8 @@ fn row_of(
     reach: Real,
     out: &mut Vec<u32>,
 ) {
-    out.clear();
+    // out[..len] holds the partners found so far; beyond, scratch.
+    let mut len = 0;
     let xi = p.x[i];
     let ri = p.radius[i];
     let [nx, ny, nz] = grid.n;
@@ -178,25 +206,48 @@ fn row_of(
             0.0
         };
         // x cells covering [x_i - reach, x_i + reach] in the frame of that row.
-        let xlo = ((xi.x - shift - reach) / grid.size.x).floor() as isize;
-        let xhi = ((xi.x - shift + reach) / grid.size.x).floor() as isize;
+        let xlo = floor_isize((xi.x - shift - reach) / grid.size.x);
+        let xhi = floor_isize((xi.x - shift + reach) / grid.size.x);
         for dy in -1isize..=1 {
-            let y = (cy + dy).rem_euclid(ny as isize) as usize;
-            for xc in xlo..=xhi {
-                let x = xc.rem_euclid(nx as isize) as usize;
-                for &j in grid.members(x, y, z as usize) {
-                    if (j as usize) <= i {
-                        continue;
-                    }
+            let y = wrap_cell(cy + dy, ny);
+            // The row's cells are consecutive in the grid, so the x range
+            // is one or (across the x face) two runs of members: scanned
+            // without a loop per cell, j > i and the cutoff tested together
+            // without a branch.
+            let c0 = (z as usize * ny + y) * nx;
+            let run = |a: usize, b: usize| {
+                &grid.members[grid.start[c0 + a] as usize..grid.start[c0 + b + 1] as usize]
+            };
+            let mut scan = |m: &[u32]| {
+                if out.len() < len + m.len() {
+                    out.resize(len + m.len(), 0);
+                }
+                for &j in m {
                     let (d, _) = bx.separation(xi, p.x[j as usize]);
                     let cut = ri + p.radius[j as usize] + skin;
-                    if d.length_squared() < cut * cut {
-                        out.push(j);
-                    }
+                    out[len] = j;
+                    len += ((j as usize > i) & (d.length_squared() < cut * cut)) as usize;
+                }
+            };
+            if xhi - xlo < nx as isize {
+                let (a, b) = (wrap_cell(xlo, nx), wrap_cell(xhi, nx));
+                if a <= b {
+                    scan(run(a, b));
+                } else {
+                    scan(run(a, nx - 1));
+                    scan(run(0, b));
+                }
+            } else {
+                // A range of more than the row (a tiny box): cell by cell,
+                // visiting a cell once per time the range covers it.
+                for xc in xlo..=xhi {
+                    let x = wrap_cell(xc, nx);
+                    scan(run(x, x));
                 }
             }
         }
     }
+    out.truncate(len);
     out.sort_unstable();
 }
 
@@ -373,5 +424,45 @@ impl NeighborList {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{floor_isize, wrap_cell};
+
+    /// The cell arithmetic's shortcuts are the library functions they stand
+    /// in for.
+    #[test]
+    fn cell_shortcuts_are_floor_and_rem_euclid() {
+        let specials = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            -1e-300,
+            2.999_999_999_999,
+            -3.000_000_000_001,
+            1e18,
+            -1e18,
+            9.3e18,
+            -9.3e18,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let grid = (-4000..4000).map(|k| k as f64 * 0.013_7);
+        for x in specials.into_iter().chain(grid) {
+            assert_eq!(floor_isize(x), x.floor() as isize, "{x}");
+        }
+        for n in 1..7usize {
+            for c in -30..30isize {
+                assert_eq!(wrap_cell(c, n), c.rem_euclid(n as isize) as usize);
+            }
+        }
     }
 }
