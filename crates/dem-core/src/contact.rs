@@ -305,34 +305,43 @@ pub fn pair_forces<L: Lanes, S: Shape, const FRICTION: bool, const MONO: bool>(
         let ft2 = ft.length_squared();
         let cap = L::splat(mat.mu) * fn_mag.abs();
         let slide = ft2.gt(cap * cap);
-        // Coulomb sliding lanes: cap the force and shrink the spring so that it
-        // carries exactly the capped force.
-        let scale = cap / ft2.sqrt();
-        let ftc = ft.scale(scale);
-        let unew = if mat.gamma_t == 0.0 {
-            // F_t = -k_t f u exactly, so the spring shrinks by the same factor.
-            u.scale(scale)
+        // A batch in which no lane slides (a build may not look: `may_any`)
+        // skips the cap's square root and division; every select below would
+        // take its second operand there, so the lanes keep their bits.
+        let mut ft = ft;
+        if L::may_any(slide) {
+            // Coulomb sliding lanes: cap the force and shrink the spring so that it
+            // carries exactly the capped force.
+            let scale = cap / ft2.sqrt();
+            let ftc = ft.scale(scale);
+            let unew = if mat.gamma_t == 0.0 {
+                // F_t = -k_t f u exactly, so the spring shrinks by the same factor.
+                u.scale(scale)
+            } else {
+                let ok = L::and(L::splat(0.0).lt(kt), zero.lt(f));
+                let g = (ftc + vt.scale(gt * meff * f)).scale(L::splat(-1.0) / (kt * f));
+                V::select(ok, g, V::default())
+            };
+            // Energy the cap removes from the spring, less the 1/2 k_t |v_t dt|^2
+            // that the trial increment adds and the force never delivered: in
+            // steady sliding this leaves exactly |F_t| |v_t| dt.
+            let inc = vt.scale(dt);
+            let loss = L::splat(0.5)
+                * kt
+                * f
+                * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(zero);
+            out.slip_loss = L::select(slide, loss, zero);
+            out.dashpot_power = L::select(
+                slide,
+                out.dashpot_power,
+                out.dashpot_power + f * gt * meff * vt.length_squared(),
+            );
+            ft = V::select(slide, ftc, ft);
+            *hist = V::select(slide, unew, u);
         } else {
-            let ok = L::and(L::splat(0.0).lt(kt), zero.lt(f));
-            let g = (ftc + vt.scale(gt * meff * f)).scale(L::splat(-1.0) / (kt * f));
-            V::select(ok, g, V::default())
-        };
-        // Energy the cap removes from the spring, less the 1/2 k_t |v_t dt|^2
-        // that the trial increment adds and the force never delivered: in
-        // steady sliding this leaves exactly |F_t| |v_t| dt.
-        let inc = vt.scale(dt);
-        let loss = L::splat(0.5)
-            * kt
-            * f
-            * (u.length_squared() - unew.length_squared() - inc.length_squared()).max(zero);
-        out.slip_loss = L::select(slide, loss, zero);
-        out.dashpot_power = L::select(
-            slide,
-            out.dashpot_power,
-            out.dashpot_power + f * gt * meff * vt.length_squared(),
-        );
-        let ft = V::select(slide, ftc, ft);
-        *hist = V::select(slide, unew, u);
+            out.dashpot_power = out.dashpot_power + f * gt * meff * vt.length_squared();
+            *hist = u;
+        }
         out.f = out.f + ft;
         out.c = n.cross(ft);
     }

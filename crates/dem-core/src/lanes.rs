@@ -42,6 +42,12 @@ pub trait Lanes:
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// `a` where the mask is set, else `b`, bit for bit.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// False only if no lane of `m` is set; a build may always say true
+    /// (the four-lane one does: its batches slide too often to gain).
+    #[inline(always)]
+    fn may_any(_m: Self::Mask) -> bool {
+        true
+    }
 }
 
 pub const LANES: usize = 4;

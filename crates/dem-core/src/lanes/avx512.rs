@@ -113,6 +113,10 @@ impl Lanes for F8 {
         a & b
     }
     #[inline(always)]
+    fn may_any(m: __mmask8) -> bool {
+        m != 0
+    }
+    #[inline(always)]
     fn select(m: __mmask8, a: F8, b: F8) -> F8 {
         // SAFETY: AVX-512F (module invariant).
         F8(unsafe { _mm512_mask_blend_pd(m, b.0, a.0) })
