@@ -327,7 +327,11 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool, const
     #[cfg(target_arch = "x86_64")]
     let (m, lost) = if WIDE && !OBS {
         // SAFETY: WIDE only in `block_forces_avx512` (AVX-512F/VL, BMI2).
-        (unsafe { avx512::sweep8::<FR, MO>(inp, hist, scratch) }, 0.0)
+        (
+            // SAFETY: `seps()` is this thread's and nothing else holds it.
+            unsafe { avx512::sweep8::<FR, MO>(inp, hist, scratch, &mut *avx512::seps()) },
+            0.0,
+        )
     } else {
         sweep::<FR, MO, OBS>(inp, hist, kt_lost, scratch)
     };
@@ -361,8 +365,11 @@ fn block_forces<S: Shape, const FR: bool, const MO: bool, const OBS: bool, const
     if WIDE {
         let mut sc = scatter!(avx512::W3);
         // SAFETY: WIDE only in `block_forces_avx512` (AVX-512F/VL present).
+        // Outside observation the sweep left the touching pairs' separations.
+        // (And `seps()` as above: the sweep's borrow has ended.)
         let max_ov = unsafe {
-            avx512::batch_forces8::<S, FR, MO, _>(inp, hist, &scratch[..m], |o, i, j, e| {
+            let seps = (!OBS).then(|| &*avx512::seps());
+            avx512::batch_forces8::<S, FR, MO, _>(inp, hist, &scratch[..m], seps, |o, i, j, e| {
                 sc.emit(o, i, j, e)
             })
         };

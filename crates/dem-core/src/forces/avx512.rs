@@ -22,6 +22,7 @@ pub(super) unsafe fn batch_forces8<S: Shape, const FR: bool, const MO: bool, E>(
     inp: BlockIn,
     hist: &mut [Vector],
     touch: &[Touch],
+    seps: Option<&Seps>,
     mut emit: E,
 ) -> Real
 where
@@ -42,14 +43,26 @@ where
     let thr = F8::splat(mat.max_overlap);
     // Padded lanes repeat the last pair, which leaves a maximum unchanged.
     let mut excess = F8::splat(Real::NEG_INFINITY);
-    for batch in touch.chunks(LANES8) {
+    if let Some(s) = seps {
+        assert!(s.stride >= touch.len().next_multiple_of(LANES8) && s.buf.len() >= 4 * s.stride);
+    }
+    for (q, batch) in touch.chunks(LANES8).enumerate() {
         // Short last batch: pad with copies of the last pair, results dropped.
         let k: [usize; LANES8] = std::array::from_fn(|l| *batch.get(l).unwrap_or(&last) as usize);
         // SAFETY: k < pair count (from the sweep over these slices).
         let i: [usize; LANES8] = std::array::from_fn(|l| unsafe { at(pi, k[l]) } as usize);
         let j: [usize; LANES8] = std::array::from_fn(|l| unsafe { at(pj, k[l]) } as usize);
-        let (bi, bj) = (body::<FR, MO>(&i, mono, &b), body::<FR, MO>(&j, mono, &b));
-        let (d, dvx) = bx.separation4(bi.x, bj.x);
+        let x = seps.is_none();
+        let (bi, bj) = (
+            body::<FR, MO>(&i, mono, &b, x),
+            body::<FR, MO>(&j, mono, &b, x),
+        );
+        let (d, dvx) = match seps {
+            // SAFETY: the sweep left (padded) separations for every batch
+            // (asserted above).
+            Some(s) => unsafe { s.batch(q) },
+            None => bx.separation4(bi.x, bj.x),
+        };
         // SAFETY: hist has one entry per pair with friction.
         let mut h = if FR {
             unsafe { V8::gather(hist, &k) }
@@ -107,10 +120,11 @@ unsafe fn body<const FR: bool, const MO: bool>(
     ix: &[usize; LANES8],
     c: &Mono,
     b: &Bodies,
+    x: bool,
 ) -> Body<F8> {
     unsafe {
         Body {
-            x: V8::gather(b.x, ix),
+            x: if x { V8::gather(b.x, ix) } else { V::default() },
             v: V8::gather(b.v, ix),
             w: if FR {
                 V8::gather(b.w, ix)
@@ -136,7 +150,9 @@ unsafe fn body<const FR: bool, const MO: bool>(
 /// the scalar sweep): the distances by `separation4` (each lane bitwise the
 /// scalar `separation`), the touching pairs' indices packed by a compress,
 /// the open pairs' springs zeroed by a masked store (the bits the scalar
-/// sweep's mask leaves). Returns the number of touching pairs.
+/// sweep's mask leaves), and the touching pairs' separations packed into
+/// `seps` for the kernel (32 bytes a touching pair, per block, so the
+/// scratch stays in cache at any N). Returns the number of touching pairs.
 /// SAFETY: AVX-512F/VL and BMI2 (as `batch_forces8`); `assert_indexable`
 /// has bounded the particle indices; `hist.len() == pi.len()` with friction.
 #[inline(always)]
@@ -144,6 +160,7 @@ pub(super) unsafe fn sweep8<const FR: bool, const MO: bool>(
     inp: BlockIn,
     hist: &mut [Vector],
     out: &mut Vec<Touch>,
+    seps: &mut Seps,
 ) -> usize {
     use std::arch::x86_64::*;
     let BlockIn {
@@ -162,6 +179,12 @@ pub(super) unsafe fn sweep8<const FR: bool, const MO: bool>(
     let Some(last) = n.checked_sub(1) else {
         return 0;
     };
+    seps.stride = n + LANES8;
+    if seps.buf.len() < 4 * seps.stride {
+        seps.buf.resize(4 * seps.stride, 0.0);
+    }
+    let st = seps.stride;
+    let sp = seps.buf.as_mut_ptr();
     debug_assert!(pj.len() == n && (!FR || hist.len() == n));
     let mut m = 0usize;
     let mut o = 0usize;
@@ -174,7 +197,7 @@ pub(super) unsafe fn sweep8<const FR: bool, const MO: bool>(
             let k: [usize; LANES8] = std::array::from_fn(|l| (o + l).min(last));
             let i: [usize; LANES8] = std::array::from_fn(|l| at(pi, k[l]) as usize);
             let j: [usize; LANES8] = std::array::from_fn(|l| at(pj, k[l]) as usize);
-            let (d, _) = bx.separation4(V8::gather(p.x, &i), V8::gather(p.x, &j));
+            let (d, dvx) = bx.separation4(V8::gather(p.x, &i), V8::gather(p.x, &j));
             let rs = if MO {
                 F8::splat(2.0 * mono.r)
             } else {
@@ -189,6 +212,11 @@ pub(super) unsafe fn sweep8<const FR: bool, const MO: bool>(
             let idx = _mm256_add_epi32(_mm256_set1_epi32(o as i32), lane);
             let packed = _mm256_maskz_compress_epi32(touching, idx);
             _mm256_storeu_si256(out.as_mut_ptr().add(m).cast(), packed);
+            // The touching pairs' separations, packed the same way, for the
+            // kernel (which would compute the same bits again).
+            for (c, a) in [d.x, d.y, d.z, dvx].into_iter().enumerate() {
+                _mm512_storeu_pd(sp.add(c * st + m), _mm512_maskz_compress_pd(touching, a.0));
+            }
             m += touching.count_ones() as usize;
             if FR {
                 // Open pair l owns f64 3l..3l+3 of the 24 from hist[o].
@@ -203,8 +231,62 @@ pub(super) unsafe fn sweep8<const FR: bool, const MO: bool>(
             }
             o += LANES8;
         }
+        // Pad the last batch with copies of the last touching pair, as the
+        // kernel pads its indices (m + 8 <= n + 8 = st).
+        if let Some(l) = m.checked_sub(1) {
+            for c in 0..4 {
+                let a = sp.add(c * st);
+                for k in m..m + LANES8 {
+                    *a.add(k) = *a.add(l);
+                }
+            }
+        }
     }
     m
+}
+
+/// The touching pairs' separations `d` (x, y, z) and velocity corrections
+/// `dvx` from `sweep8`, each packed in pair order in its own section of
+/// `stride` f64 and padded to a whole batch.
+#[derive(Default)]
+pub(super) struct Seps {
+    buf: Vec<f64>,
+    stride: usize,
+}
+
+impl Seps {
+    /// Batch `q`'s separations.
+    /// SAFETY: AVX-512F; `8 q + 8 <= stride`, `buf.len() >= 4 stride`.
+    #[inline(always)]
+    unsafe fn batch(&self, q: usize) -> (V8, F8) {
+        use std::arch::x86_64::*;
+        unsafe {
+            let p = self.buf.as_ptr().add(LANES8 * q);
+            let ld = |c: usize| F8(_mm512_loadu_pd(p.add(c * self.stride)));
+            (
+                V {
+                    x: ld(0),
+                    y: ld(1),
+                    z: ld(2),
+                },
+                ld(3),
+            )
+        }
+    }
+}
+
+thread_local! {
+    static SEPS: std::cell::UnsafeCell<Seps> = std::cell::UnsafeCell::new(Seps::default());
+}
+
+/// This thread's `Seps`, as a pointer so that its use needs no closure (a
+/// closure in a `#[target_feature]` function is compiled without the
+/// features, and the lanes' intrinsics would become calls). Its one user,
+/// `block_forces`, is not re-entered and drops its references before it
+/// returns.
+#[inline(always)]
+pub(super) fn seps() -> *mut Seps {
+    SEPS.with(|c| c.get())
 }
 
 /// A 3-vector as `[x, y, z, _]` in a 256-bit register: the scatter's unit
