@@ -3,6 +3,8 @@ polydispersity keeps monodisperse frictionless spheres from ordering.
 
     python bench/homogeneity_map.py run       # the polydisperse runs (~15 CPU minutes), cached
     python bench/homogeneity_map.py report    # the map and the table (docs/stability.md)
+    python bench/homogeneity_map.py recheck [--write]   # rerun the flagged campaign points with
+                                                        # today's detectors; --write updates their verdicts
 
 The map comes from the campaign's records (bench/results/reproduction/points): every Hookean
 N = 2000, e = 0.7 run, its banding index, its clustering index and its global Q6, each against
@@ -106,7 +108,7 @@ def cmd_report(args: argparse.Namespace) -> None:
         f"\nthe other {ok.sum()} runs: Q6 median {np.nanmedian(q6[ok]):.3f}, max {np.nanmax(q6[ok]):.3f}; "
         f"banding median {np.nanmedian(band[ok]):.3f}, max {np.nanmax(band[ok]):.3f}"
     )
-    done = load()
+    done = {k: v for k, v in load().items() if k != "recheck"}
     print("\n| point | polydispersity | p | Q6 | banding | converged | strain |")
     print("|---|---|---|---|---|---|---|")
     for name, st in POINTS.items():
@@ -154,14 +156,96 @@ def _figure(rows: list[dict], lim: dict) -> None:
     fig.savefig(FIGURE, dpi=110)
 
 
+def _recheck_one(path: str) -> dict:
+    import gzip
+    import warnings
+
+    from jamrheo import shear
+    from jamrheo.config import RunControl, ShearConfig
+
+    with gzip.open(path, "rt", encoding="utf-8") as fh:
+        rec = json.load(fh)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = shear(ShearConfig.from_dict(rec["config"]), control=RunControl.from_dict(rec["control"]))
+    new = res.summary()
+    old = rec["result"]
+    return {
+        "path": path,
+        "key": rec["key"],
+        "same_run": new["p"] == old["p"] and new["tau"] == old["tau"] and new["steps"] == old["steps"],
+        "old": {k: old[k] for k in ("banding_index", "homogeneous", "warnings")},
+        "new": {k: new[k] for k in ("banding_index", "homogeneous", "warnings")},
+        "state": {k: rec["config"][k] for k in ("phi", "rate", "mu")},
+    }
+
+
+def cmd_recheck(args: argparse.Namespace) -> None:
+    """Rerun every campaign point whose verdict was inhomogeneous with today's detectors (the
+    same trajectory, bit for bit: checked), and with --write put the new verdict into its record
+    and into the campaign catalog; the physics results are untouched."""
+    import gzip
+
+    from jamrheo.homogeneity import INHOMOGENEOUS
+
+    flagged = []
+    for path in sorted(RECORDS.glob("*.json.gz")):
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            rec = json.load(fh)
+        if any(INHOMOGENEOUS in w for w in rec["result"].get("warnings") or ()):
+            flagged.append(str(path))
+    done = load()
+    got = done.setdefault("recheck", {})
+    todo = [p for p in flagged if Path(p).name not in got]
+    print(f"{len(flagged)} flagged records, {len(todo)} to rerun", flush=True)
+    with ProcessPoolExecutor(args.workers) as ex:
+        for r in ex.map(_recheck_one, todo):
+            got[Path(r["path"]).name] = {k: v for k, v in r.items() if k != "path"}
+            OUT.write_text(json.dumps(done, indent=1, sort_keys=True) + "\n")
+            print(
+                f"{r['state']} same run {r['same_run']}: {r['old']['warnings']} -> {r['new']['warnings']}", flush=True
+            )
+    if args.write:
+        _write_verdicts(got)
+
+
+def _write_verdicts(got: dict) -> None:
+    import gzip
+
+    from jamrheo.catalog import Catalog
+
+    db = RECORDS.parent / "runs.sqlite"
+    cat = Catalog(db) if db.exists() else None
+    for name, r in got.items():
+        if not r["same_run"]:
+            print(f"{name}: the rerun is not the same run; verdict left as it was")
+            continue
+        path = RECORDS / name
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            rec = json.load(fh)
+        rec["result"].update(r["new"])
+        rec["provenance"]["homogeneity_rechecked"] = "bench/homogeneity_map.py recheck (persistent banding)"
+        tmp = path.with_suffix(".tmp")
+        with gzip.open(tmp, "wt", encoding="utf-8") as fh:
+            json.dump(rec, fh, allow_nan=False)
+        tmp.replace(path)
+        if cat is not None:
+            cat.finish(rec["key"], {**rec["result"], "series": rec["series"]})
+    if cat is not None:
+        cat.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run")
     r.add_argument("--workers", type=int, default=2)
     sub.add_parser("report")
+    rc = sub.add_parser("recheck")
+    rc.add_argument("--workers", type=int, default=2)
+    rc.add_argument("--write", action="store_true", help="put the new verdicts into the records and the catalog")
     args = ap.parse_args()
-    {"run": cmd_run, "report": cmd_report}[args.cmd](args)
+    {"run": cmd_run, "report": cmd_report, "recheck": cmd_recheck}[args.cmd](args)
 
 
 if __name__ == "__main__":
