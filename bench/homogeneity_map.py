@@ -84,12 +84,12 @@ def cmd_run(args: argparse.Namespace) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    from jamrheo.homogeneity import BANDING_WARN, CLUSTERING_WARN, Q6_WARN
+    from jamrheo.homogeneity import BANDING_WARN, CLUSTERING_WARN, INHOMOGENEOUS, Q6_WARN
 
     rows = _campaign()
     lim = {"banding_index": BANDING_WARN, "clustering_index": CLUSTERING_WARN, "q6": Q6_WARN}
-    bad = [r for r in rows if any((r.get(k) or 0) > v for k, v in lim.items())]
-    print(f"{len(rows)} campaign runs; {len(bad)} past a homogeneity threshold {lim}:")
+    bad = [r for r in rows if any(INHOMOGENEOUS in w for w in r.get("warnings") or ())]
+    print(f"{len(rows)} campaign runs; {len(bad)} with an inhomogeneous verdict (thresholds {lim}):")
     print("| mu | phi | gamma_hat | banding | clustering | Q6 | p | p at the next rate up |")
     print("|---|---|---|---|---|---|---|---|")
     for r in sorted(bad, key=lambda r: (r["mu"], r["phi"], r["rate"])):
@@ -128,6 +128,8 @@ def _figure(rows: list[dict], lim: dict) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from jamrheo.homogeneity import INHOMOGENEOUS
+
     mus = sorted({r["mu"] for r in rows})
     fig = Figure(figsize=(2.4 * len(mus) + 1.2, 2.8), layout="constrained")
     FigureCanvasAgg(fig)
@@ -145,14 +147,14 @@ def _figure(rows: list[dict], lim: dict) -> None:
             vmax=3,
             s=14,
         )
-        flagged = [r for r, q in zip(sel, ratio, strict=True) if q > 1]
+        flagged = [r for r in sel if any(INHOMOGENEOUS in w for w in r.get("warnings") or ())]
         ax.scatter([r["phi"] for r in flagged], [r["rate"] for r in flagged], marker="x", color="k", s=30)
         ax.set_yscale("log")
         ax.set_title(rf"$\mu = {mu:g}$", fontsize=9)
         ax.set_xlabel(r"$\phi$")
         if k == 0:
             ax.set_ylabel(r"$\hat\gamma$")
-    fig.colorbar(sc, ax=list(axes), label="largest index / threshold (x: past)", shrink=0.9)
+    fig.colorbar(sc, ax=list(axes), label="largest index / threshold (x: inhomogeneous)", shrink=0.9)
     fig.savefig(FIGURE, dpi=110)
 
 
