@@ -93,7 +93,7 @@ def test_past_the_edge_a_run_stops_naming_the_step_and_the_cause(
     with pytest.raises(jamrheo.SimulationError) as err:
         sim.run(10_000)
     assert cause in err.value.cause and err.value.step < 10_000
-    assert err.value.step in (sim.step, sim.step + 1)  # the step taken (drift) or the last done (overlap)
+    assert err.value.step == sim.step + 1  # the step being taken, for a drift and an overlap alike
     assert f"step {err.value.step}" in str(err.value) and cause in str(err.value)
     for k, v in sim.samples.items():
         assert np.all(np.isfinite(v)), k

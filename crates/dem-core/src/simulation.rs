@@ -219,7 +219,10 @@ impl Simulation {
     }
 
     /// Advance `nsteps` velocity-Verlet steps. On `Unstable` the state is left
-    /// at the failing step and the samples taken so far are kept.
+    /// where the failure was found and the samples taken so far are kept; the
+    /// error names the step that failed: one past `step_count()` when it
+    /// failed inside (a non-finite drift, an overlap past the limit), equal to
+    /// it when the completed step's stress came out non-finite.
     pub fn run(&mut self, nsteps: u64) -> Result<()> {
         match self.pool.take() {
             Some(pool) => {
@@ -315,7 +318,7 @@ impl Simulation {
         } else {
             self.force_pass::<false>(team, &mut sums, next_bx.as_ref(), true)
         };
-        self.check_overlap(max_ov)?;
+        self.check_overlap(max_ov, self.step + 1)?;
         if next.is_some() {
             self.bx = next_bx.expect("opened with the next box");
         }
@@ -341,11 +344,13 @@ impl Simulation {
     }
 
     /// `excess` is the largest delta - max_overlap (r_i + r_j) over touching
-    /// pairs (the kernels track it without a division per contact).
-    fn check_overlap(&self, excess: Real) -> Result<()> {
+    /// pairs (the kernels track it without a division per contact). `step` is
+    /// the one to name: inside a step, before its count, the one being taken
+    /// (as for a non-finite drift); for a state handed in, its own.
+    pub(crate) fn check_overlap(&self, excess: Real, step: u64) -> Result<()> {
         if excess.is_nan() {
             return Err(DemError::Unstable {
-                step: self.step,
+                step,
                 cause: "non-finite overlap".into(),
             });
         }
@@ -357,7 +362,7 @@ impl Simulation {
                 .map(|c| c.delta / (p.radius[c.i as usize] + p.radius[c.j as usize]))
                 .fold(0.0, Real::max);
             return Err(DemError::Unstable {
-                step: self.step,
+                step,
                 cause: format!(
                     "overlap delta/d = {worst:.4} exceeds max_overlap = {}",
                     self.config.max_overlap

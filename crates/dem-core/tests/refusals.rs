@@ -189,7 +189,12 @@ fn blow_ups_stop_with_the_step_and_the_cause() {
         Err(DemError::Unstable { step, cause }) => {
             assert!(step > 0 && step < 1000);
             assert!(cause.contains("overlap"), "{cause}");
-            assert_eq!(sim.step_count(), step, "state left at the failing step");
+            // The overlap is found inside the step it names, before its count.
+            assert_eq!(
+                sim.step_count() + 1,
+                step,
+                "state left inside the failing step"
+            );
         }
         other => panic!("expected Unstable, got {other:?}"),
     }

@@ -373,7 +373,7 @@ impl Simulation {
                 let (max_ov, _) = sim.force_pass::<false>(None, &mut sums, None, false);
                 // A fresh state has no tangential history yet.
                 sim.nlist.history.iter_mut().for_each(|u| *u = Vector::ZERO);
-                sim.check_overlap(max_ov)?;
+                sim.check_overlap(max_ov, sim.step)?;
                 // Coincident centres give a NaN force that the overlap check
                 // cannot see; refuse such a state before anything runs.
                 if sim
