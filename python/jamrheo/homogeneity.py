@@ -181,13 +181,22 @@ def shear_banding_index(z, vx, rate: float, Lz: float, nbins: int = _DEFAULT_NBI
     """
     if not (np.isfinite(rate) and rate != 0.0):
         raise ValueError("shear_banding_index needs a finite non-zero shear rate")
+    res = _residuals(z, vx, rate, Lz, nbins)
+    if res is None:
+        raise ValueError("shear_banding_index: no particles")
+    return float(np.nanmax(np.abs(res)))
+
+
+def _residuals(z, vx, rate: float, Lz: float, nbins: int) -> np.ndarray | None:
+    """Each slab's ``r_k - r0`` of :func:`shear_banding_index` over ``|rate| Lz`` (NaN where a
+    slab is empty), or None without particles: what both banding measures are made of."""
     prof = velocity_profile(z, vx, Lz, nbins)
     ok = prof.count > 0
     if not ok.any():
-        raise ValueError("shear_banding_index: no particles")
-    r = prof.value[ok] - rate * (prof.centres[ok] - 0.5 * Lz)
-    r0 = np.average(r, weights=prof.count[ok])
-    return float(np.max(np.abs(r - r0)) / (abs(rate) * Lz))
+        return None
+    r = prof.value - rate * (prof.centres - 0.5 * Lz)
+    r0 = np.average(r[ok], weights=prof.count[ok])
+    return np.where(ok, r - r0, np.nan) / (abs(rate) * Lz)
 
 
 class Banding(NamedTuple):
@@ -214,15 +223,7 @@ def persistent_banding(snapshots: Sequence[tuple], rate: float, Lz: float, nbins
     far the largest departure stands from the scatter between snapshots (see :class:`Banding`)."""
     if not (np.isfinite(rate) and rate != 0.0):
         raise ValueError("persistent_banding needs a finite non-zero shear rate")
-    rows = []
-    for z, vx in snapshots:
-        prof = velocity_profile(z, vx, Lz, nbins)
-        ok = prof.count > 0
-        if not ok.any():
-            continue
-        r = prof.value - rate * (prof.centres - 0.5 * Lz)
-        r0 = np.average(r[ok], weights=prof.count[ok])
-        rows.append(np.where(ok, r - r0, np.nan) / (abs(rate) * Lz))
+    rows = [r for z, vx in snapshots if (r := _residuals(z, vx, rate, Lz, nbins)) is not None]
     if not rows:
         raise ValueError("persistent_banding: no particles")
     res = np.array(rows)
