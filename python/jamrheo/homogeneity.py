@@ -210,7 +210,7 @@ class Banding(NamedTuple):
 
     def banded(self, warn: float = BANDING_WARN, z_crit: float = BANDING_Z) -> bool:
         """Past the threshold, and persistent where persistence can be judged."""
-        return self.index > warn and not self.z <= z_crit
+        return self.index > warn and (math.isnan(self.z) or self.z > z_crit)
 
     def describe(self) -> str:
         if math.isnan(self.z):
