@@ -55,6 +55,17 @@ pub(super) unsafe fn kick_drift8(
                 _mm512_permutexvar_pd(_mm512_setr_epi64(5, 5, 6, 6, 6, 7, 7, 7), h),
             ]
         };
+        // One half-kick (twice: both halves) of a row register: the
+        // product is added once or twice, as in the scalar loop.
+        let kick = |acc: __m512d, src: __m512d, e: __m512d| -> __m512d {
+            let p = _mm512_mul_pd(src, e);
+            let r = _mm512_add_pd(acc, p);
+            if twice {
+                _mm512_add_pd(r, p)
+            } else {
+                r
+            }
+        };
         let hv = _mm512_set1_pd(half);
         if friction {
             let (w, t, ii) = (
@@ -66,11 +77,7 @@ pub(super) unsafe fn kick_drift8(
                 let e = spread(_mm512_mul_pd(hv, _mm512_loadu_pd(ii.add(b))));
                 for (r, e) in e.iter().enumerate() {
                     let o = 3 * b + 8 * r;
-                    let p = _mm512_mul_pd(_mm512_loadu_pd(t.add(o)), *e);
-                    let mut wr = _mm512_add_pd(_mm512_loadu_pd(w.add(o)), p);
-                    if twice {
-                        wr = _mm512_add_pd(wr, p);
-                    }
+                    let wr = kick(_mm512_loadu_pd(w.add(o)), _mm512_loadu_pd(t.add(o)), *e);
                     _mm512_storeu_pd(w.add(o), wr);
                 }
             }
@@ -85,11 +92,7 @@ pub(super) unsafe fn kick_drift8(
                 let e = spread(_mm512_mul_pd(hv, _mm512_loadu_pd(im.add(b))));
                 for (r, e) in e.iter().enumerate() {
                     let o = 3 * b + 8 * r;
-                    let p = _mm512_mul_pd(_mm512_loadu_pd(f.add(o)), *e);
-                    let mut vr = _mm512_add_pd(_mm512_loadu_pd(v.add(o)), p);
-                    if twice {
-                        vr = _mm512_add_pd(vr, p);
-                    }
+                    let vr = kick(_mm512_loadu_pd(v.add(o)), _mm512_loadu_pd(f.add(o)), *e);
                     _mm512_storeu_pd(v.add(o), vr);
                 }
             }
@@ -121,11 +124,8 @@ pub(super) unsafe fn kick_drift8(
             let mut zm = [zero; 3];
             let mut xr = [zero; 3];
             for r in 0..3 {
-                let p = _mm512_mul_pd(_mm512_loadu_pd(f.add(o + 8 * r)), e[r]);
-                vr[r] = _mm512_add_pd(_mm512_loadu_pd(v.add(o + 8 * r)), p);
-                if twice {
-                    vr[r] = _mm512_add_pd(vr[r], p);
-                }
+                let (vo, fo) = (v.add(o + 8 * r), f.add(o + 8 * r));
+                vr[r] = kick(_mm512_loadu_pd(vo), _mm512_loadu_pd(fo), e[r]);
                 step[r] = _mm512_mul_pd(vr[r], dtv);
                 xr[r] = _mm512_loadu_pd(x.add(o + 8 * r));
                 // x.z + 0.5 step.z, used in the z lanes only.
