@@ -84,11 +84,11 @@ def cmd_run(args: argparse.Namespace) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    from jamrheo.homogeneity import BANDING_WARN, CLUSTERING_WARN, INHOMOGENEOUS, Q6_WARN
+    from jamrheo.homogeneity import BANDING_WARN, CLUSTERING_WARN, Q6_WARN, is_inhomogeneous
 
     rows = _campaign()
     lim = {"banding_index": BANDING_WARN, "clustering_index": CLUSTERING_WARN, "q6": Q6_WARN}
-    bad = [r for r in rows if any(INHOMOGENEOUS in w for w in r.get("warnings") or ())]
+    bad = [r for r in rows if is_inhomogeneous(r.get("warnings"))]
     print(f"{len(rows)} campaign runs; {len(bad)} with an inhomogeneous verdict (thresholds {lim}):")
     print("| mu | phi | gamma_hat | banding | clustering | Q6 | p | p at the next rate up |")
     print("|---|---|---|---|---|---|---|---|")
@@ -128,7 +128,7 @@ def _figure(rows: list[dict], lim: dict) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from jamrheo.homogeneity import INHOMOGENEOUS
+    from jamrheo.homogeneity import is_inhomogeneous
 
     mus = sorted({r["mu"] for r in rows})
     fig = Figure(figsize=(2.4 * len(mus) + 1.2, 2.8), layout="constrained")
@@ -147,7 +147,7 @@ def _figure(rows: list[dict], lim: dict) -> None:
             vmax=3,
             s=14,
         )
-        flagged = [r for r in sel if any(INHOMOGENEOUS in w for w in r.get("warnings") or ())]
+        flagged = [r for r in sel if is_inhomogeneous(r.get("warnings"))]
         ax.scatter([r["phi"] for r in flagged], [r["rate"] for r in flagged], marker="x", color="k", s=30)
         ax.set_yscale("log")
         ax.set_title(rf"$\mu = {mu:g}$", fontsize=9)
@@ -188,13 +188,13 @@ def cmd_recheck(args: argparse.Namespace) -> None:
     and into the campaign catalog; the physics results are untouched."""
     import gzip
 
-    from jamrheo.homogeneity import INHOMOGENEOUS
+    from jamrheo.homogeneity import is_inhomogeneous
 
     flagged = []
     for path in sorted(RECORDS.glob("*.json.gz")):
         with gzip.open(path, "rt", encoding="utf-8") as fh:
             rec = json.load(fh)
-        if any(INHOMOGENEOUS in w for w in rec["result"].get("warnings") or ()):
+        if is_inhomogeneous(rec["result"].get("warnings")):
             flagged.append(str(path))
     done = load()
     got = done.setdefault("recheck", {})

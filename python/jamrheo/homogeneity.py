@@ -45,6 +45,7 @@ from scipy.special import sph_harm_y
 
 __all__ = [
     "INHOMOGENEOUS",
+    "is_inhomogeneous",
     "BANDING_WARN",
     "BANDING_Z",
     "Banding",
@@ -78,6 +79,18 @@ MIN_PERSISTENCE_SNAPSHOTS = 3
 #: How a run's warnings begin when its flow was not homogeneous (its verdict, kept in a sweep's
 #: ``warnings`` column).
 INHOMOGENEOUS = "flow not homogeneous"
+
+
+def is_inhomogeneous(warnings: str | Sequence[str] | None) -> bool:
+    """Whether a run's warnings (its list of messages, or the one text a catalog column keeps)
+    hold the verdict that its flow was not homogeneous."""
+    if warnings is None:
+        return False
+    if isinstance(warnings, str):
+        return INHOMOGENEOUS in warnings
+    return any(INHOMOGENEOUS in w for w in warnings)
+
+
 #: Clustering: variance of the binned volume across z over its value for
 #: independent uniformly placed particles.  An ideal gas gives 1 (chi-square
 #: spread, ~ +-0.5 for 8 bins; P(>4) ~ 1e-4), a dense homogeneous liquid far

@@ -282,11 +282,11 @@ def inhomogeneous_rows(cols: Mapping[str, ArrayLike]) -> NDArray[np.bool_]:
     """Rows whose flow was not homogeneous shear: by the run's own verdict where a ``warnings``
     column holds it (a band must also persist, which the stored index alone does not say), else
     by a recorded banding, clustering or Q6 index above its limit (NaN or absent: kept)."""
-    from ..homogeneity import INHOMOGENEOUS
+    from ..homogeneity import is_inhomogeneous
 
     n = len(np.asarray(cols["phi"]))
     if "warnings" in cols:
-        return np.array([INHOMOGENEOUS in str(w) for w in np.asarray(cols["warnings"], dtype=object)], dtype=bool)
+        return np.array([is_inhomogeneous(str(w)) for w in np.asarray(cols["warnings"], dtype=object)], dtype=bool)
     bad = np.zeros(n, dtype=bool)
     for name, limit in HOMOGENEITY_LIMITS.items():
         if name in cols:
@@ -296,7 +296,8 @@ def inhomogeneous_rows(cols: Mapping[str, ArrayLike]) -> NDArray[np.bool_]:
 
 
 def _drop_inhomogeneous(cols: dict[str, Any], source: str, keep: bool) -> dict[str, Any]:
-    """``cols`` without the inhomogeneous rows (see the module's docstring), said in a warning."""
+    """``cols`` without the inhomogeneous rows (see the module's docstring), said in a warning;
+    a selection with nothing left is an error."""
     bad = inhomogeneous_rows(cols)
     if keep or not np.any(bad):
         return cols
@@ -312,6 +313,8 @@ def _drop_inhomogeneous(cols: dict[str, Any], source: str, keep: bool) -> dict[s
         SkippedPointsWarning,
         stacklevel=4,
     )
+    if np.all(bad):
+        raise TableError(None, f"{source}: every selected point had an inhomogeneous flow")
     return {k: np.asarray(v)[~bad] for k, v in cols.items()}
 
 
@@ -403,8 +406,6 @@ def load_catalog(
         raise TableError(None, f"{path} has no done points")
     cols = select_scene(cols, where, str(path))
     cols = _drop_inhomogeneous(cols, str(path), keep_inhomogeneous)
-    if cols["phi"].size == 0:
-        raise TableError(None, f"{path}: every selected point had an inhomogeneous flow")
     return StateTable(**{k: cols[k] for k in REQUIRED + OPTIONAL if k in cols})
 
 
@@ -469,8 +470,6 @@ def load_csv(
         kept = select_scene({**cols, **scene}, where, str(path))
         cols = {k: kept[k] for k in cols}
     cols = _drop_inhomogeneous(cols, str(path), keep_inhomogeneous)
-    if cols["phi"].size == 0:
-        raise TableError(None, f"{path}: every selected point had an inhomogeneous flow")
     return StateTable(**{k: v for k, v in cols.items() if k in REQUIRED + OPTIONAL})
 
 
