@@ -7,6 +7,9 @@ a record ``bench/results/reproduction/points/<key>.json.gz`` (the result with
 its series).  The records are what the repository keeps: they are small,
 written once, and a fresh checkout rebuilds the catalog from them before it
 runs anything, so the sweep resumes across machines and sessions.
+``--save-inflight`` keeps the checkpoints of the points running at that
+moment in ``bench/results/reproduction/inflight/``; the next ``--full`` puts
+them back, so a long point resumes instead of starting over.
 
 Stages (N = 2000, Hookean, e = 0.7 unless said; phi on a grid with spacing
 0.005 within 0.02 of the paper's phi_c(mu), coarser outside, from 0.45 to
@@ -34,8 +37,8 @@ from typing import Any
 
 from .catalog import Catalog
 from .config import RunControl
-from .sweep import Point, grid, run_sweep
-from .sweep.records import import_records, write_record
+from .sweep import Point, grid, run_sweep, work_folder
+from .sweep.records import import_records, restore_inflight, save_inflight, write_record
 
 __all__ = ["PAPER_PHI_C", "phi_grid", "stages", "import_records", "write_record", "main"]
 
@@ -43,6 +46,8 @@ __all__ = ["PAPER_PHI_C", "phi_grid", "stages", "import_records", "write_record"
 PAPER_PHI_C = {0.0: 0.636, 0.1: 0.613, 0.3: 0.596, 0.5: 0.587, 1.0: 0.581}
 ROOT = Path("bench/results/reproduction")
 HIGH_RATES = (1e-1, 3.2e-2, 1e-2, 3.2e-3, 1e-3)
+#: Beside the records: the checkpoints of points that were running when they were saved.
+INFLIGHT = "inflight"
 
 
 def phi_grid(
@@ -104,6 +109,9 @@ def run_full(root: Path, stage_names: Iterable[str], workers: int) -> None:
         n = import_records(records, cat) if records.exists() else 0
     if n:
         print(f"imported {n} recorded points into {db}", file=sys.stderr)
+    back = restore_inflight(root / INFLIGHT, work_folder(db), records)
+    if back:
+        print(f"resuming {len(back)} point(s) from their saved checkpoints", file=sys.stderr)
     all_stages = stages()
     pts = [p for s in stage_names for p in all_stages[s]]
     reader = Catalog(db)
@@ -175,6 +183,11 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--full", action="store_true", help="the real sweep (resumable)")
     mode.add_argument("--quick", action="store_true", help="a small grid end to end, in a temporary folder")
     mode.add_argument(
+        "--save-inflight",
+        action="store_true",
+        help="keep the checkpoints of the points running now beside the records (the next --full resumes them)",
+    )
+    mode.add_argument(
         "--report", action="store_true", help="Tables I-II and Figs. 1-8 from what has finished (jamrheo.report)"
     )
     ap.add_argument("--figures", default="docs/figures/reproduction", help="where --report draws its figures")
@@ -193,6 +206,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.report:
         return _report(Path(args.root), Path(args.figures))
+    if args.save_inflight:
+        root = Path(args.root)
+        saved = save_inflight(work_folder(root / "runs.sqlite"), root / INFLIGHT, root / "points")
+        print(f"saved {len(saved)} running point(s) in {root / INFLIGHT}", file=sys.stderr)
+        return 0
     bad = set(args.stage) - set(stages())
     if bad:
         print(f"error: invalid parameter `stage` = {args.stage!r}: unknown stage(s) {sorted(bad)}", file=sys.stderr)

@@ -6,19 +6,28 @@ written once, and rebuild it anywhere: :func:`import_records` puts every recorde
 catalog as done, so a sweep started on a fresh checkout runs only what is missing. The
 reproduction campaign keeps its points this way (``bench/results/reproduction/points``), and
 ``jamrheo tradeoff run --records DIR`` does the same for a tradeoff study.
+
+A point still running when a session ends would start over in the next one. Its run checkpoint
+can be kept too (:func:`save_inflight`, beside the records) and put back into the sweep's work
+folder before the sweep starts again (:func:`restore_inflight`), so a long point loses at most
+the time since its last save.
 """
 
 from __future__ import annotations
 
 import gzip
 import json
+import shutil
 from pathlib import Path
 
 from .._json import json_safe
 from ..catalog import Catalog
 from .points import Point
 
-__all__ = ["write_record", "import_records", "read_records"]
+__all__ = ["write_record", "import_records", "read_records", "save_inflight", "restore_inflight"]
+
+#: A point's files in a sweep's work folder that a saved in-flight point keeps (the worker's names).
+_INFLIGHT = ("point.json", "run.ckpt")
 
 
 def write_record(folder: Path, key: str, cat: Catalog) -> Path:
@@ -72,3 +81,49 @@ def read_records(folder: str | Path) -> list[dict]:
         if rec.get("result"):
             out.append({**rec["control"], **rec["result"], **rec["config"]})
     return out
+
+
+def save_inflight(workdir: Path, inflight: Path, records: Path) -> list[str]:
+    """Copy the checkpoint of every point running in ``workdir`` into ``inflight/<key>/``, drop
+    saved points that have a record in ``records`` now, and return the keys saved.  A saved
+    point whose work folder has no checkpoint yet is kept as it is."""
+    saved = []
+    for folder in sorted(p for p in Path(workdir).glob("*") if p.is_dir()) if Path(workdir).exists() else []:
+        if not all((folder / f).exists() for f in _INFLIGHT):
+            continue
+        dst = inflight / folder.name
+        dst.mkdir(parents=True, exist_ok=True)
+        for f in _INFLIGHT:
+            tmp = dst / f".{f}.tmp"
+            shutil.copyfile(folder / f, tmp)  # the worker replaces its files whole: a copy is one version
+            tmp.replace(dst / f)
+        saved.append(folder.name)
+    if inflight.exists():
+        for dst in sorted(p for p in inflight.glob("*") if p.is_dir()):
+            if (records / f"{dst.name}.json.gz").exists():
+                shutil.rmtree(dst)
+    return saved
+
+
+def restore_inflight(inflight: Path, workdir: Path, records: Path) -> list[str]:
+    """Put each saved in-flight point without a record back into ``workdir`` (where its worker
+    resumes from the checkpoint), unless the work folder already holds a checkpoint of its own;
+    returns the keys restored.  A saved folder whose point does not match its key is refused."""
+    restored = []
+    if not inflight.exists():
+        return restored
+    for src in sorted(p for p in inflight.glob("*") if p.is_dir()):
+        key = src.name
+        if (records / f"{key}.json.gz").exists() or not all((src / f).exists() for f in _INFLIGHT):
+            continue
+        spec = json.loads((src / "point.json").read_text(encoding="utf-8"))
+        if Point.from_spec(spec).key != key:
+            raise ValueError(f"{src}: its point.json does not describe the point {key}")
+        dst = Path(workdir) / key
+        if (dst / "run.ckpt").exists():
+            continue
+        dst.mkdir(parents=True, exist_ok=True)
+        for f in _INFLIGHT:
+            shutil.copyfile(src / f, dst / f)
+        restored.append(key)
+    return restored
