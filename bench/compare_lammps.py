@@ -45,6 +45,7 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -58,6 +59,7 @@ from deck import (  # noqa: E402
     lmp_command,
     make_collision_deck,
     run_lammps,
+    write_lattice_data,
 )
 
 RUNS = os.path.join(HERE, "lammps", "runs")
@@ -203,6 +205,21 @@ def speed(a):
         f"kt/kn={s.kt_over_kn:.6g} gamma_t={s.gamma_t} gamma_n={p['gamma_n']:.6g} "
         f"dt=t_c/{s.dt_frac:g}={p['dt']:.6g} steps={s.steps} threads={a.threads}"
     )
+    if a.prepare_once:
+        # One preparation for every repeat and configuration: lattice insertion (no quadratic
+        # overlap check), LAMMPS's own compression and relaxation, written out; each race then
+        # reads it and runs only the shear stage.
+        work = os.path.join(RUNS, "speed")
+        os.makedirs(work, exist_ok=True)
+        lattice, prepared = os.path.join(work, "lattice.data"), os.path.join(work, "prepared.data")
+        t0 = time.perf_counter()
+        write_lattice_data(s, lattice)
+        run_lammps(replace(s, data_in=lattice, data_out=prepared), work, a.lmp, nprocs=a.threads, tag="prepare")
+        s = replace(s, data_in=prepared, prepared=True)
+        print(
+            f"# LAMMPS preparation once ({time.perf_counter() - t0:.0f} s): lattice insertion, "
+            f"compression {s.compress_steps} + relaxation {s.relax_steps} steps, then {prepared}"
+        )
     why = jamrheo_available()
     if why is None:
         why = jamrheo_build()
@@ -516,6 +533,11 @@ def main(argv=None):
     ap.add_argument("--lmp", default=None, help="LAMMPS executable (default: the PyPI wheel's lmp)")
     ap.add_argument("--lmp-configs", default="plain,omp", help="LAMMPS configurations to race (plain, omp)")
     ap.add_argument("--lmp-skin", type=float, default=0.1, help="LAMMPS neighbor skin in the speed mode (units of d)")
+    ap.add_argument(
+        "--prepare-once",
+        action="store_true",
+        help="speed mode: prepare LAMMPS's packing once (lattice insertion) and start every race from it",
+    )
     ap.add_argument("--physics", action="store_true")
     ap.add_argument("--name", default=None)
     ap.add_argument("--strain", type=float, default=8.0)

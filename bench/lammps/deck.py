@@ -105,6 +105,13 @@ class Scene:
     ts_file: str = "ts.dat"
     observables: bool = True  # compute Z / overlap at thermo/ts steps
     # jamrheo's derived constants, passed in unchanged (Hertz: see the module docstring)
+    # preparation from files (the speed mode's --prepare-once): read the atoms from `data_in`
+    # instead of inserting them; `prepared` says that file is already the compressed, relaxed
+    # state at phi (then only the shear stage runs); `data_out` writes the prepared state there
+    # and stops before the shear stage
+    data_in: str | None = None
+    prepared: bool = False
+    data_out: str | None = None
     gamma_n_override: float | None = None  # the paper's gamma_n (per unit m_eff; f = sqrt(delta/d))
     tc_override: float | None = None  # collision time t_c (reported only; dt is dt_override)
     dt_override: float | None = None  # time step
@@ -175,11 +182,18 @@ def make_deck(s: Scene) -> str:
         "boundary p p p",
         "newton on",
         "comm_modify vel yes",
-        f"region box prism 0 {L0:.12g} 0 {L0:.12g} 0 {L0:.12g} 0 0 0 units box",
-        "create_box 1 box",
-        f"create_atoms 1 random {s.n} {s.seed} NULL overlap {s.d:.12g} maxtry 1000 units box",
-        f"set group all diameter {s.d:.12g}",
-        f"set group all density {s.rho:.12g}",
+    ]
+    if s.data_in is not None:
+        lines += [f"read_data {s.data_in}"]
+    else:
+        lines += [
+            f"region box prism 0 {L0:.12g} 0 {L0:.12g} 0 {L0:.12g} 0 0 0 units box",
+            "create_box 1 box",
+            f"create_atoms 1 random {s.n} {s.seed} NULL overlap {s.d:.12g} maxtry 1000 units box",
+            f"set group all diameter {s.d:.12g}",
+            f"set group all density {s.rho:.12g}",
+        ]
+    lines += [
         f"neighbor {s.skin:.12g} bin",
         "neigh_modify delay 0 every 1 check yes",
         pair(0.0),
@@ -187,18 +201,22 @@ def make_deck(s: Scene) -> str:
         "fix integ all nve/sphere",
         "thermo_modify norm no flush yes",
         "thermo 1000",
-        "# ---- preparation (untimed): frictionless damped isotropic compression to the target phi",
-        f"fix visc all viscous {s.prep_viscous:.12g}",
     ]
-    if L0 != L:
+    if not s.prepared:
         lines += [
-            f"fix comp all deform 1 x final 0 {L:.12g} y final 0 {L:.12g} z final 0 {L:.12g} remap x",
-            f"run {s.compress_steps}",
-            "unfix comp",
+            "# ---- preparation (untimed): frictionless damped isotropic compression to the target phi",
+            f"fix visc all viscous {s.prep_viscous:.12g}",
         ]
+        if L0 != L:
+            lines += [
+                f"fix comp all deform 1 x final 0 {L:.12g} y final 0 {L:.12g} z final 0 {L:.12g} remap x",
+                f"run {s.compress_steps}",
+                "unfix comp",
+            ]
+        lines += [f"run {s.relax_steps}", "unfix visc"]
+    if s.data_out is not None:
+        return "\n".join(lines + [f"write_data {s.data_out}"]) + "\n"
     lines += [
-        f"run {s.relax_steps}",
-        "unfix visc",
         "# ---- shear stage",
         "velocity all set 0 0 0 units box",
         f"velocity all ramp vx 0 {vtop:.12g} z 0 {L:.12g} sum no units box",
@@ -236,6 +254,46 @@ def make_deck(s: Scene) -> str:
         lines += [f"fix ts all ave/time {s.ts_every} 1 {s.ts_every} " + " ".join(obs) + f" file {s.ts_file}"]
     lines += [f"run {s.steps}"]
     return "\n".join(lines) + "\n"
+
+
+def write_lattice_data(s: Scene, path: str) -> None:
+    """The atoms of `s` at phi = min(phi, PHI_INSERT) as a LAMMPS data file: N sites of a simple
+    cubic lattice filling the insertion box, chosen at random (seeded), each jittered by at most
+    a tenth of the free gap.  It replaces `create_atoms random ... overlap`, whose overlap check
+    makes insertion quadratic in N (many minutes at N = 128 000)."""
+    import random
+
+    p = derived(s)
+    L0 = p["L0"]
+    side = math.ceil(s.n ** (1.0 / 3.0))
+    while side**3 < s.n:
+        side += 1
+    a = L0 / side
+    if a <= s.d:
+        raise ValueError(f"lattice spacing {a:.4g} <= d at phi {min(s.phi, PHI_INSERT)}")
+    rng = random.Random(s.seed)
+    sites = rng.sample(range(side**3), s.n)
+    jit = 0.1 * (a - s.d) / 2.0
+    out = [
+        f"jamrheo peer lattice insertion: N={s.n} phi={min(s.phi, PHI_INSERT)} seed={s.seed}",
+        "",
+        f"{s.n} atoms",
+        "1 atom types",
+        "",
+        f"0 {L0:.12g} xlo xhi",
+        f"0 {L0:.12g} ylo yhi",
+        f"0 {L0:.12g} zlo zhi",
+        "0 0 0 xy xz yz",
+        "",
+        "Atoms # sphere",
+        "",
+    ]
+    for k, site in enumerate(sites, start=1):
+        i, j, l = site % side, (site // side) % side, site // (side * side)
+        x, y, z = ((c + 0.5) * a + rng.uniform(-jit, jit) for c in (i, j, l))
+        out.append(f"{k} 1 {s.d:.12g} {s.rho:.12g} {x:.12g} {y:.12g} {z:.12g}")
+    with open(path, "w") as f:
+        f.write("\n".join(out) + "\n")
 
 
 def make_collision_deck(s: Scene, v0: float, steps: int, out_file: str = "collision.dat") -> str:
