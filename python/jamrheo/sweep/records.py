@@ -23,11 +23,12 @@ from pathlib import Path
 from .._json import json_safe
 from ..catalog import Catalog
 from .points import Point
+from .worker import CHECKPOINT, POINT
 
 __all__ = ["write_record", "import_records", "read_records", "save_inflight", "restore_inflight"]
 
-#: A point's files in a sweep's work folder that a saved in-flight point keeps (the worker's names).
-_INFLIGHT = ("point.json", "run.ckpt")
+#: A point's files in a sweep's work folder that a saved in-flight point keeps.
+_INFLIGHT = (POINT, CHECKPOINT)
 
 
 def write_record(folder: Path, key: str, cat: Catalog) -> Path:
@@ -88,7 +89,7 @@ def save_inflight(workdir: Path, inflight: Path, records: Path) -> list[str]:
     saved points that have a record in ``records`` now, and return the keys saved.  A saved
     point whose work folder has no checkpoint yet is kept as it is."""
     saved = []
-    for folder in sorted(p for p in Path(workdir).glob("*") if p.is_dir()) if Path(workdir).exists() else []:
+    for folder in sorted(p for p in Path(workdir).glob("*") if p.is_dir()):
         if not all((folder / f).exists() for f in _INFLIGHT):
             continue
         dst = inflight / folder.name
@@ -116,11 +117,11 @@ def restore_inflight(inflight: Path, workdir: Path, records: Path) -> list[str]:
         key = src.name
         if (records / f"{key}.json.gz").exists() or not all((src / f).exists() for f in _INFLIGHT):
             continue
-        spec = json.loads((src / "point.json").read_text(encoding="utf-8"))
+        spec = json.loads((src / POINT).read_text(encoding="utf-8"))
         if Point.from_spec(spec).key != key:
-            raise ValueError(f"{src}: its point.json does not describe the point {key}")
-        dst = Path(workdir) / key
-        if (dst / "run.ckpt").exists():
+            raise ValueError(f"{src}: its {POINT} does not describe the point {key}")
+        dst = Path(workdir) / key  # the pool's point_folder
+        if (dst / CHECKPOINT).exists():
             continue
         dst.mkdir(parents=True, exist_ok=True)
         for f in _INFLIGHT:
