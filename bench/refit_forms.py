@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -33,15 +32,10 @@ RECORDS = ROOT / "bench/results/reproduction/points"
 
 def load_table():
     from jamrheo.analysis.table import load
-    from jamrheo.catalog import Catalog
-    from jamrheo.sweep.records import import_records
 
-    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the left-out inhomogeneous points are named in the refit's docs
-        db = Path(tmp) / "r.sqlite"
-        with Catalog(db, create=True) as cat:
-            import_records(RECORDS, cat)
-        return load(str(db), where={"contact": "hooke", "e": 0.7, "n": 2000})
+        return load(RECORDS, where={"contact": "hooke", "e": 0.7, "n": 2000})
 
 
 def blend(t) -> tuple[np.ndarray, int]:

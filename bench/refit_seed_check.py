@@ -13,7 +13,6 @@ seeds 2, 3, ... and puts their p beside the campaign's seed 1 and the refit's va
 from __future__ import annotations
 
 import argparse
-import gzip
 import json
 import math
 import statistics
@@ -38,9 +37,9 @@ POINTS = [
 
 
 def _campaign(mu: float, phi: float, rate: float) -> dict:
-    for path in sorted(RECORDS.glob("*.json.gz")):
-        with gzip.open(path, "rt", encoding="utf-8") as fh:
-            rec = json.load(fh)
+    from jamrheo.sweep.records import iter_records
+
+    for rec in iter_records(RECORDS):
         c = rec["config"]
         if (c["mu"], c["phi"], c["rate"], c["n"], c["contact"], c["e"]) == (mu, phi, rate, 2000, "hooke", 0.7):
             return rec

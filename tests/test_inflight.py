@@ -13,9 +13,11 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from jamrheo import sweep
+from jamrheo.analysis.table import load
 from jamrheo.catalog import Catalog
 from jamrheo.sweep.records import import_records, restore_inflight, save_inflight, write_record
 
@@ -64,12 +66,20 @@ def test_a_point_running_at_session_end_resumes_in_a_fresh_checkout(tmp_path: Pa
         import_records(records, cat)
     assert restore_inflight(inflight, work, records) == saved
     assert all((work / k / "run.ckpt").exists() for k in saved)
-    got = _bits(sweep.run_sweep(_points(), out, workers=2, **SLOW))
-    assert got == ref
-    # Once recorded, a saved point is dropped at the next save and never restored again.
+    rows = sweep.run_sweep(_points(), out, workers=2, **SLOW)
+    assert _bits(rows) == ref
+    # Same bits either way: the count says the saved points were resumed, not started over.
+    with Catalog(out) as cat:
+        resumed = {r["key"]: json.loads(r["summary"])["resumed"] for r in cat.rows()}
+    assert all(resumed[k] >= 1 for k in saved), resumed
+    # The records alone give the analysis the table the catalog gives.
     with Catalog(out) as cat:
         for key in saved:
             write_record(records, key, cat)
+    from_records, from_catalog = load(records).sorted().to_dict(), load(out).sorted().to_dict()
+    assert from_records.keys() == from_catalog.keys()
+    assert all(np.array_equal(from_records[k], from_catalog[k], equal_nan=True) for k in from_catalog)
+    # Once recorded, a saved point is dropped at the next save and never restored again.
     assert restore_inflight(inflight, work, records) == []
     save_inflight(work, inflight, records)
     assert not any(inflight.glob("*/run.ckpt"))

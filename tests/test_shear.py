@@ -259,6 +259,8 @@ def test_resume_after_interrupts_mid_chunk_is_bitwise(tmp_path: Path) -> None:
         signal.signal(signal.SIGALRM, old)
     assert interrupts >= 2
     _same_result(ref, res)
+    # A resume that was itself interrupted before it saved leaves no count behind.
+    assert ref.resumed == 0 and 1 <= res.resumed <= interrupts
 
 
 @pytest.mark.filterwarnings("ignore::jamrheo.NotSteadyWarning")

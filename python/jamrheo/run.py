@@ -239,6 +239,9 @@ class ShearResult:
     #: With ``settings="auto"``: what was chosen, why, and the predicted bias and cost
     #: (:meth:`jamrheo.auto.AutoPlan.to_dict`); None otherwise.
     auto: Mapping[str, Any] | None = None
+    #: How many times the run was resumed from a checkpoint (0: it ran in one go). Resuming
+    #: never changes the answer; this says only that it happened.
+    resumed: int = 0
 
     # ----- serialisation ---------------------------------------------------
 
@@ -630,6 +633,7 @@ def shear(
         save()
     wall, cpu = clocks()
     res = _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped)
+    res = dataclasses.replace(res, resumed=state.resumed)
     return res if plan is None else dataclasses.replace(res, auto=json_safe(plan.to_dict()))
 
 

@@ -11,8 +11,9 @@ A missing optional column is ``None``; inside a present optional column NaN mark
 missing value.
 
 Tables come from CSV files (header line with column names, any order, extra columns
-ignored), from a sweep catalog (``.sqlite``/``.db``, its done points), from a list of
-dicts, or from a list of objects with those attributes.
+ignored), from a sweep catalog (``.sqlite``/``.db``, its done points), from a folder of
+point records (``*.json.gz``, what a campaign commits), from a list of dicts, or from a
+list of objects with those attributes.
 
 A table describes one *scene*: one contact law, restitution, system size, size
 distribution and tangential law (:data:`SCENE`), varying only phi, rate and mu.  A catalog
@@ -51,6 +52,7 @@ __all__ = [
     "StateTable",
     "select_scene",
     "load_csv",
+    "load_records",
     "save_csv",
     "from_records",
     "as_table",
@@ -319,15 +321,44 @@ def _drop_inhomogeneous(cols: dict[str, Any], source: str, keep: bool) -> dict[s
 
 
 def load(path: str | Path, *, where: Mapping[str, Any] | None = None, keep_inhomogeneous: bool = False) -> StateTable:
-    """A table from a CSV file or, by its suffix ``.sqlite``/``.db``, a sweep catalog.
+    """A table from a CSV file, a sweep catalog (by its suffix ``.sqlite``/``.db``) or a
+    folder of point records.
 
     ``where`` keeps the rows whose scene columns (:data:`SCENE`) have the given values; what
     is left must be one scene.  Points whose flow was not homogeneous are left out (with a
     warning) unless ``keep_inhomogeneous``.
     """
+    if Path(path).is_dir():
+        return load_records(path, where=where, keep_inhomogeneous=keep_inhomogeneous)
     if Path(path).suffix.lower() in (".sqlite", ".db"):
         return load_catalog(path, where=where, keep_inhomogeneous=keep_inhomogeneous)
     return load_csv(path, where=where, keep_inhomogeneous=keep_inhomogeneous)
+
+
+def load_records(
+    folder: str | Path, *, where: Mapping[str, Any] | None = None, keep_inhomogeneous: bool = False
+) -> StateTable:
+    """The points of a folder of records (``*.json.gz``, :mod:`jamrheo.sweep.records`).
+
+    They go through a temporary catalog, so a folder gives exactly the table its catalog
+    would (the same columns, scene checks and homogeneity verdicts).
+    """
+    import tempfile
+
+    from ..catalog import Catalog
+    from ..sweep.records import import_records
+
+    folder = Path(folder)
+    if not any(folder.glob("*.json.gz")):
+        raise TableError(None, f"{folder} is a folder without point records (*.json.gz)")
+    with tempfile.TemporaryDirectory() as tmp:
+        db = Path(tmp) / "records.sqlite"
+        try:
+            with Catalog(db, create=True) as cat:
+                import_records(folder, cat)
+        except (OSError, ValueError, KeyError) as exc:
+            raise TableError(None, f"cannot read the records in {folder}: {exc}") from None
+        return load_catalog(db, where=where, keep_inhomogeneous=keep_inhomogeneous, source=str(folder))
 
 
 def scenes(cols: Mapping[str, NDArray[Any]]) -> dict[str, dict[Any, int]]:
@@ -389,11 +420,19 @@ def select_scene(
 
 
 def load_catalog(
-    path: str | Path, *, where: Mapping[str, Any] | None = None, keep_inhomogeneous: bool = False
+    path: str | Path,
+    *,
+    where: Mapping[str, Any] | None = None,
+    keep_inhomogeneous: bool = False,
+    source: str | None = None,
 ) -> StateTable:
-    """The done points of a sweep catalog as a table (one scene; see :func:`load`)."""
+    """The done points of a sweep catalog as a table (one scene; see :func:`load`).
+
+    ``source`` is the name messages give the data (default: ``path``).
+    """
     from ..catalog import Catalog, CatalogError
 
+    source = str(path) if source is None else source
     try:
         with Catalog(path) as cat:
             cols = cat.columns("done")
@@ -401,11 +440,11 @@ def load_catalog(
     except CatalogError as exc:
         raise TableError(None, str(exc)) from None
     if failed:
-        warnings.warn(f"{path}: skipped {failed} failed point(s)", SkippedPointsWarning, stacklevel=3)
+        warnings.warn(f"{source}: skipped {failed} failed point(s)", SkippedPointsWarning, stacklevel=3)
     if cols["phi"].size == 0:
-        raise TableError(None, f"{path} has no done points")
-    cols = select_scene(cols, where, str(path))
-    cols = _drop_inhomogeneous(cols, str(path), keep_inhomogeneous)
+        raise TableError(None, f"{source} has no done points")
+    cols = select_scene(cols, where, source)
+    cols = _drop_inhomogeneous(cols, source, keep_inhomogeneous)
     return StateTable(**{k: cols[k] for k in REQUIRED + OPTIONAL if k in cols})
 
 

@@ -72,11 +72,16 @@ def _where(args: argparse.Namespace) -> dict[str, str]:
 
 def _table(path: str, where: dict[str, str] | None = None, keep_inhomogeneous: bool = False) -> StateTable:
     p = Path(path)
-    if not p.is_file():
-        raise _CliError("data", f"no such file: {path}")
+    if not (p.is_file() or p.is_dir()):
+        raise _CliError("data", f"no such file or folder: {path}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SkippedPointsWarning)
-        t = load(p, where=where or None, keep_inhomogeneous=keep_inhomogeneous)
+        try:
+            t = load(p, where=where or None, keep_inhomogeneous=keep_inhomogeneous)
+        except TableError as exc:
+            if exc.column is not None:
+                raise
+            raise _CliError("data", str(exc)) from None  # about the data as a whole: name the argument
     for w in caught:
         print(f"note: {w.message}", file=sys.stderr)
     return t
@@ -213,6 +218,10 @@ def _data_contact(path: str, where: dict[str, str], given: str | None) -> str:
     found: set[str] = set()
     if "contact" in where:
         found = {where["contact"]}
+    elif Path(path).is_dir():
+        from ..sweep.records import read_records
+
+        found = {str(r["contact"]) for r in read_records(path) if r.get("contact")}
     elif is_catalog_path(path):
         from ..catalog import Catalog
 
@@ -286,25 +295,7 @@ def _cmd_refit(args: argparse.Namespace, t: StateTable, path: str) -> int:
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
-    """A folder of reproduction records (``*.json.gz``) is read through a temporary catalog."""
-    folder = Path(args.data)
-    if not folder.is_dir():
-        return _fit_path(args, args.data)
-    import tempfile
-
-    from ..catalog import Catalog
-    from ..sweep.records import import_records
-
-    if not any(folder.glob("*.json.gz")):
-        raise _CliError("data", f"{folder} is a folder without point records (*.json.gz)")
-    with tempfile.TemporaryDirectory() as tmp:
-        db = Path(tmp) / "records.sqlite"
-        try:
-            with Catalog(db, create=True) as cat:
-                import_records(folder, cat)
-        except (OSError, ValueError, KeyError) as exc:
-            raise _CliError("data", f"cannot read the records in {folder}: {exc}") from None
-        return _fit_path(args, str(db))
+    return _fit_path(args, args.data)
 
 
 def _fit_path(args: argparse.Namespace, path: str) -> int:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import gzip
 import json
 import shutil
+from collections.abc import Iterator
 from pathlib import Path
 
 from .._json import json_safe
@@ -25,7 +26,7 @@ from ..catalog import Catalog
 from .points import Point
 from .worker import CHECKPOINT, POINT
 
-__all__ = ["write_record", "import_records", "read_records", "save_inflight", "restore_inflight"]
+__all__ = ["write_record", "import_records", "iter_records", "read_records", "save_inflight", "restore_inflight"]
 
 #: A point's files in a sweep's work folder that a saved in-flight point keeps.
 _INFLIGHT = (POINT, CHECKPOINT)
@@ -58,30 +59,30 @@ def import_records(folder: Path, cat: Catalog) -> int:
     """Record in ``cat`` every point of ``folder`` it does not have as done; returns how many."""
     have = cat.statuses()
     n = 0
-    for path in sorted(folder.glob("*.json.gz")):
-        with gzip.open(path, "rt", encoding="utf-8") as fh:
-            rec = json.load(fh)
+    for rec in iter_records(folder):
         if have.get(rec["key"]) == "done":
             continue
         pt = Point.from_spec(rec)
         if pt.key != rec["key"]:
-            raise ValueError(f"{path}: key does not match its config and control")
+            raise ValueError(f"{folder}: record {rec['key']}: key does not match its config and control")
         cat.add([pt])
         cat.finish(pt.key, {**rec["result"], "series": rec["series"]})
         n += 1
     return n
 
 
+def iter_records(folder: str | Path) -> Iterator[dict]:
+    """Every record of ``folder`` as stored (``key``, ``config``, ``control``, ``result``,
+    ``series``), in file-name order."""
+    for path in sorted(Path(folder).glob("*.json.gz")):
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            yield json.load(fh)
+
+
 def read_records(folder: str | Path) -> list[dict]:
     """Every record of ``folder`` with a result, as one flat row (control, result, config keys;
     config last, so its fields win): what analysis of saved runs reads without a catalog."""
-    out = []
-    for path in sorted(Path(folder).glob("*.json.gz")):
-        with gzip.open(path, "rt", encoding="utf-8") as fh:
-            rec = json.load(fh)
-        if rec.get("result"):
-            out.append({**rec["control"], **rec["result"], **rec["config"]})
-    return out
+    return [{**rec["control"], **rec["result"], **rec["config"]} for rec in iter_records(folder) if rec.get("result")]
 
 
 def save_inflight(workdir: Path, inflight: Path, records: Path) -> list[str]:
