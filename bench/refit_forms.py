@@ -42,7 +42,7 @@ def blend(t) -> tuple[np.ndarray, int]:
     from jamrheo.analysis import refit
 
     rp, _ = refit._fit_one_mu(t, "hooke")
-    return np.exp(refit._log_pressure(rp.part.values(t.mu), t.phi, t.rate)), len(rp.part.vector())
+    return np.exp(rp.part.law.log_pressure(rp.part.values(t.mu), t.phi, t.rate)), len(rp.part.vector())
 
 
 def _dilatancy_lnp(th, phi, g):

@@ -1,8 +1,11 @@
-"""A refit of the blended model across friction: every constant a smooth function of mu.
+"""A refit of the rheology model across friction: every constant a smooth function of mu.
 
 The paper's constants (Tables I-II) miss jamrheo's state points by up to 60-90 % in p.  This
-module keeps the paper's structure (three pressure asymptotes joined by power-mean blends,
-Eqs. 6-10; the stress ratio of Eqs. 11-13) and refits it to a whole table at once.
+module refits a pressure law and the stress ratio of Eqs. 11-13 to a whole table at once.  The
+pressure law is one of :data:`FORMS` (:mod:`jamrheo.analysis.pressure_forms`): ``refit-blend``
+keeps the paper's structure (three asymptotes joined by power-mean blends, Eqs. 6-10; the
+default, described here), ``refit-collapse`` leaves the crossover's shape free.  Everything
+below (smooth functions of mu, weights, floor, fitting, errors, misfit) applies to both.
 
 Form ``refit-blend`` version 1.  With ``d = phi - phi_c`` and ``g`` the shear rate::
 
@@ -61,10 +64,12 @@ from scipy.optimize import brentq, least_squares
 from . import model
 from .fitting import FitError, covariance
 from .model import INERTIAL, INTERMEDIATE, QUASI_STATIC, ModelDomainError, ModelPoint
+from .pressure_forms import BLEND, FORMS, PressureForm
 from .table import StateTable
 
 __all__ = [
     "FORM",
+    "FORMS",
     "SCHEMA",
     "MU_F_DEFAULT",
     "PRESSURE_KEYS",
@@ -81,41 +86,21 @@ __all__ = [
 Array = NDArray[np.float64]
 
 SCHEMA = {"name": "jamrheo.refit-model", "version": 1}
-FORM = {"name": "refit-blend", "version": 1}
+#: The default form (the paper's blend); ``FORMS`` has every form by name.
+FORM = {"name": BLEND.name, "version": BLEND.version}
 
 #: Friction scale held when too few mu values determine it (Table I's phi_c(mu) decays on ~0.2).
 MU_F_DEFAULT = 0.2
 
-# Internal (fitted) parametrisation; ``ln_`` keys are smooth in the logarithm of the constant.
-PRESSURE_KEYS = (
-    "phi_c",
-    "ln_alpha_qs",
-    "ln_alpha_int",
-    "ln_alpha_inert",
-    "a",
-    "b",
-    "m_star",
-    "ln_w_qs",
-    "ln_w_inert_mag",
-    "c_int",
-    "c_inert",
-)
+#: The blend form's constants (:mod:`jamrheo.analysis.pressure_forms` has both forms').
+PRESSURE_KEYS = BLEND.keys
 STRESS_KEYS = ("eta_s", "ln_alpha_1", "ln_I0", "beta_1", "alpha_2", "ln_gamma_0", "beta_2")
-PARTS = {"pressure": PRESSURE_KEYS, "stress_ratio": STRESS_KEYS}
+PARTS = ("pressure", "stress_ratio")
 REGIMES = (QUASI_STATIC, INTERMEDIATE, INERTIAL)
 
-# Bounds of the per-mu (degree-0) fits; the global refinement is unbounded.
+# Bounds of the per-mu (degree-0) fits of the stress ratio (the pressure forms carry their own);
+# the global refinement is unbounded.
 _BOUNDS = {
-    "ln_alpha_qs": (-15.0, 5.0),
-    "ln_alpha_int": (-15.0, 5.0),
-    "ln_alpha_inert": (-15.0, 5.0),
-    "a": (0.2, 3.0),
-    "b": (0.5, 4.0),
-    "m_star": (0.1, 1.5),
-    "ln_w_qs": (-3.0, 3.0),
-    "ln_w_inert_mag": (-3.0, 3.0),
-    "c_int": (-60.0, 60.0),
-    "c_inert": (-60.0, 60.0),
     "eta_s": (0.0, 1.5),
     "ln_alpha_1": (-6.0, 4.0),
     "ln_I0": (-6.0, 7.0),
@@ -141,27 +126,6 @@ def _basis(mu: Array, degree: int, mu_f: float) -> Array:
     return np.stack([s**k for k in range(degree + 1)], axis=-1)
 
 
-def _log_parts(c: Mapping[str, Array], phi: Array, rate: Array) -> tuple[Array, Array, Array, Array]:
-    """``ln p_QS, ln p_Int, ln p_Inert`` and the side ``phi >= phi_c``."""
-    d = phi - c["phi_c"]
-    lr = np.log(rate)
-    with np.errstate(divide="ignore"):
-        ld = np.log(np.abs(d))
-    l_qs = c["ln_alpha_qs"] + c["a"] * ld
-    l_int = c["ln_alpha_int"] + c["m_star"] * lr + c["c_int"] * d
-    l_in = c["ln_alpha_inert"] + 2.0 * lr - (2.0 * c["b"] - c["a"]) * ld + c["c_inert"] * d
-    return l_qs, l_int, l_in, d >= 0.0
-
-
-def _log_pressure(c: Mapping[str, Array], phi: Array, rate: Array) -> Array:
-    l_qs, l_int, l_in, above = _log_parts(c, phi, rate)
-    wq, wi = np.exp(c["ln_w_qs"]), -np.exp(c["ln_w_inert_mag"])
-    with np.errstate(invalid="ignore", over="ignore"):
-        up = l_int + np.logaddexp(0.0, wq * (l_qs - l_int)) / wq
-        dn = l_int + np.logaddexp(0.0, wi * (l_in - l_int)) / wi
-    return np.where(above, up, dn)
-
-
 def _sigmoid(x: Array, ln_x0: Array, beta: Array) -> Array:
     """``1 / ((x0/x)**beta + 1)``, computed as a logistic function of ``beta ln(x/x0)``."""
     z = np.clip(beta * (np.log(x) - ln_x0), -700.0, 700.0)
@@ -183,6 +147,8 @@ class _Part:
     mu_f: float
     fit_mu_f: bool
     coef: dict[str, Array]
+    #: The pressure form's name (:data:`FORMS`); empty for the stress ratio.
+    form: str = ""
 
     def vector(self) -> Array:
         x = np.concatenate([self.coef[k] for k in self.keys])
@@ -192,7 +158,7 @@ class _Part:
         n = self.degree + 1
         coef = {k: np.asarray(x[i * n : (i + 1) * n], dtype=float) for i, k in enumerate(self.keys)}
         mu_f = float(np.exp(x[-1])) if self.fit_mu_f else self.mu_f
-        return _Part(self.keys, self.degree, mu_f, self.fit_mu_f, coef)
+        return _Part(self.keys, self.degree, mu_f, self.fit_mu_f, coef, self.form)
 
     def names(self) -> list[str]:
         out = [f"{k}[{j}]" for k in self.keys for j in range(self.degree + 1)]
@@ -202,14 +168,20 @@ class _Part:
         B = _basis(np.asarray(mu, dtype=float), self.degree, self.mu_f)
         return {k: B @ self.coef[k] for k in self.keys}
 
+    @property
+    def law(self) -> PressureForm:
+        return FORMS[self.form]
+
 
 def _raw_residuals(part: _Part, table: StateTable, kind: str) -> Any:
     """Unweighted residuals as a function of the part's vector: ``ln p_model - ln p`` or ``eta_model/eta - 1``."""
     if kind == "pressure":
         y = np.log(table.p)
 
+        law = part.law
+
         def raw(x: Array) -> Array:
-            return _log_pressure(part.with_vector(x).values(table.mu), table.phi, table.rate) - y
+            return law.log_pressure(part.with_vector(x).values(table.mu), table.phi, table.rate) - y
 
         return raw
     inertial = table.inertial_number
@@ -264,8 +236,9 @@ def _optimize(part: _Part, table: StateTable, kind: str, floor: float, bounded: 
     fn = _residual_fn(part, table, kind, floor)
     x0 = part.vector()
     if bounded:
-        lo = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[0] for k in part.keys])
-        hi = np.array([_BOUNDS.get(k, (-np.inf, np.inf))[1] for k in part.keys])
+        bounds = part.law.bounds if part.form else _BOUNDS
+        lo = np.array([bounds.get(k, (-np.inf, np.inf))[0] for k in part.keys])
+        hi = np.array([bounds.get(k, (-np.inf, np.inf))[1] for k in part.keys])
         if "phi_c" in part.keys:
             i = part.keys.index("phi_c")
             lo[i], hi[i] = float(np.min(table.phi)), float(np.max(table.phi))
@@ -309,37 +282,20 @@ def _covariance(J: Array, scale: float, names: Sequence[str]) -> tuple[Array | N
 
 
 # -- the starts ---------------------------------------------------------------------------
-def _pressure_start(table: StateTable, contact: model.Contact, phi_c: float) -> dict[str, float]:
-    P = model.ModelParams.paper(0.5, contact)
-    hi = table.rate >= np.max(table.rate) * 0.99
-    alpha_int = float(np.median(table.p[hi] / table.rate[hi] ** P.m_star))
-    return {
-        "phi_c": phi_c,
-        "ln_alpha_qs": np.log(0.3),
-        "ln_alpha_int": np.log(alpha_int),
-        "ln_alpha_inert": np.log(0.025),
-        "a": P.a,
-        "b": P.b,
-        "m_star": P.m_star,
-        "ln_w_qs": 0.0,
-        "ln_w_inert_mag": 0.0,
-        "c_int": 0.0,
-        "c_inert": 0.0,
-    }
-
-
 _STRESS_STARTS = (
     {"eta_s": 0.35, "ln_alpha_1": np.log(0.5), "ln_I0": np.log(0.5), "beta_1": 1.0},
     {"eta_s": 0.05, "ln_alpha_1": np.log(0.5), "ln_I0": np.log(3.0), "beta_1": 0.5},
 )
 
 
-def _single(keys: tuple[str, ...], values: Mapping[str, float]) -> _Part:
-    return _Part(keys, 0, MU_F_DEFAULT, False, {k: np.array([float(values[k])]) for k in keys})
+def _single(keys: tuple[str, ...], values: Mapping[str, float], form: str = "") -> _Part:
+    return _Part(keys, 0, MU_F_DEFAULT, False, {k: np.array([float(values[k])]) for k in keys}, form)
 
 
-def _fit_one_mu(table: StateTable, contact: model.Contact) -> tuple[_PartResult, _PartResult]:
-    """Degree-0 fits at one mu: pressure from several phi_c starts, stress ratio from two."""
+def _fit_one_mu(
+    table: StateTable, contact: model.Contact, law: PressureForm = BLEND
+) -> tuple[_PartResult, _PartResult]:
+    """Degree-0 fits at one mu: pressure from the form's starts (several phi_c), stress ratio from two."""
     phis = np.unique(table.phi)
     if phis.size < 4:
         raise RefitError("phi", f"mu = {table.mu[0]:g}: {phis.size} volume fractions cannot place phi_c")
@@ -347,12 +303,13 @@ def _fit_one_mu(table: StateTable, contact: model.Contact) -> tuple[_PartResult,
         raise RefitError("rate", f"mu = {table.mu[0]:g}: need at least 3 shear rates to separate the regimes")
     starts = np.unique(np.quantile(phis[1:-1], np.linspace(0.2, 1.0, 7)))
     best_p = None
-    for pc in starts:
-        part = _single(PRESSURE_KEYS, _pressure_start(table, contact, float(pc)))
+    for st in law.starts(table, contact, starts):
+        part = _single(law.keys, st, law.name)
         r = _fit_part(part, table, "pressure", bounded=True, floor=0.05)
         if best_p is None or r.chi2_red < best_p.chi2_red:
             best_p = r
-    assert best_p is not None
+    if best_p is None:
+        raise RefitError("phi", f"mu = {table.mu[0]:g}: too few points on one side of every phi_c tried")
     best_s = None
     tail = {"alpha_2": 0.2, "ln_gamma_0": np.log(0.1), "beta_2": 1.0}
     for st in _STRESS_STARTS:
@@ -498,15 +455,16 @@ class GlobalModel:
             raise ModelDomainError("mu", f"{m[bad].ravel()[0]:g} is outside the fitted range {rng}")
         return m
 
+    @property
+    def form(self) -> PressureForm:
+        """The pressure law (:mod:`jamrheo.analysis.pressure_forms`)."""
+        return self.pressure.law
+
     def constants(self, mu: float) -> dict[str, float]:
-        """The model's constants at ``mu`` in their natural form (alpha_qs, w_inert < 0, ...)."""
+        """The model's constants at ``mu`` in their natural form (alpha_qs, w_inert < 0, ...),
+        with those the form derives from them (for the collapse: m_star, alpha_qs, alpha_inert)."""
         m = self._check(mu, None)
-        out = {}
-        for part in (self.pressure, self.stress_ratio):
-            for k, v in part.values(np.atleast_1d(m)).items():
-                name, val = _natural(k, float(v[0]))
-                out[name] = val
-        return out
+        return {**_natural_values(self.pressure, float(m)), **_natural_values(self.stress_ratio, float(m))}
 
     def _arrays(
         self, phi: ArrayLike, mu: ArrayLike, rate: ArrayLike, contact: str | None
@@ -519,7 +477,7 @@ class GlobalModel:
 
     def pressure_at(self, phi: ArrayLike, mu: ArrayLike, rate: ArrayLike, contact: str | None = None) -> Array:
         ph, m, r = self._arrays(phi, mu, rate, contact)
-        return np.exp(_log_pressure(self.pressure.values(m), ph, r))
+        return np.exp(self.form.log_pressure(self.pressure.values(m), ph, r))
 
     def stress_ratio_at(self, inertial: ArrayLike, mu: ArrayLike, rate: ArrayLike) -> Array:
         m = self._check(mu, None)
@@ -534,24 +492,16 @@ class GlobalModel:
     def regime_at(self, phi: ArrayLike, mu: ArrayLike, rate: ArrayLike, contact: str | None = None) -> NDArray[np.str_]:
         """The dominant contribution, by the rule of :func:`jamrheo.analysis.model.regime`."""
         ph, m, r = self._arrays(phi, mu, rate, contact)
-        l_qs, l_int, l_in, above = _log_parts(self.pressure.values(m), ph, r)
+        l_qs, l_int, l_in, above = self.form.asymptotes(self.pressure.values(m), ph, r)
         out = np.full(ph.shape, INTERMEDIATE, dtype=object)
         out[(ph > self.pressure.values(m)["phi_c"]) & (l_qs > l_int)] = QUASI_STATIC
         out[~above & (l_in < l_int)] = INERTIAL
         return out.astype(str)
 
     def local_slope_at(self, phi: ArrayLike, mu: ArrayLike, rate: ArrayLike, contact: str | None = None) -> Array:
-        """``d ln p / d ln rate``: the blend-share-weighted mean of the asymptotic slopes (0, m*, 2)."""
+        """``d ln p / d ln rate`` (for the blend, the share-weighted mean of the asymptotic slopes 0, m*, 2)."""
         ph, m, r = self._arrays(phi, mu, rate, contact)
-        c = self.pressure.values(m)
-        l_qs, l_int, l_in, above = _log_parts(c, ph, r)
-        lp = _log_pressure(c, ph, r)
-        with np.errstate(over="ignore", invalid="ignore"):
-            f_qs = np.exp(np.exp(c["ln_w_qs"]) * (l_qs - lp))
-            f_in = np.exp(-np.exp(c["ln_w_inert_mag"]) * (l_in - lp))
-        f_qs = np.nan_to_num(f_qs, nan=0.0, posinf=1.0)
-        f_in = np.nan_to_num(f_in, nan=0.0, posinf=1.0)
-        return np.where(above, (1.0 - f_qs) * c["m_star"], 2.0 * f_in + (1.0 - f_in) * c["m_star"])
+        return self.form.local_slope(self.pressure.values(m), ph, r)
 
     def evaluate(self, phi: float, mu: float, rate: float, contact: str | None = None) -> ModelPoint:
         """All outputs at one state point, as :func:`jamrheo.analysis.model.evaluate` gives them."""
@@ -599,6 +549,8 @@ class GlobalModel:
 
     # -- files --------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
+        law = self.form
+
         def part(p: _Part) -> dict[str, Any]:
             return {
                 "degree": p.degree,
@@ -610,8 +562,10 @@ class GlobalModel:
         return {
             "schema": dict(SCHEMA),
             "form": {
-                **FORM,
+                "name": law.name,
+                "version": law.version,
                 "basis": "q(mu) = sum_j q[j] s**j, s = 1 - exp(-mu/mu_f); ln_ keys are ln of the constant",
+                "defined_in": "jamrheo.analysis.pressure_forms",
             },
             "contact": self.contact,
             "mu_range": list(self.mu_range),
@@ -635,16 +589,21 @@ class GlobalModel:
         if d.get("schema") != SCHEMA:
             raise RefitError("schema", f"expected {SCHEMA}, got {d.get('schema')!r}")
         form = d.get("form")
-        if not isinstance(form, dict) or form.get("name") != FORM["name"] or form.get("version") != FORM["version"]:
+        law = FORMS.get(form.get("name")) if isinstance(form, dict) else None  # type: ignore[arg-type]
+        if law is None or form.get("version") != law.version:  # type: ignore[union-attr]
             got = (form.get("name"), form.get("version")) if isinstance(form, dict) else form
-            raise RefitError("form", f"expected {FORM['name']} version {FORM['version']}, got {got!r}")
+            known = ", ".join(f"{f.name} version {f.version}" for f in FORMS.values())
+            raise RefitError("form", f"expected one of {known}, got {got!r}")
         contact = d.get("contact")
         if contact not in ("hooke", "hertz"):
             raise RefitError("contact", f"must be 'hooke' or 'hertz', got {contact!r}")
         rng = d.get("mu_range")
         if not (isinstance(rng, list) and len(rng) == 2 and all(_is_num(v) for v in rng) and 0 <= rng[0] <= rng[1]):
             raise RefitError("mu_range", f"must be [low, high] with 0 <= low <= high, got {rng!r}")
-        parts = {name: _part_from_dict(name, d.get(name), keys) for name, keys in PARTS.items()}
+        parts = {
+            "pressure": _part_from_dict("pressure", d.get("pressure"), law.keys, law.name),
+            "stress_ratio": _part_from_dict("stress_ratio", d.get("stress_ratio"), STRESS_KEYS),
+        }
         info = {k: v for k, v in d.items() if k not in ("schema", "form", "contact", "mu_range", *PARTS)}
         return cls(contact, (float(rng[0]), float(rng[1])), parts["pressure"], parts["stress_ratio"], info)
 
@@ -679,7 +638,7 @@ def _is_num(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
 
 
-def _part_from_dict(name: str, d: Any, keys: tuple[str, ...]) -> _Part:
+def _part_from_dict(name: str, d: Any, keys: tuple[str, ...], form: str = "") -> _Part:
     if not isinstance(d, dict):
         raise RefitError(name, "missing or not an object")
     deg, mu_f = d.get("degree"), d.get("mu_f")
@@ -699,7 +658,7 @@ def _part_from_dict(name: str, d: Any, keys: tuple[str, ...]) -> _Part:
     extra = set(coef) - set(keys)
     if extra:
         raise RefitError(f"{name}.{sorted(extra)[0]}", "unknown constant for this form")
-    return _Part(keys, deg, float(mu_f), bool(d.get("mu_f_fitted", False)), out)
+    return _Part(keys, deg, float(mu_f), bool(d.get("mu_f_fitted", False)), out, form)
 
 
 def _json_safe(x: Any) -> Any:
@@ -714,6 +673,15 @@ def _json_safe(x: Any) -> Any:
     return x
 
 
+def _natural_values(part: _Part, mu: float) -> dict[str, float]:
+    """A part's constants at ``mu`` in natural form, then what its pressure form derives from them."""
+    c = part.values(np.array([mu]))
+    out = dict(_natural(k, float(v[0])) for k, v in c.items())
+    if part.form:
+        out.update({k: float(np.asarray(v).ravel()[0]) for k, v in part.law.derived(c).items()})
+    return out
+
+
 # -- the fit ------------------------------------------------------------------------------
 def _smooth_start(nodes: Sequence[tuple[float, _Part]], degree: int, mu_f: float, fit_mu_f: bool) -> _Part:
     """Least-squares smooth functions through per-mu values."""
@@ -721,7 +689,7 @@ def _smooth_start(nodes: Sequence[tuple[float, _Part]], degree: int, mu_f: float
     keys = nodes[0][1].keys
     B = _basis(mus, degree, mu_f)
     coef = {k: np.linalg.lstsq(B, np.array([p.coef[k][0] for _, p in nodes]), rcond=None)[0] for k in keys}
-    return _Part(keys, degree, mu_f, fit_mu_f, coef)
+    return _Part(keys, degree, mu_f, fit_mu_f, coef, nodes[0][1].form)
 
 
 def _transition_notes(part: _Part, table: StateTable, mus: Array) -> list[str]:
@@ -752,19 +720,17 @@ def _part_summary(r: _PartResult, mus: Array, table: StateTable) -> dict[str, An
         coef_err[k] = [float(v) for v in sig[i * n : (i + 1) * n]]
     at_mu: dict[str, dict[str, dict[str, float | None]]] = {}
     for mu in mus:
-        row: dict[str, dict[str, float | None]] = {}
-        for k in r.part.keys:
-
-            def f(xx: Array, k: str = k, mu: float = float(mu)) -> float:
-                return _natural(k, float(r.part.with_vector(xx).values(np.array([mu]))[k][0]))[1]
-
-            name, val = _natural(k, float(r.part.values(np.array([mu]))[k][0]))
-            err = None
-            if r.cov is not None:
-                g = np.array([(f(x + h) - f(x - h)) / (2e-6) for h in np.eye(len(x)) * 1e-6])
-                err = float(np.sqrt(max(g @ r.cov @ g, 0.0)))
-            row[name] = {"value": val, "error": err}
-        at_mu[f"{float(mu):g}"] = row
+        vals = _natural_values(r.part, float(mu))
+        grads = None
+        if r.cov is not None:
+            steps = np.eye(len(x)) * 1e-6
+            up = [_natural_values(r.part.with_vector(x + h), float(mu)) for h in steps]
+            dn = [_natural_values(r.part.with_vector(x - h), float(mu)) for h in steps]
+            grads = {n: np.array([(u[n] - v[n]) / 2e-6 for u, v in zip(up, dn, strict=True)]) for n in vals}
+        at_mu[f"{float(mu):g}"] = {
+            n: {"value": v, "error": None if grads is None else float(np.sqrt(max(grads[n] @ r.cov @ grads[n], 0.0)))}
+            for n, v in vals.items()
+        }
     out: dict[str, Any] = {
         "coefficient_errors": coef_err,
         "mu_f_error": float(r.part.mu_f * sig[-1]) if r.part.fit_mu_f else None,
@@ -784,20 +750,28 @@ def _part_summary(r: _PartResult, mus: Array, table: StateTable) -> dict[str, An
 
 
 def fit_global(
-    table: StateTable, *, contact: model.Contact = "hooke", source: Mapping[str, Any] | None = None
+    table: StateTable,
+    *,
+    contact: model.Contact = "hooke",
+    source: Mapping[str, Any] | None = None,
+    form: str = BLEND.name,
 ) -> GlobalModel:
     """Fit the refit form to every row of ``table`` (one or several mu); see the module docstring.
 
-    ``source`` (e.g. ``{"path": ...}``) is stored with the data's row count, hash and mu values.
+    ``form`` names the pressure law (:data:`FORMS`: ``refit-blend``, the paper's structure, or
+    ``refit-collapse``). ``source`` (e.g. ``{"path": ...}``) is stored with the data's row count,
+    hash and mu values.
     """
     if contact not in ("hooke", "hertz"):
         raise RefitError("contact", f"must be 'hooke' or 'hertz', got {contact!r}")
+    if form not in FORMS:
+        raise RefitError("form", f"must be one of {sorted(FORMS)}, got {form!r}")
     if len(table) < 20:
         raise RefitError("data", f"{len(table)} state points are too few for the refit (need >= 20)")
     mus = table.mus()
     nodes_p, nodes_s = [], []
     for mu in mus:
-        rp, rs = _fit_one_mu(table.for_mu(float(mu)), contact)
+        rp, rs = _fit_one_mu(table.for_mu(float(mu)), contact, FORMS[form])
         nodes_p.append((float(mu), rp))
         nodes_s.append((float(mu), rs))
     if mus.size == 1:

@@ -251,7 +251,7 @@ def _cmd_refit(args: argparse.Namespace, t: StateTable, path: str) -> int:
         source["where"] = _where(args)
     if args.mu is not None:
         source["selected_mu"] = args.mu
-    gm = fit_global(t, contact=contact, source=source)  # type: ignore[arg-type]
+    gm = fit_global(t, contact=contact, source=source, form=f"refit-{args.form or 'blend'}")  # type: ignore[arg-type]
     try:
         text = gm.to_json(args.out)
     except OSError as exc:
@@ -262,7 +262,7 @@ def _cmd_refit(args: argparse.Namespace, t: StateTable, path: str) -> int:
     d = gm.to_dict()
     mus = d["data"]["mu"]
     kind = "global fit across mu" if len(mus) > 1 else f"per-mu fit at mu = {mus[0]:g}"
-    print(f"refit model ({kind}, {contact}, {d['data']['rows']} points) written to {args.out}")
+    print(f"refit model ({d['form']['name']}, {kind}, {contact}, {d['data']['rows']} points) written to {args.out}")
     for part in ("pressure", "stress_ratio"):
         f = d["fit"][part]
         print(f"{part.replace('_', ' ')}: floor {f['floor']:.3g}, chi2_red {f['chi2_red']:.3g} on {f['dof']} dof")
@@ -306,6 +306,8 @@ def _fit_path(args: argparse.Namespace, path: str) -> int:
         t = t.for_mu(_number(args, "mu"))
     if args.out is not None:
         return _cmd_refit(args, t, path)
+    if args.form is not None:
+        raise _CliError("form", "chooses the refit's pressure law: it needs --out model.json")
     if t.mus().size > 1:
         raise _CliError(
             "mu",
@@ -474,6 +476,12 @@ def register(subparsers: Any) -> None:
         "--out",
         "fit the refit model instead (jamrheo.analysis.refit: global across mu when the data hold several) "
         "and write it here; --json then prints the same document",
+    )
+    p.add_argument(
+        "--form",
+        choices=("blend", "collapse"),
+        help="the refit's pressure law (with --out): blend, the paper's asymptotes and blends (default), "
+        "or collapse, the crossover's shape free (jamrheo.analysis.pressure_forms)",
     )
     _add_scene(p)
     p.set_defaults(func=_run("fit", _cmd_fit))
