@@ -161,3 +161,14 @@ def test_the_form_is_named_and_checked(tmp_path: Path, capsys) -> None:
     csv = save_csv(t, tmp_path / "t.csv")
     assert main(["fit", str(csv), "--form", "collapse"]) == 2  # --form without --out
     assert capsys.readouterr().err.startswith("jamrheo fit: form:")
+
+
+def test_a_prefactor_the_data_never_approach_is_named_an_extrapolation() -> None:
+    from jamrheo.analysis.refit import _asymptote_notes
+
+    truth = _model(COLLAPSE_TRUTH)
+    full = _synthetic(truth, seed=5)
+    assert _asymptote_notes(truth.pressure, full, full.mus()) == []
+    near = full.select((np.abs(full.phi - 0.587) < 0.02) & (full.rate >= 1e-2))  # no Bagnold, no plateau
+    notes = _asymptote_notes(truth.pressure, near, near.mus())
+    assert [n.split(": ")[-1] for n in notes] == ["alpha_inert is an extrapolation", "alpha_qs is an extrapolation"]

@@ -87,7 +87,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     with pytest.warns(UserWarning, match="left out 1 point"):
         table = load(root / "runs.sqlite", where={"contact": "hooke", "n": 2000})
     fit_global(table).to_json(root / "model.json")
-    rep = report.build(root, root / "figs", root / "model.json")
+    rep = report.build(root, root / "figs", [root / "model.json"])
     return root, rep
 
 

@@ -7,8 +7,8 @@ scene (Hooke, e = 0.7, N = 2000), and writes
 * ``bench/results/reproduction/report.json``: Tables I-II with both kinds of uncertainty, the
   finite-size and restitution checks, the Hertzian fit, the cost, what is missing;
 * ``bench/results/reproduction/report.md``: the same as Markdown tables, for docs/reproduction.md;
-* the figures under ``docs/figures/reproduction/`` (with the misfit map of the refitted model
-  ``bench/results/model_fit.json`` against the paper's constants).
+* the figures under ``docs/figures/reproduction/`` (with the misfit map of the refitted models,
+  ``bench/results/model_fit.json`` and ``model_fit_collapse.json``, against the paper's constants).
 
 It works on whatever part of the campaign has finished: a figure or a table row whose data
 are not there yet says so instead of being drawn from too little.
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -268,7 +268,7 @@ def figures(
     cols: Mapping[str, np.ndarray],
     fits: Mapping[float, FitResult],
     outdir: Path,
-    model_file: Path | None = None,
+    model_files: Sequence[Path] = (),
 ) -> dict[str, str]:
     """Draw what the data allow; returns {figure: path or the reason it was not drawn}."""
     import matplotlib
@@ -312,10 +312,11 @@ def figures(
         save(name, draw(t, P))
     save("fig3_series_mu0.5", _series_figure(db, cols))
     save("fig3d_z_fluctuations_mu0.5", _z_fluctuation_figure(db, cols))
-    if model_file is not None and model_file.exists():
-        save("misfit_map", _misfit_figure(cols, model_file))
+    present = [f for f in model_files if f.exists()]
+    if present:
+        save("misfit_map", _misfit_figure(cols, present))
     else:
-        done["misfit_map"] = f"not drawn: no refit model file ({model_file})"
+        done["misfit_map"] = f"not drawn: no refit model file ({', '.join(map(str, model_files)) or 'none given'})"
     save("fig4_restitution", _restitution_figure(cols))
     save("fig7b_eta_rise_all_mu", _eta_rise_figure(cols, fits))
     hertz = _mu_table(cols, 0.5, {**MAIN_SCENE, "contact": "hertz"})
@@ -392,29 +393,32 @@ def _z_fluctuation_figure(db: Path, cols: Mapping[str, np.ndarray]) -> Any:
     return fig
 
 
-def _misfit_figure(cols: Mapping[str, np.ndarray], model_file: Path) -> Any:
+def _misfit_figure(cols: Mapping[str, np.ndarray], model_files: Sequence[Path]) -> Any:
     """The misfit map: p(model) / p(data) - 1 over (phi, gamma_hat) for every mu of the main
-    scene, the refitted model (top) against the paper's constants (bottom). Points the refit was
-    not fitted to (newer than its file) are an out-of-sample check."""
+    scene, a row for each refitted model and the paper's constants in the last. Points a refit
+    was not fitted to (newer than its file) are an out-of-sample check."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import TwoSlopeNorm
 
     from .analysis.refit import GlobalModel
 
-    gm = GlobalModel.from_json(model_file)
+    models = [GlobalModel.from_json(f) for f in model_files]
+    rows = [(gm.form.name, gm) for gm in models] + [("paper", None)]
     mus = [float(m) for m in model.MU_TABLE]
-    fig, axes = plt.subplots(2, len(mus), figsize=(3.0 * len(mus), 6.0), sharex="col", sharey=True)
+    fig, axes = plt.subplots(
+        len(rows), len(mus), figsize=(3.0 * len(mus), 3.0 * len(rows)), sharex="col", sharey=True, squeeze=False
+    )
     norm = TwoSlopeNorm(vmin=-0.3, vcenter=0.0, vmax=0.3)
     sc = None
     every = _table(cols, MAIN_SCENE)  # point by point: partial rates included
     for j, mu in enumerate(mus):
         t = every.for_mu(mu) if every is not None and np.any(np.isclose(every.mu, mu)) else None
-        for i, label in enumerate(("refit", "paper")):
+        for i, (label, gm) in enumerate(rows):
             ax = axes[i, j]
             if t is None:
                 ax.text(0.5, 0.5, "no data yet", ha="center", transform=ax.transAxes)
                 continue
-            if label == "refit":
+            if gm is not None:
                 pred = gm.pressure_at(t.phi, np.full_like(t.phi, mu), t.rate)
             else:
                 pred = np.asarray(model.pressure(t.phi, t.rate, params=model.ModelParams.paper(mu)))
@@ -422,10 +426,10 @@ def _misfit_figure(cols: Mapping[str, np.ndarray], model_file: Path) -> Any:
             sc = ax.scatter(t.phi, t.rate, c=mis, cmap="RdBu_r", norm=norm, s=22, edgecolors="none")
             ax.set_yscale("log")
             ax.set_title(rf"{label}, $\mu = {mu:g}$", fontsize=9)
-            if i == 1:
+            if i == len(rows) - 1:
                 ax.set_xlabel(r"$\phi$")
-        axes[0, 0].set_ylabel(r"$\hat\gamma$")
-        axes[1, 0].set_ylabel(r"$\hat\gamma$")
+    for i in range(len(rows)):
+        axes[i, 0].set_ylabel(r"$\hat\gamma$")
     if sc is not None:
         fig.colorbar(sc, ax=axes, shrink=0.8, label=r"$p_{model}/p_{data} - 1$ (clipped at $\pm 30\%$)")
     return fig
@@ -501,9 +505,9 @@ def _eta_rise_figure(cols: Mapping[str, np.ndarray], fits: Mapping[float, FitRes
 # ----- the report -------------------------------------------------------------------------------
 
 
-def build(root: Path, figdir: Path | None = None, model_file: Path | None = None) -> dict[str, Any]:
-    """Fit, tabulate and draw; write report.json and report.md under ``root``. ``model_file``, a
-    refitted model (`jamrheo fit --out`), adds the misfit map."""
+def build(root: Path, figdir: Path | None = None, model_files: Sequence[Path] = ()) -> dict[str, Any]:
+    """Fit, tabulate and draw; write report.json and report.md under ``root``. ``model_files``,
+    refitted models (`jamrheo fit --out`), add the misfit map."""
     db = root / "runs.sqlite"
     cols = _columns(db)
     fits: dict[float, FitResult] = {}
@@ -532,7 +536,7 @@ def build(root: Path, figdir: Path | None = None, model_file: Path | None = None
         "cost": cost(cols),
     }
     if figdir is not None:
-        rep["figures"] = figures(db, cols, fits, figdir, model_file)
+        rep["figures"] = figures(db, cols, fits, figdir, model_files)
     (root / "report.json").write_text(json.dumps(json_safe(rep), indent=1) + "\n")
     (root / "report.md").write_text(markdown(rep))
     return rep

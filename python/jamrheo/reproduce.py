@@ -171,7 +171,8 @@ def _report(root: Path, figures: Path) -> int:
     if not db.exists():  # a fresh checkout: the records are the data
         with Catalog(db, create=True) as cat:
             import_records(root / "points", cat)
-    rep = report.build(root, figures, Path("bench/results/model_fit.json"))
+    models = [Path("bench/results/model_fit.json"), Path("bench/results/model_fit_collapse.json")]
+    rep = report.build(root, figures, models)
     print(report.markdown(rep))
     print(f"wrote {root / 'report.json'}, {root / 'report.md'} and figures in {figures}", file=sys.stderr)
     return 0

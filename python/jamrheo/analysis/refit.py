@@ -710,6 +710,33 @@ def _transition_notes(part: _Part, table: StateTable, mus: Array) -> list[str]:
     return out
 
 
+#: How close (in ln p) the model must come to a far asymptote at some data point for that
+#: asymptote's prefactor to count as measured rather than extrapolated.
+REACH = 0.1
+
+
+def _asymptote_notes(part: _Part, table: StateTable, mus: Array) -> list[str]:
+    """Where the model at no data point comes within 10 % of its Bagnold or quasi-static
+    asymptote, that prefactor is an extrapolation of the form (with the collapse, of its
+    outermost kink) and says nothing the data measured."""
+    out = []
+    for mu in mus:
+        k = table.mu == mu
+        c = part.values(table.mu[k])
+        lp = part.law.log_pressure(c, table.phi[k], table.rate[k])
+        l_qs, _l_int, l_in, above = part.law.asymptotes(c, table.phi[k], table.rate[k])
+        for side, far, name in ((~above, l_in, "alpha_inert"), (above, l_qs, "alpha_qs")):
+            if not np.any(side):
+                continue
+            near = float(np.min(np.abs(far[side] - lp[side])))
+            if near > REACH:
+                out.append(
+                    f"mu = {mu:g}: at no data point is the model within {np.expm1(REACH):.0%} of its "
+                    f"{name} asymptote (closest: a factor {np.exp(near):.3g}): {name} is an extrapolation"
+                )
+    return out
+
+
 def _part_summary(r: _PartResult, mus: Array, table: StateTable) -> dict[str, Any]:
     """Coefficient errors and per-mu natural values with propagated errors."""
     x = r.part.vector()
@@ -741,7 +768,9 @@ def _part_summary(r: _PartResult, mus: Array, table: StateTable) -> dict[str, An
         "dof": r.dof,
         "errors_scaled_by": float(np.sqrt(max(1.0, r.chi2_red))),
     }
-    notes = _transition_notes(r.part, table, mus) if r.part.keys == STRESS_KEYS else []
+    notes = (
+        _transition_notes(r.part, table, mus) if r.part.keys == STRESS_KEYS else _asymptote_notes(r.part, table, mus)
+    )
     if notes:
         out["notes"] = notes
     if r.singular is not None:
