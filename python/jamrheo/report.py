@@ -241,7 +241,7 @@ def checks(cols: Mapping[str, np.ndarray]) -> dict[str, Any]:
                         "sigma": float(abs(dp) / err) if err > 0 else None,
                     }
                 )
-        out[label] = rows
+        out[label] = sorted(rows, key=lambda r: (r[vary], -r["mu"], -r["rate"], r["phi"]))  # as Table I reads
     return out
 
 
