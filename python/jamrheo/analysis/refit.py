@@ -712,7 +712,7 @@ def _transition_notes(part: _Part, table: StateTable, mus: Array) -> list[str]:
 
 #: How close (in ln p) the model must come to a far asymptote at some data point for that
 #: asymptote's prefactor to count as measured rather than extrapolated.
-REACH = 0.1
+REACH = float(np.log(1.1))
 
 
 def _asymptote_notes(part: _Part, table: StateTable, mus: Array) -> list[str]:

@@ -269,6 +269,10 @@ def _cmd_refit(args: argparse.Namespace, t: StateTable, path: str) -> int:
         if f.get("undetermined"):
             print(f"  note: {f['undetermined']}")
         names = list(next(iter(f["at_mu"].values())))
+        if part == "pressure":  # the collapse's kinks (positions, spacing, amplitudes) stay in the file
+            names = [n for n in names if not n.startswith(("xc_", "ln_h_", "beta_"))]
+        for note in f.get("notes", []):
+            print(f"  note: {note}")
         print("  " + f"{'mu':>5s} " + " ".join(f"{n:>11s}" for n in names))
         for mu, row in f["at_mu"].items():
             print("  " + f"{float(mu):5.2g} " + " ".join(f"{row[n]['value']:11.4g}" for n in names))
