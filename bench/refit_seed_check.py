@@ -7,7 +7,7 @@ few per cent, either the form is wrong there or one run of that flow does not pi
 seeds 2, 3, ... and puts their p beside the campaign's seed 1 and the refit's value.
 
     python bench/refit_seed_check.py run [--seeds 2,3] [--workers 1]   # cache: bench/results/refit_seed_check.json
-    python bench/refit_seed_check.py report                             # the table (docs/refit.md)
+    python bench/refit_seed_check.py report [--model FILE]              # the table (docs/refit.md)
 """
 
 from __future__ import annotations
@@ -33,6 +33,9 @@ POINTS = [
     (1.0, 0.571, 3.2e-3),
     (0.5, 0.572, 3.2e-2),
     (0.5, 0.577, 1e-2),
+    # the intermittent points at phi_c at the lowest rate, which every form misses by 30-300 %
+    (1.0, 0.581, 1e-4),
+    (0.5, 0.587, 1e-4),
 ]
 
 
@@ -91,7 +94,7 @@ def cmd_report(a: argparse.Namespace) -> None:
     from jamrheo.analysis.refit import GlobalModel
 
     done = json.loads(OUT.read_text())
-    gm = GlobalModel.from_json(MODEL)
+    gm = GlobalModel.from_json(a.model)
     print(
         "| mu | phi | gamma_hat | p, seed 1 (campaign) | p, other seeds | seed scatter (std/mean) | "
         "refit | refit / seed 1 - 1 | refit / seed mean - 1 |"
@@ -120,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("run")
     r.add_argument("--seeds", default="2,3")
     r.add_argument("--workers", type=int, default=1)
-    sub.add_parser("report")
+    rp = sub.add_parser("report")
+    rp.add_argument("--model", default=str(MODEL), help="refit model file (default: the blend's)")
     a = ap.parse_args(argv)
     {"run": cmd_run, "report": cmd_report}[a.cmd](a)
     return 0

@@ -232,6 +232,12 @@ class _PartResult:
     singular: str | None
 
 
+#: Stopping tolerances of every least-squares fit. SciPy's default 1e-8 spends most iterations
+#: creeping along the near-degenerate valleys of the collapse's kinks: at 1e-6 its per-mu fits
+#: end with the same chi2 to four digits and the same phi_c to five, 3-12x sooner.
+_TOLERANCES = {"ftol": 1e-6, "xtol": 1e-6, "gtol": 1e-6}
+
+
 def _optimize(part: _Part, table: StateTable, kind: str, floor: float, bounded: bool) -> tuple[_Part, float, Array]:
     fn = _residual_fn(part, table, kind, floor)
     x0 = part.vector()
@@ -243,9 +249,9 @@ def _optimize(part: _Part, table: StateTable, kind: str, floor: float, bounded: 
             i = part.keys.index("phi_c")
             lo[i], hi[i] = float(np.min(table.phi)), float(np.max(table.phi))
         x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
-        r = least_squares(fn, x0, bounds=(lo, hi), x_scale="jac", max_nfev=3000)
+        r = least_squares(fn, x0, bounds=(lo, hi), x_scale="jac", max_nfev=3000, **_TOLERANCES)
     else:
-        r = least_squares(fn, x0, x_scale="jac", max_nfev=3000)
+        r = least_squares(fn, x0, x_scale="jac", max_nfev=3000, **_TOLERANCES)
     return part.with_vector(r.x), float(2.0 * r.cost), r.jac
 
 
