@@ -168,7 +168,8 @@ BLEND = PressureForm(
 
 
 # -- refit-collapse -----------------------------------------------------------------------
-#: Kinks of each side's scaling function: 5 was best of 3-6 per mu (bench/refit_forms.py).
+#: Kinks of each side's scaling function: 5 was best of 3-6, per mu (bench/refit_forms.py) and
+#: in the global fit (docs/refit.md).
 KINKS = 5
 _SIDES = ("lo", "up")  # lo: phi < phi_c (inertial side), up: phi >= phi_c (quasi-static side)
 COLLAPSE_KEYS = (
