@@ -16,29 +16,11 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from campaign_seeds import campaign_record, rerun
+
 ROOT = Path(__file__).resolve().parent.parent
-RECORDS = ROOT / "bench/results/reproduction/points"
 OUT = ROOT / "bench/results/qs_minimum_seeds.json"
 MU, PHI, RATES = 1.0, 0.601, (1e-4, 1e-3)
-
-
-def _record(rate: float) -> dict:
-    from jamrheo.sweep.records import iter_records
-
-    for rec in iter_records(RECORDS):
-        c = rec["config"]
-        if (c["mu"], c["phi"], c["rate"], c["n"], c["contact"], c["e"]) == (MU, PHI, rate, 2000, "hooke", 0.7):
-            return rec
-    raise SystemExit(f"no campaign record at mu={MU} phi={PHI} rate={rate}")
-
-
-def _one(job: tuple[dict, dict, int]) -> dict:
-    import jamrheo
-    from jamrheo.config import RunControl, ShearConfig
-
-    config, control, seed = job
-    r = jamrheo.shear(ShearConfig.from_dict({**config, "seed": seed}), control=RunControl.from_dict(control))
-    return {"seed": seed, "p": r.p, "p_err": r.p_err, "strain": r.strain, "converged": r.converged}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,17 +29,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args(argv)
     done = json.loads(OUT.read_text()) if OUT.exists() else {}
-    recs = {r: _record(r) for r in RATES}
+    recs = {r: campaign_record(MU, PHI, r) for r in RATES}
     for r, rec in recs.items():  # seed 1 is the campaign's own run
         done.setdefault(f"{r:g}", {"1": {k: rec["result"][k] for k in ("p", "p_err", "strain", "converged")}})
-    jobs = [
-        (r, (recs[r]["config"], recs[r]["control"], int(s)))
-        for s in a.seeds.split(",")
-        for r in RATES
-        if s not in done[f"{r:g}"]
-    ]
+    jobs = [(r, (recs[r], int(s))) for s in a.seeds.split(",") for r in RATES if s not in done[f"{r:g}"]]
     with ProcessPoolExecutor(a.workers) as pool:
-        for (r, _job), res in zip(jobs, pool.map(_one, [j for _, j in jobs]), strict=True):
+        for (r, _job), res in zip(jobs, pool.map(rerun, [j for _, j in jobs]), strict=True):
             done[f"{r:g}"][str(res["seed"])] = res
             OUT.write_text(json.dumps(done, indent=1, sort_keys=True) + "\n")
     print(f"mu = {MU:g}, phi = {PHI:g}: p at {RATES[0]:g} and {RATES[1]:g}, and the drop")

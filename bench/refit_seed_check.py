@@ -20,8 +20,9 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from campaign_seeds import campaign_record, rerun
+
 ROOT = Path(__file__).resolve().parent.parent
-RECORDS = ROOT / "bench/results/reproduction/points"
 OUT = ROOT / "bench/results/refit_seed_check.json"
 MODEL = ROOT / "bench/results/model_fit.json"
 #: (mu, phi, rate): the strip below phi_c(1) where the refit's residual alternates in sign from
@@ -39,35 +40,6 @@ POINTS = [
 ]
 
 
-def _campaign(mu: float, phi: float, rate: float) -> dict:
-    from jamrheo.sweep.records import iter_records
-
-    for rec in iter_records(RECORDS):
-        c = rec["config"]
-        if (c["mu"], c["phi"], c["rate"], c["n"], c["contact"], c["e"]) == (mu, phi, rate, 2000, "hooke", 0.7):
-            return rec
-    raise SystemExit(f"no campaign record at mu={mu} phi={phi} rate={rate}")
-
-
-def _one(args: tuple[dict, dict, int]) -> dict:
-    import jamrheo
-    from jamrheo.config import RunControl, ShearConfig
-
-    config, control, seed = args
-    cfg = ShearConfig.from_dict({**config, "seed": seed})
-    r = jamrheo.shear(cfg, control=RunControl.from_dict(control))
-    return {
-        "seed": seed,
-        "p": r.p,
-        "p_err": r.p_err,
-        "tau": r.tau,
-        "tau_err": r.tau_err,
-        "strain": r.strain,
-        "converged": r.converged,
-        "cpu_s": r.cpu_s,
-    }
-
-
 def _key(mu: float, phi: float, rate: float) -> str:
     return f"mu={mu:g} phi={phi:g} rate={rate:g}"
 
@@ -77,11 +49,11 @@ def cmd_run(a: argparse.Namespace) -> None:
     seeds = [int(s) for s in a.seeds.split(",")]
     jobs = []
     for mu, phi, rate in POINTS:
-        rec = _campaign(mu, phi, rate)
+        rec = campaign_record(mu, phi, rate)
         have = {r["seed"] for r in done.get(_key(mu, phi, rate), {}).get("runs", [])}
-        jobs += [((mu, phi, rate), (rec["config"], rec["control"], s)) for s in seeds if s not in have]
+        jobs += [((mu, phi, rate), (rec, s)) for s in seeds if s not in have]
     with ProcessPoolExecutor(a.workers) as pool:
-        futs = [(pt, pool.submit(_one, job)) for pt, job in jobs]
+        futs = [(pt, pool.submit(rerun, job)) for pt, job in jobs]
         for (mu, phi, rate), f in futs:
             r = f.result()
             entry = done.setdefault(_key(mu, phi, rate), {"mu": mu, "phi": phi, "rate": rate, "runs": []})
@@ -104,7 +76,7 @@ def cmd_report(a: argparse.Namespace) -> None:
         e = done.get(_key(mu, phi, rate))
         if not e:
             continue
-        rec = _campaign(mu, phi, rate)["result"]
+        rec = campaign_record(mu, phi, rate)["result"]
         ps = [rec["p"]] + [r["p"] for r in sorted(e["runs"], key=lambda r: r["seed"])]
         model = gm.evaluate(phi, mu, rate).p
         others = ", ".join(

@@ -633,8 +633,10 @@ def shear(
         save()
     wall, cpu = clocks()
     res = _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped)
-    res = dataclasses.replace(res, resumed=state.resumed)
-    return res if plan is None else dataclasses.replace(res, auto=json_safe(plan.to_dict()))
+    extra: dict[str, Any] = {"resumed": state.resumed}
+    if plan is not None:
+        extra["auto"] = json_safe(plan.to_dict())
+    return dataclasses.replace(res, **extra)
 
 
 def _given_knobs(

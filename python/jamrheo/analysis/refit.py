@@ -68,11 +68,9 @@ from .pressure_forms import BLEND, FORMS, PressureForm
 from .table import StateTable
 
 __all__ = [
-    "FORM",
     "FORMS",
     "SCHEMA",
     "MU_F_DEFAULT",
-    "PRESSURE_KEYS",
     "STRESS_KEYS",
     "RefitError",
     "GlobalModel",
@@ -86,14 +84,10 @@ __all__ = [
 Array = NDArray[np.float64]
 
 SCHEMA = {"name": "jamrheo.refit-model", "version": 1}
-#: The default form (the paper's blend); ``FORMS`` has every form by name.
-FORM = {"name": BLEND.name, "version": BLEND.version}
 
 #: Friction scale held when too few mu values determine it (Table I's phi_c(mu) decays on ~0.2).
 MU_F_DEFAULT = 0.2
 
-#: The blend form's constants (:mod:`jamrheo.analysis.pressure_forms` has both forms').
-PRESSURE_KEYS = BLEND.keys
 STRESS_KEYS = ("eta_s", "ln_alpha_1", "ln_I0", "beta_1", "alpha_2", "ln_gamma_0", "beta_2")
 PARTS = ("pressure", "stress_ratio")
 REGIMES = (QUASI_STATIC, INTERMEDIATE, INERTIAL)
@@ -498,9 +492,10 @@ class GlobalModel:
     def regime_at(self, phi: ArrayLike, mu: ArrayLike, rate: ArrayLike, contact: str | None = None) -> NDArray[np.str_]:
         """The dominant contribution, by the rule of :func:`jamrheo.analysis.model.regime`."""
         ph, m, r = self._arrays(phi, mu, rate, contact)
-        l_qs, l_int, l_in, above = self.form.asymptotes(self.pressure.values(m), ph, r)
+        c = self.pressure.values(m)
+        l_qs, l_int, l_in, above = self.form.asymptotes(c, ph, r)
         out = np.full(ph.shape, INTERMEDIATE, dtype=object)
-        out[(ph > self.pressure.values(m)["phi_c"]) & (l_qs > l_int)] = QUASI_STATIC
+        out[(ph > c["phi_c"]) & (l_qs > l_int)] = QUASI_STATIC
         out[~above & (l_in < l_int)] = INERTIAL
         return out.astype(str)
 
@@ -774,9 +769,7 @@ def _part_summary(r: _PartResult, mus: Array, table: StateTable) -> dict[str, An
         "dof": r.dof,
         "errors_scaled_by": float(np.sqrt(max(1.0, r.chi2_red))),
     }
-    notes = (
-        _transition_notes(r.part, table, mus) if r.part.keys == STRESS_KEYS else _asymptote_notes(r.part, table, mus)
-    )
+    notes = _asymptote_notes(r.part, table, mus) if r.part.form else _transition_notes(r.part, table, mus)
     if notes:
         out["notes"] = notes
     if r.singular is not None:
