@@ -72,9 +72,11 @@ def test_a_point_running_at_session_end_resumes_in_a_fresh_checkout(tmp_path: Pa
     with Catalog(out) as cat:
         resumed = {r["key"]: json.loads(r["summary"])["resumed"] for r in cat.rows()}
     assert all(resumed[k] >= 1 for k in saved), resumed
-    # The records alone give the analysis the table the catalog gives.
+    # The records alone give the analysis the table the catalog gives. Every point is written
+    # again, as the campaign does: under load the second point may not have checkpointed (nor
+    # finished) before the kill, so it is neither in `saved` nor among the first records.
     with Catalog(out) as cat:
-        for key in saved:
+        for key in (r["key"] for r in cat.rows() if r["status"] == "done"):
             write_record(records, key, cat)
     from_records, from_catalog = load(records).sorted().to_dict(), load(out).sorted().to_dict()
     assert from_records.keys() == from_catalog.keys()
