@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jamrheo.analysis.pressure_forms import COLLAPSE, KINKS
+from jamrheo.analysis.pressure_forms import COLLAPSE, COLLAPSE_V1, KINKS
 from jamrheo.analysis.refit import GlobalModel, RefitError, fit_global
 from jamrheo.analysis.table import StateTable, save_csv
 from jamrheo.cli import main
@@ -29,7 +29,10 @@ COLLAPSE_TRUTH = {
     "ln_h_up": float(np.log(1.5)),
     **{f"beta_lo_{k}": v for k, v in enumerate((-0.3, -0.4, -0.3, -0.2))},
     **{f"beta_up_{k}": v for k, v in enumerate((0.1, 0.15, 0.1, 0.1))},
+    "ln_g_s": float(np.log(0.2)),  # version 2 softness factor: -16 % at g = 0.1
+    "lambda_s": 0.8,
 }
+SOFT = ("ln_g_s", "lambda_s")
 STRESS = {
     "eta_s": 0.38,
     "ln_alpha_1": float(np.log(0.37)),
@@ -41,14 +44,16 @@ STRESS = {
 }
 
 
-def _model(pressure: dict[str, float]) -> GlobalModel:
+def _model(pressure: dict[str, float], version: int = 2) -> GlobalModel:
     def part(c: dict[str, float]) -> dict:
         return {"degree": 0, "mu_f": 0.2, "coefficients": {k: [v] for k, v in c.items()}}
 
+    if version == 1:
+        pressure = {k: v for k, v in pressure.items() if k not in SOFT}
     return GlobalModel.from_dict(
         {
             "schema": {"name": "jamrheo.refit-model", "version": 1},
-            "form": {"name": "refit-collapse", "version": 1},
+            "form": {"name": "refit-collapse", "version": version},
             "contact": "hooke",
             "mu_range": [0.5, 0.5],
             "pressure": part(pressure),
@@ -82,8 +87,10 @@ def test_the_asymptotic_slopes_are_bagnold_quasi_static_and_critical() -> None:
     m_star = 0.7 / 1.3
     assert _slope(gm, 0.45, 1e-7) == pytest.approx(2.0, abs=1e-3)  # far below phi_c, slow: p ~ g**2
     assert _slope(gm, 0.65, 1e-9) == pytest.approx(0.0, abs=1e-3)  # above, slow: p ~ |d|**a
-    assert _slope(gm, 0.587 + 1e-9, 1e-2) == pytest.approx(m_star, abs=1e-3)  # at phi_c: p ~ g**m*
-    assert _slope(gm, 0.587 - 1e-9, 1e-2) == pytest.approx(m_star, abs=1e-3)
+    assert _slope(gm, 0.587 + 1e-9, 1e-4) == pytest.approx(m_star, abs=1e-3)  # at phi_c: p ~ g**m*
+    assert _slope(gm, 0.587 - 1e-9, 1e-4) == pytest.approx(m_star, abs=1e-3)  # (g << g_s)
+    # far above g_s the softness factor takes 2 lambda_s off every slope
+    assert _slope(gm, 0.45, 1e3) - _slope(_model(COLLAPSE_TRUTH, 1), 0.45, 1e3) == pytest.approx(-1.6, abs=1e-3)
     for phi, rate in ((0.5, 1e-3), (0.58, 1e-2), (0.6, 1e-4), (0.62, 3e-2)):  # the stated local slope
         assert gm.local_slope_at(phi, 0.5, rate) == pytest.approx(_slope(gm, phi, rate), abs=1e-5)
 
@@ -93,7 +100,8 @@ def test_pressure_is_continuous_at_phi_c_and_the_prefactors_are_its_limits() -> 
     c = gm.constants(0.5)
     below, above = gm.pressure_at(0.587 - 1e-10, 0.5, 1e-3), gm.pressure_at(0.587 + 1e-10, 0.5, 1e-3)
     assert below == pytest.approx(above, rel=1e-6)
-    assert below == pytest.approx(c["alpha_int"] * 1e-3 ** c["m_star"], rel=1e-6)
+    soft = (1.0 + (1e-3 / c["g_s"]) ** 2) ** c["lambda_s"]
+    assert below == pytest.approx(c["alpha_int"] * 1e-3 ** c["m_star"] / soft, rel=1e-6)
     # the derived prefactors are the far asymptotes: alpha_qs |d|**a and alpha_inert g**2 |d|**(a - 2b)
     d = 0.06
     qs = gm.pressure_at(0.587 + d, 0.5, 1e-12) * np.exp(-5.0 * d)  # c_up d removed
@@ -104,6 +112,16 @@ def test_pressure_is_continuous_at_phi_c_and_the_prefactors_are_its_limits() -> 
     # the constrained last kink closes the slope budget
     assert sum(c[f"beta_lo_{k}"] for k in range(KINKS)) == pytest.approx(c["m_star"] - 2.0)
     assert sum(c[f"beta_up_{k}"] for k in range(KINKS)) == pytest.approx(c["m_star"])
+
+
+def test_the_softness_factor_is_the_only_change_from_version_1() -> None:
+    v1, v2 = _model(COLLAPSE_TRUTH, 1), _model(COLLAPSE_TRUTH)
+    assert v1.form is COLLAPSE_V1 and v2.form is COLLAPSE
+    phi = np.array([0.45, 0.55, 0.586, 0.588, 0.62, 0.65])
+    for rate in (1e-4, 1e-2, 0.1, 1.0):
+        ratio = v2.pressure_at(phi, 0.5, rate) / v1.pressure_at(phi, 0.5, rate)
+        np.testing.assert_allclose(ratio, (1.0 + (rate / 0.2) ** 2) ** -0.8, rtol=1e-12)
+    assert v1.constants(0.5).keys() <= v2.constants(0.5).keys()
 
 
 def test_regimes_follow_the_asymptotes() -> None:
@@ -126,8 +144,17 @@ def test_collapse_refit_recovers_the_critical_constants(collapse_fit) -> None:
     want, got = truth.constants(0.5), fitted.constants(0.5)
     for k, tol in {"phi_c": 0.002, "a": 0.08, "b": 0.1, "m_star": 0.03}.items():
         assert abs(got[k] - want[k]) < tol, (k, got[k], want[k])
-    for k, tol in {"alpha_int": 0.05, "alpha_qs": 0.15, "alpha_inert": 0.25}.items():
+    # alpha_int is measured at the high rates where the softness factor acts too, so the two trade
+    # off (here 1.9 stated errors): 8 %.
+    for k, tol in {"alpha_int": 0.08, "alpha_qs": 0.15, "alpha_inert": 0.25}.items():
         assert abs(got[k] / want[k] - 1.0) < tol, (k, got[k], want[k])
+
+    # The data reach g = 0.1 = g_s / 2: what they determine is the factor there, not g_s and
+    # lambda_s apart.
+    def factor(c: dict[str, float]) -> float:
+        return (1.0 + (0.1 / c["g_s"]) ** 2) ** -c["lambda_s"]
+
+    assert factor(got) == pytest.approx(factor(want), abs=0.03)
     # The fit reaches at least the truth's chi2 (not a local minimum), and the floor stays below
     # the noise (chi2_red of this draw at the truth is 83/52).
     chi2 = [float(np.sum((np.log(m.pressure_at(t.phi, t.mu, t.rate) / t.p) / NOISE) ** 2)) for m in (fitted, truth)]

@@ -21,10 +21,12 @@ def _truth(contact: str, mu_range: tuple[float, float], degree: int, coef: dict[
         part: {"degree": degree, "mu_f": 0.2, "mu_f_fitted": False, "coefficients": coef[part]}
         for part in ("pressure", "stress_ratio")
     }
+    stress_version = 2 if "kappa" in coef["stress_ratio"] else 1
     return GlobalModel.from_dict(
         {
             "schema": {"name": "jamrheo.refit-model", "version": 1},
             "form": {"name": "refit-blend", "version": 1},
+            "stress_form": {"name": "refit-eta", "version": stress_version},
             "contact": contact,
             "mu_range": list(mu_range),
             **parts,
@@ -51,9 +53,11 @@ HOOKE = {  # q(mu) = q0 + q1 s, s = 1 - exp(-mu/0.2)
         "ln_alpha_1": [np.log(0.6), 0.0, 0.0],
         "ln_I0": [np.log(0.7), 0.0, 0.0],
         "beta_1": [1.0, 0.0, 0.0],
-        "alpha_2": [0.05, 0.25, 0.0],
-        "ln_gamma_0": [np.log(0.1), 0.0, 0.0],
+        "alpha_2": [0.15, 0.1, 0.0],
+        # softness variable g p**kappa: mostly the overlap p at mu = 0, mostly the rate at mu = 1
+        "ln_gamma_0": [np.log(0.1) + 1.2 * np.log(3e-3), 5.8, 0.0],
         "beta_2": [0.8, 0.0, 0.0],
+        "kappa": [1.2, -1.0, 0.0],
     },
 }
 
@@ -113,12 +117,13 @@ def hertz() -> tuple[GlobalModel, StateTable, GlobalModel]:
     return truth, t, fit_global(t, contact="hertz")
 
 
-TOL = {"phi_c": 0.002, "a": 0.08, "b": 0.1, "m_star": 0.03, "eta_s": 0.02, "beta_1": 0.2}
+TOL = {"phi_c": 0.002, "a": 0.08, "b": 0.1, "m_star": 0.03, "eta_s": 0.02, "beta_1": 0.2, "kappa": 0.3}
 REL = {"alpha_qs": 0.15, "alpha_int": 0.05, "alpha_inert": 0.2, "alpha_1": 0.1, "I0": 0.15}
 
 
 def _check_recovery(truth: GlobalModel, fitted: GlobalModel, mu: float) -> None:
     want, got = truth.constants(mu), fitted.constants(mu)
+    want.setdefault("kappa", 0.0)  # a version-1 truth: the softness variable is the rate alone
     for k, tol in TOL.items():
         assert abs(got[k] - want[k]) < tol, (mu, k, got[k], want[k])
     for k, tol in REL.items():
@@ -167,6 +172,22 @@ def test_json_round_trip_evaluates_identically(hooke, tmp_path: Path) -> None:
     for phi, mu, rate in ((0.55, 0.0, 1e-3), (0.6, 0.45, 3e-2), (0.62, 1.0, 1e-4)):
         assert back.evaluate(phi, mu, rate) == fitted.evaluate(phi, mu, rate)
     assert json.loads(path.read_text())["fit"] == json.loads(fitted.to_json())["fit"]
+
+
+def test_stress_ratio_version_1_is_version_2_at_kappa_0() -> None:
+    v1 = _truth("hertz", (0.5, 0.5), 0, HERTZ)
+    coef = {**HERTZ, "stress_ratio": {**HERTZ["stress_ratio"], "kappa": [0.0]}}
+    v2 = _truth("hertz", (0.5, 0.5), 0, coef)
+    assert v1.to_dict()["stress_form"]["version"] == 1 and v2.to_dict()["stress_form"]["version"] == 2
+    for phi, rate in ((0.5, 1e-3), (0.58, 0.1), (0.62, 1e-4)):
+        assert v1.evaluate(phi, 0.5, rate) == v2.evaluate(phi, 0.5, rate)
+    # and kappa moves the softness with p: at the same I and rate, a denser flow is softer
+    soft = _truth("hertz", (0.5, 0.5), 0, {**HERTZ, "stress_ratio": {**HERTZ["stress_ratio"], "kappa": [0.5]}})
+    I, g = np.array([0.1, 0.1]), np.array([1e-2, 1e-3])
+    eta = soft.stress_ratio_at(I, 0.5, g)
+    hard = v1.stress_ratio_at(I, 0.5, g) + 0.2 / ((0.1 / g) + 1.0)  # v1's softness term put back
+    s = g * (g / I) ** 1.0  # g p**0.5, p = (g/I)**2
+    np.testing.assert_allclose(eta, hard - 0.2 / ((0.1 / s) + 1.0), rtol=1e-12)
 
 
 def test_model_agrees_with_paper_module_in_paper_form() -> None:
@@ -247,6 +268,7 @@ def test_cli_model_params_refusals(cli_model, tmp_path: Path, capsys) -> None:
     good = json.loads(out.read_text())
     wrong_version = {**good, "schema": {"name": "jamrheo.refit-model", "version": 99}}
     wrong_form = {**good, "form": {"name": "refit-blend", "version": 7}}
+    wrong_stress = {**good, "stress_form": {"name": "refit-eta", "version": 7}}
     short = json.loads(out.read_text())
     short["pressure"]["coefficients"]["phi_c"] = [0.58, 0.01]
     cases = [
@@ -255,6 +277,7 @@ def test_cli_model_params_refusals(cli_model, tmp_path: Path, capsys) -> None:
         (_bad(tmp_path, "list.json", "[1, 2]"), "params", []),
         (_bad(tmp_path, "v.json", json.dumps(wrong_version)), "schema", []),
         (_bad(tmp_path, "f.json", json.dumps(wrong_form)), "form", []),
+        (_bad(tmp_path, "e.json", json.dumps(wrong_stress)), "stress_form", []),
         (_bad(tmp_path, "s.json", json.dumps(short)), "pressure.phi_c", []),
         (out, "mu", []),  # mu = 0.3 is outside the fitted mu = 0.5
         (out, "contact", ["--contact", "hooke"]),

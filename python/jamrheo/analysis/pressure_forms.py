@@ -18,6 +18,18 @@ mu evaluated at each row's mu).  With ``d = phi - phi_c`` and ``g`` the shear ra
     ln p = a ln|d| + S(x) + c d,        x = ln g - b ln|d|
     S(x) = ln alpha_int + m* x + sum_k beta_k w softplus((x_k - x) / w),    m* = a / b
 
+``refit-collapse`` (v2): v1 times a softness factor::
+
+    ln p = (v1) - lambda_s ln(1 + (g / g_s)**2)
+
+At fixed phi below phi_c the Bagnold coefficient p/g**2 is flat to 1e-2 and then falls, by
+30-60 % at g = 0.1, as far from phi_c (phi = 0.45) as near it: soft particles whose collisions
+last a fair share of the time between them (Campbell's elastic-inertial flow), which the
+collapse, organised by g/|d|**b, cannot place.  The factor acts on both sides, so p stays
+continuous at phi_c (on the inertial side alone it fitted as well, but jumped there); the
+critical law p ~ g**m* is then that of g << g_s.  Two constants; 7 more points within 10 %
+(docs/refit.md).  v1 files still load.
+
 ``S`` is piecewise linear with K smooth kinks at ``x_k = x_c + (k - (K-1)/2) h`` (width
 ``w = h/2``).  Its slope is m* as x -> +inf (the intermediate regime, p ~ g**m* whatever d),
 and, by the constraint on ``sum beta_k``, 2 as x -> -inf below phi_c (Bagnold) and 0 above
@@ -42,7 +54,7 @@ from numpy.typing import NDArray
 from . import model
 from .table import StateTable
 
-__all__ = ["PressureForm", "BLEND", "COLLAPSE", "FORMS", "KINKS"]
+__all__ = ["PressureForm", "BLEND", "COLLAPSE", "COLLAPSE_V1", "FORMS", "BY_ID", "KINKS"]
 
 Array = NDArray[np.float64]
 Constants = Mapping[str, Array]
@@ -67,6 +79,11 @@ class PressureForm:
     derived: Callable[[Constants], dict[str, Array]]
     #: Bounds of the single-mu fits (keys not named are unbounded; phi_c: the data's range).
     bounds: Mapping[str, tuple[float, float]]
+
+    @property
+    def id(self) -> str:
+        """``name/version``: what a fitted part keeps to find its law again (:data:`BY_ID`)."""
+        return f"{self.name}/{self.version}"
 
 
 # -- refit-blend --------------------------------------------------------------------------
@@ -288,7 +305,7 @@ def _collapse_derived(c: Constants) -> dict[str, Array]:
     return out
 
 
-COLLAPSE = PressureForm(
+COLLAPSE_V1 = PressureForm(
     name="refit-collapse",
     version=1,
     keys=COLLAPSE_KEYS,
@@ -300,5 +317,51 @@ COLLAPSE = PressureForm(
     bounds={**_EXPONENT_BOUNDS, "ln_h_lo": (np.log(0.05), np.log(20.0)), "ln_h_up": (np.log(0.05), np.log(20.0))},
 )
 
-#: By name, as a model file gives it.
+
+# -- refit-collapse v2: the softness factor below phi_c ------------------------------------
+SOFT_KEYS = ("ln_g_s", "lambda_s")
+#: The factor's power of g at g >> g_s is -2 lambda_s (beta 2 fixed: per-mu fits with it free
+#: wandered to 0.2-7 without a better fit, and a free g_s ran off to infinity where the factor
+#: is not needed, mu >= 0.3; with the amplitude lambda_s, "not needed" is lambda_s = 0).
+SOFT_POWER = 2.0
+
+
+def _softness(c: Constants, rate: Array) -> tuple[Array, Array]:
+    """``-lambda_s ln(1 + (g/g_s)**2)`` and its slope in ln g."""
+    z = SOFT_POWER * (np.log(rate) - c["ln_g_s"])
+    logistic = 0.5 * (1.0 + np.tanh(0.5 * z))
+    return -c["lambda_s"] * np.logaddexp(0.0, z), -c["lambda_s"] * SOFT_POWER * logistic
+
+
+def _soft_log_pressure(c: Constants, phi: Array, rate: Array) -> Array:
+    return _collapse_log_pressure(c, phi, rate) + _softness(c, rate)[0]
+
+
+def _soft_local_slope(c: Constants, phi: Array, rate: Array) -> Array:
+    return _collapse_local_slope(c, phi, rate) + _softness(c, rate)[1]
+
+
+def _soft_starts(table: StateTable, contact: model.Contact, phi_cs: Array) -> list[dict[str, float]]:
+    return [
+        {**st, "ln_g_s": float(np.log(g_s)), "lambda_s": 1.0}
+        for st in _collapse_starts(table, contact, phi_cs)
+        for g_s in (0.15, 0.4)
+    ]
+
+
+COLLAPSE = PressureForm(
+    name="refit-collapse",
+    version=2,
+    keys=COLLAPSE_KEYS + SOFT_KEYS,
+    log_pressure=_soft_log_pressure,
+    asymptotes=_collapse_asymptotes,  # the regimes' asymptotes are those of rigid particles
+    local_slope=_soft_local_slope,
+    starts=_soft_starts,
+    derived=_collapse_derived,
+    bounds={**COLLAPSE_V1.bounds, "ln_g_s": (float(np.log(1e-3)), float(np.log(10.0))), "lambda_s": (-1.0, 5.0)},
+)
+
+#: The latest version of each law, by name (what a fit uses).
 FORMS = {f.name: f for f in (BLEND, COLLAPSE)}
+#: Every version, by :attr:`PressureForm.id` (what a model file may name).
+BY_ID = {f.id: f for f in (BLEND, COLLAPSE_V1, COLLAPSE)}

@@ -14,7 +14,8 @@ Form ``refit-blend`` version 1.  With ``d = phi - phi_c`` and ``g`` the shear ra
     ln p_Inert = ln alpha_inert + 2 ln g - (2b - a) ln|d|  + c_inert d
     p = (p_QS**w_qs + p_Int**w_qs)**(1/w_qs)            d >= 0
     p = (p_Inert**w_in + p_Int**w_in)**(1/w_in)        d < 0,   w_in = -w_inert_mag
-    eta = eta_s + alpha_1 / ((I0/I)**beta_1 + 1) - alpha_2 / ((gamma_0/g)**beta_2 + 1),  I = g / sqrt(p)
+    eta = eta_s + alpha_1 / ((I0/I)**beta_1 + 1) - alpha_2 / ((gamma_0/s)**beta_2 + 1),  I = g / sqrt(p)
+    s = g * p**kappa      (stress ratio version 2; version 1, the paper's Eq. 12, is kappa = 0)
 
 Changes from the paper, each because the data ask for it:
 
@@ -25,6 +26,12 @@ Changes from the paper, each because the data ask for it:
   at phi_c; at fixed high rate p/g**m_star grows by ~50 % across the data's phi range, and the
   Bagnold coefficient p/g**2 is not a pure power of (phi_c - phi) from 0.45 to phi_c.  A factor
   ``exp(c (phi - phi_c))`` is 1 at phi_c and so leaves the critical behaviour alone.
+* ``kappa``: the paper finds the softness departure of eta a function of the rate alone (Fig. 8a,
+  mu >= 0.1).  Here that holds at mu >= 0.5 (kappa ~ 0.1), but not at low friction: at mu = 0 the
+  depression of eta at 1e-2 is 20 % next to phi_c and nil at phi = 0.45, at the same rate.  Letting
+  the softness variable be ``g p**kappa`` (p = p d/k, the mean overlap) fits per-mu kappa of 2.5,
+  1.0, 0.27, 0.15, 0.13 at mu = 0, 0.1, 0.3, 0.5, 1 and halves the stress-ratio floor (2.4 % -> 1.3 %;
+  docs/refit.md).
 * Every constant ``q`` is ``q(mu) = q_0 + q_1 s + q_2 s**2`` with ``s = 1 - exp(-mu/mu_f)``: the
   effect of friction saturates once contacts rarely slide (phi_c and eta_s in Table I-II change
   little beyond mu ~ 0.5), and one friction scale ``mu_f`` per part, fitted, sets where.  The
@@ -64,7 +71,7 @@ from scipy.optimize import brentq, least_squares
 from . import model
 from .fitting import FitError, covariance
 from .model import INERTIAL, INTERMEDIATE, QUASI_STATIC, ModelDomainError, ModelPoint
-from .pressure_forms import BLEND, FORMS, PressureForm
+from .pressure_forms import BLEND, BY_ID, FORMS, PressureForm
 from .table import StateTable
 
 __all__ = [
@@ -88,7 +95,13 @@ SCHEMA = {"name": "jamrheo.refit-model", "version": 1}
 #: Friction scale held when too few mu values determine it (Table I's phi_c(mu) decays on ~0.2).
 MU_F_DEFAULT = 0.2
 
-STRESS_KEYS = ("eta_s", "ln_alpha_1", "ln_I0", "beta_1", "alpha_2", "ln_gamma_0", "beta_2")
+#: The stress ratio's constants by version (see the module docstring); fits use the latest.
+STRESS_VERSIONS = {
+    1: ("eta_s", "ln_alpha_1", "ln_I0", "beta_1", "alpha_2", "ln_gamma_0", "beta_2"),
+    2: ("eta_s", "ln_alpha_1", "ln_I0", "beta_1", "alpha_2", "ln_gamma_0", "beta_2", "kappa"),
+}
+STRESS_VERSION = 2
+STRESS_KEYS = STRESS_VERSIONS[STRESS_VERSION]
 PARTS = ("pressure", "stress_ratio")
 REGIMES = (QUASI_STATIC, INTERMEDIATE, INERTIAL)
 
@@ -100,8 +113,9 @@ _BOUNDS = {
     "ln_I0": (-6.0, 7.0),
     "beta_1": (0.1, 4.0),
     "alpha_2": (0.0, 2.0),
-    "ln_gamma_0": (-9.0, 3.0),
+    "ln_gamma_0": (-60.0, 10.0),  # the scale of g p**kappa: p down to 1e-7 at kappa up to 4
     "beta_2": (0.1, 4.0),
+    "kappa": (-1.0, 4.0),
 }
 
 
@@ -126,9 +140,16 @@ def _sigmoid(x: Array, ln_x0: Array, beta: Array) -> Array:
     return 1.0 / (1.0 + np.exp(-z))
 
 
+def _softness(c: Mapping[str, Array], inertial: Array, rate: Array) -> Array:
+    """``s = g p**kappa`` with ``p = (g / I)**2``; ``s = g`` for version 1 (no kappa)."""
+    if "kappa" not in c:
+        return rate
+    return rate * np.exp(2.0 * c["kappa"] * (np.log(rate) - np.log(inertial)))
+
+
 def _eta(c: Mapping[str, Array], inertial: Array, rate: Array) -> Array:
     hard = c["eta_s"] + np.exp(c["ln_alpha_1"]) * _sigmoid(inertial, c["ln_I0"], c["beta_1"])
-    return hard - c["alpha_2"] * _sigmoid(rate, c["ln_gamma_0"], c["beta_2"])
+    return hard - c["alpha_2"] * _sigmoid(_softness(c, inertial, rate), c["ln_gamma_0"], c["beta_2"])
 
 
 # -- a part's coefficients ----------------------------------------------------------------
@@ -141,7 +162,8 @@ class _Part:
     mu_f: float
     fit_mu_f: bool
     coef: dict[str, Array]
-    #: The pressure form's name (:data:`FORMS`); empty for the stress ratio.
+    #: The pressure form's id (``name/version``, :data:`~jamrheo.analysis.pressure_forms.BY_ID`);
+    #: empty for the stress ratio.
     form: str = ""
 
     def vector(self) -> Array:
@@ -164,7 +186,7 @@ class _Part:
 
     @property
     def law(self) -> PressureForm:
-        return FORMS[self.form]
+        return BY_ID[self.form]
 
 
 def _raw_residuals(part: _Part, table: StateTable, kind: str) -> Any:
@@ -304,18 +326,21 @@ def _fit_one_mu(
     starts = np.unique(np.quantile(phis[1:-1], np.linspace(0.2, 1.0, 7)))
     best_p = None
     for st in law.starts(table, contact, starts):
-        part = _single(law.keys, st, law.name)
+        part = _single(law.keys, st, law.id)
         r = _fit_part(part, table, "pressure", bounded=True, floor=0.05)
         if best_p is None or r.chi2_red < best_p.chi2_red:
             best_p = r
     if best_p is None:
         raise RefitError("phi", f"mu = {table.mu[0]:g}: too few points on one side of every phi_c tried")
     best_s = None
-    tail = {"alpha_2": 0.2, "ln_gamma_0": np.log(0.1), "beta_2": 1.0}
-    for st in _STRESS_STARTS:
-        r = _fit_part(_single(STRESS_KEYS, {**st, **tail}), table, "stress_ratio", bounded=True, floor=0.05)
-        if best_s is None or r.chi2_red < best_s.chi2_red:
-            best_s = r
+    ln_p = float(np.median(np.log(table.p)))
+    for kappa in (0.0, 0.5, 1.5):  # from the paper's rate alone to a mostly overlap-driven softness
+        for st in _STRESS_STARTS:
+            for shift in (-1.0, 1.0):
+                tail = {"alpha_2": 0.3, "beta_2": 0.7, "kappa": kappa, "ln_gamma_0": np.log(0.1) + kappa * ln_p + shift}
+                r = _fit_part(_single(STRESS_KEYS, {**st, **tail}), table, "stress_ratio", bounded=True, floor=0.05)
+                if best_s is None or r.chi2_red < best_s.chi2_red:
+                    best_s = r
     assert best_s is not None
     return best_p, best_s
 
@@ -416,6 +441,7 @@ _NATURAL = {
     "ln_alpha_1": "alpha_1",
     "ln_I0": "I0",
     "ln_gamma_0": "gamma_0",
+    "ln_g_s": "g_s",
 }
 
 
@@ -568,6 +594,7 @@ class GlobalModel:
                 "basis": "q(mu) = sum_j q[j] s**j, s = 1 - exp(-mu/mu_f); ln_ keys are ln of the constant",
                 "defined_in": "jamrheo.analysis.pressure_forms",
             },
+            "stress_form": {"name": "refit-eta", "version": _stress_version(self.stress_ratio)},
             "contact": self.contact,
             "mu_range": list(self.mu_range),
             "pressure": part(self.pressure),
@@ -590,11 +617,15 @@ class GlobalModel:
         if d.get("schema") != SCHEMA:
             raise RefitError("schema", f"expected {SCHEMA}, got {d.get('schema')!r}")
         form = d.get("form")
-        law = FORMS.get(form.get("name")) if isinstance(form, dict) else None  # type: ignore[arg-type]
-        if law is None or form.get("version") != law.version:  # type: ignore[union-attr]
+        law = BY_ID.get(f"{form.get('name')}/{form.get('version')}") if isinstance(form, dict) else None
+        if law is None:
             got = (form.get("name"), form.get("version")) if isinstance(form, dict) else form
-            known = ", ".join(f"{f.name} version {f.version}" for f in FORMS.values())
+            known = ", ".join(f"{f.name} version {f.version}" for f in BY_ID.values())
             raise RefitError("form", f"expected one of {known}, got {got!r}")
+        stress_form = d.get("stress_form", {"name": "refit-eta", "version": 1})  # files before version 2 lack it
+        if not isinstance(stress_form, dict) or stress_form.get("version") not in STRESS_VERSIONS:
+            known = ", ".join(f"refit-eta version {v}" for v in STRESS_VERSIONS)
+            raise RefitError("stress_form", f"expected one of {known}, got {stress_form!r}")
         contact = d.get("contact")
         if contact not in ("hooke", "hertz"):
             raise RefitError("contact", f"must be 'hooke' or 'hertz', got {contact!r}")
@@ -602,10 +633,13 @@ class GlobalModel:
         if not (isinstance(rng, list) and len(rng) == 2 and all(_is_num(v) for v in rng) and 0 <= rng[0] <= rng[1]):
             raise RefitError("mu_range", f"must be [low, high] with 0 <= low <= high, got {rng!r}")
         parts = {
-            "pressure": _part_from_dict("pressure", d.get("pressure"), law.keys, law.name),
-            "stress_ratio": _part_from_dict("stress_ratio", d.get("stress_ratio"), STRESS_KEYS),
+            "pressure": _part_from_dict("pressure", d.get("pressure"), law.keys, law.id),
+            "stress_ratio": _part_from_dict(
+                "stress_ratio", d.get("stress_ratio"), STRESS_VERSIONS[stress_form["version"]]
+            ),
         }
-        info = {k: v for k, v in d.items() if k not in ("schema", "form", "contact", "mu_range", *PARTS)}
+        skip = ("schema", "form", "stress_form", "contact", "mu_range", *PARTS)
+        info = {k: v for k, v in d.items() if k not in skip}
         return cls(contact, (float(rng[0]), float(rng[1])), parts["pressure"], parts["stress_ratio"], info)
 
     @classmethod
@@ -623,6 +657,10 @@ class GlobalModel:
         except json.JSONDecodeError as exc:
             raise RefitError("params", f"{path} is not JSON ({exc.msg}, line {exc.lineno})") from None
         return cls.from_dict(d)
+
+
+def _stress_version(part: _Part) -> int:
+    return next(v for v, keys in STRESS_VERSIONS.items() if keys == part.keys)
 
 
 def _checked(name: str, x: ArrayLike, high: float) -> Array:
@@ -699,9 +737,10 @@ def _transition_notes(part: _Part, table: StateTable, mus: Array) -> list[str]:
     for mu in mus:
         k = table.mu == mu
         c = {key: float(v[0]) for key, v in part.values(np.array([mu])).items()}
+        s = _softness(c, table.inertial_number[k], table.rate[k])
         for x0, data_max, amp, what in (
             ("ln_I0", np.max(table.inertial_number[k]), "ln_alpha_1", "I0"),
-            ("ln_gamma_0", np.max(table.rate[k]), "alpha_2", "gamma_0"),
+            ("ln_gamma_0", np.max(s), "alpha_2", "gamma_0"),
         ):
             if np.exp(c[x0]) > 10.0 * data_max:
                 out.append(
