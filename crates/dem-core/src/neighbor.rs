@@ -47,7 +47,8 @@ pub struct NeighborList {
     max_j: u32,
 }
 
-/// Uniform cells of at least the cutoff in each direction.
+/// Uniform cells of at least the cutoff in each direction, at least three a
+/// side.
 struct CellGrid {
     n: [usize; 3],
     size: Vector,
@@ -66,11 +67,8 @@ impl CellGrid {
         } else {
             cutoff
         };
-        let mut n = [
-            ((bx.l.x / cell).floor() as usize).max(1),
-            ((bx.l.y / cell).floor() as usize).max(1),
-            ((bx.l.z / cell).floor() as usize).max(1),
-        ];
+        let l = [bx.l.x, bx.l.y, bx.l.z];
+        let mut n = l.map(|side| ((side / cell).floor() as usize).max(1));
         // The floors keep the grid at <= ncap cells unless a side shorter
         // than one cell is rounded up to one (a very elongated box): then
         // coarsen the longest side until the grid is a few cells per particle.
@@ -78,6 +76,15 @@ impl CellGrid {
         while n[0].saturating_mul(n[1]).saturating_mul(n[2]) > most {
             let k = (0..3).max_by_key(|&k| n[k]).unwrap_or(0);
             n[k] = (n[k] / 2).max(1);
+        }
+        // A scan visits three rows of a side: with fewer it visits one twice
+        // (a coarse dilute grid in a flat box; `row_of` drops the repeats).
+        // Cutoff-wide cells then; the box is at least three cutoffs wide
+        // (`config::check_box_side`).
+        for k in 0..3 {
+            if n[k] < 3 {
+                n[k] = ((l[k] / cutoff).floor() as usize).max(1);
+            }
         }
         let size = Vector::new(
             bx.l.x / n[0] as Real,
@@ -176,6 +183,12 @@ fn wrap_cell(c: isize, n: usize) -> usize {
     }
 }
 
+/// Distance from `x` to the interval [a, b] (0 inside).
+#[inline(always)]
+fn gap(x: Real, a: Real, b: Real) -> Real {
+    (a - x).max(x - b).max(0.0)
+}
+
 /// Partners j > i of particle i within r_i + r_j + skin, ascending.
 fn row_of(
     i: usize,
@@ -193,23 +206,46 @@ fn row_of(
     let [nx, ny, nz] = grid.n;
     let cy = CellGrid::coord(ny, grid.size.y, xi.y) as isize;
     let cz = CellGrid::coord(nz, grid.size.z, xi.z) as isize;
+    // Rows beyond the cutoff sphere are skipped and the others scanned along
+    // the sphere's chord only: a sphere a hair wider than the cutoff, so that
+    // rounding in the gaps can never drop a pair (the pair test is exact).
+    let r2 = (reach * (1.0 + 1e-9)) * (reach * (1.0 + 1e-9));
     for dz in -1isize..=1 {
-        let mut z = cz + dz;
-        // Rows across a z face hold particles whose images are shifted by the offset.
-        let shift = if z < 0 {
-            z += nz as isize;
-            -bx.offset
-        } else if z >= nz as isize {
-            z -= nz as isize;
-            bx.offset
+        let zc = cz + dz;
+        let gz = gap(
+            xi.z,
+            zc as Real * grid.size.z,
+            (zc + 1) as Real * grid.size.z,
+        );
+        if gz * gz >= r2 {
+            continue;
+        }
+        // Rows across a z face hold particles whose images are shifted by the
+        // offset.
+        let (z, shift) = if zc < 0 {
+            (zc + nz as isize, -bx.offset)
+        } else if zc >= nz as isize {
+            (zc - nz as isize, bx.offset)
         } else {
-            0.0
+            (zc, 0.0)
         };
-        // x cells covering [x_i - reach, x_i + reach] in the frame of that row.
-        let xlo = floor_isize((xi.x - shift - reach) / grid.size.x);
-        let xhi = floor_isize((xi.x - shift + reach) / grid.size.x);
         for dy in -1isize..=1 {
-            let y = wrap_cell(cy + dy, ny);
+            let yc = cy + dy;
+            let gy = gap(
+                xi.y,
+                yc as Real * grid.size.y,
+                (yc + 1) as Real * grid.size.y,
+            );
+            let h2 = r2 - gz * gz - gy * gy;
+            if h2 <= 0.0 {
+                continue;
+            }
+            // x cells covering the chord [x_i - w, x_i + w] in the frame of
+            // that row.
+            let w = h2.sqrt();
+            let xlo = floor_isize((xi.x - shift - w) / grid.size.x);
+            let xhi = floor_isize((xi.x - shift + w) / grid.size.x);
+            let y = wrap_cell(yc, ny);
             // The row's cells are consecutive in the grid, so the x range
             // is one or (across the x face) two runs of members: scanned
             // without a loop per cell, j > i and the cutoff tested together
@@ -229,7 +265,12 @@ fn row_of(
                     len += ((j as usize > i) & (d.length_squared() < cut * cut)) as usize;
                 }
             };
-            if xhi - xlo < nx as isize {
+            if xhi - xlo + 1 >= nx as isize {
+                // The chord covers the whole row (a box three cells wide):
+                // every member once, the minimum image picks the partner.
+                // (Cell by cell, a cell covered twice listed its pairs twice.)
+                scan(run(0, nx - 1));
+            } else {
                 let (a, b) = (wrap_cell(xlo, nx), wrap_cell(xhi, nx));
                 if a <= b {
                     scan(run(a, b));
@@ -237,18 +278,14 @@ fn row_of(
                     scan(run(a, nx - 1));
                     scan(run(0, b));
                 }
-            } else {
-                // A range of more than the row (a tiny box): cell by cell,
-                // visiting a cell once per time the range covers it.
-                for xc in xlo..=xhi {
-                    let x = wrap_cell(xc, nx);
-                    scan(run(x, x));
-                }
             }
         }
     }
     out.truncate(len);
     out.sort_unstable();
+    // A side of fewer than three rows (one exactly three cutoffs long can
+    // round to two) visits a row twice.
+    out.dedup();
 }
 
 impl NeighborList {
@@ -429,7 +466,68 @@ impl NeighborList {
 
 #[cfg(test)]
 mod tests {
-    use super::{floor_isize, wrap_cell};
+    use super::{floor_isize, wrap_cell, NeighborList};
+    use crate::lees_edwards::ShearBox;
+    use crate::math::{Real, Vector};
+    use crate::particles::Particles;
+    use crate::rng::Rng;
+
+    /// Every pair within r_i + r_j + skin by the minimum image, each once.
+    fn brute_force_pairs(p: &Particles, bx: &ShearBox, skin: Real) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let (d, _) = bx.separation(p.x[i], p.x[j]);
+                let cut = p.radius[i] + p.radius[j] + skin;
+                if d.length_squared() < cut * cut {
+                    out.push((i as u32, j as u32));
+                }
+            }
+        }
+        out
+    }
+
+    /// The list holds exactly the brute-force pairs (skin pairs included, no
+    /// pair twice), over boxes from the smallest allowed (three cutoffs) to
+    /// dense and dilute ones, with and without a Lees-Edwards offset and
+    /// with unequal radii; particles placed on cell faces and the box edges too.
+    #[test]
+    fn the_list_is_every_pair_within_the_cutoff_once() {
+        let mut rng = Rng::new(11);
+        for case in 0..24 {
+            let n = [8, 30, 200, 600][case % 4];
+            let poly = if case % 3 == 0 { 0.4 } else { 0.0 };
+            let skin = [0.1, 0.4, 0.05][case % 3];
+            let diameters: Vec<Real> = (0..n).map(|_| 1.0 + poly * (rng.uniform() - 0.5)).collect();
+            let mut p = Particles::new(&diameters, 1.0);
+            let reach = NeighborList::reach(&p, skin);
+            // sides from 3 cutoffs (the smallest allowed) to a dilute box
+            let side = |k: usize| reach * [3.0, 3.7, 5.2, 9.0, 14.0][(case + k) % 5];
+            let l = Vector::new(side(0), side(1), side(2));
+            let mut bx = ShearBox::new(l, 0.1);
+            bx.offset = [0.0, 0.37, 0.5 * l.x, l.x - 1e-12][case % 4];
+            for (k, x) in p.x.iter_mut().enumerate() {
+                let mut u = [rng.uniform(), rng.uniform(), rng.uniform()];
+                if k % 7 == 0 {
+                    u[k % 3] = 0.0; // on the box face
+                }
+                *x = Vector::new(u[0] * l.x, u[1] * l.y, u[2] * l.z);
+            }
+            let mut list = NeighborList::new(skin);
+            list.rebuild(&mut p, &bx, 0.0, false);
+            let got: Vec<(u32, u32)> = list
+                .pi
+                .iter()
+                .copied()
+                .zip(list.pj.iter().copied())
+                .collect();
+            assert_eq!(
+                got,
+                brute_force_pairs(&p, &bx, skin),
+                "case {case}: n {n}, box {l:?}"
+            );
+        }
+    }
 
     /// The cell arithmetic's shortcuts are the library functions they stand
     /// in for.
