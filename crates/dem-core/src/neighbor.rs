@@ -79,11 +79,11 @@ impl CellGrid {
         }
         // A scan visits three rows of a side: with fewer it visits one twice
         // (a coarse dilute grid in a flat box; `row_of` drops the repeats).
-        // Cutoff-wide cells then; the box is at least three cutoffs wide
-        // (`config::check_box_side`).
+        // Three rows then, each at least the cutoff wide where the side allows
+        // (a run's box does, `config::check_box_side`; a preparation's may not).
         for k in 0..3 {
-            if n[k] < 3 {
-                n[k] = ((l[k] / cutoff).floor() as usize).max(1);
+            if n[k] < 3 && l[k] >= 3.0 * cutoff {
+                n[k] = 3;
             }
         }
         let size = Vector::new(
@@ -527,6 +527,25 @@ mod tests {
                 "case {case}: n {n}, box {l:?}"
             );
         }
+    }
+
+    /// A preparation grows its spheres from nothing: a zero cutoff (points, no
+    /// skin) must give an empty list, not a grid of infinitely many cells.
+    #[test]
+    fn a_zero_cutoff_gives_an_empty_list() {
+        let mut p = Particles::new(&[0.0; 50], 1.0);
+        let mut rng = Rng::new(3);
+        let l = Vector::new(4.0, 0.5, 9.0);
+        for x in p.x.iter_mut() {
+            *x = Vector::new(
+                rng.uniform() * l.x,
+                rng.uniform() * l.y,
+                rng.uniform() * l.z,
+            );
+        }
+        let mut list = NeighborList::new(0.0);
+        list.rebuild(&mut p, &ShearBox::new(l, 0.0), 0.0, false);
+        assert!(list.is_empty());
     }
 
     /// The cell arithmetic's shortcuts are the library functions they stand
