@@ -29,9 +29,9 @@ Changes from the paper, each because the data ask for it:
 * ``kappa``: the paper finds the softness departure of eta a function of the rate alone (Fig. 8a,
   mu >= 0.1).  Here that holds at mu >= 0.5 (kappa ~ 0.1), but not at low friction: at mu = 0 the
   depression of eta at 1e-2 is 20 % next to phi_c and nil at phi = 0.45, at the same rate.  Letting
-  the softness variable be ``g p**kappa`` (p = p d/k, the mean overlap) fits per-mu kappa of 2.5,
-  1.0, 0.27, 0.15, 0.13 at mu = 0, 0.1, 0.3, 0.5, 1 and halves the stress-ratio floor (2.4 % -> 1.3 %;
-  docs/refit.md).
+  the softness variable be ``g p**kappa`` (p = p d/k, the mean overlap), the global fit gives
+  kappa = 2.5, 1.0, 0.27, 0.15, 0.13 at mu = 0, 0.1, 0.3, 0.5, 1 and halves the stress-ratio floor
+  (2.4 % -> 1.3 %; docs/refit.md).
 * Every constant ``q`` is ``q(mu) = q_0 + q_1 s + q_2 s**2`` with ``s = 1 - exp(-mu/mu_f)``: the
   effect of friction saturates once contacts rarely slide (phi_c and eta_s in Table I-II change
   little beyond mu ~ 0.5), and one friction scale ``mu_f`` per part, fitted, sets where.  The
@@ -623,7 +623,11 @@ class GlobalModel:
             known = ", ".join(f"{f.name} version {f.version}" for f in BY_ID.values())
             raise RefitError("form", f"expected one of {known}, got {got!r}")
         stress_form = d.get("stress_form", {"name": "refit-eta", "version": 1})  # files before version 2 lack it
-        if not isinstance(stress_form, dict) or stress_form.get("version") not in STRESS_VERSIONS:
+        if (
+            not isinstance(stress_form, dict)
+            or stress_form.get("name") != "refit-eta"
+            or stress_form.get("version") not in STRESS_VERSIONS
+        ):
             known = ", ".join(f"refit-eta version {v}" for v in STRESS_VERSIONS)
             raise RefitError("stress_form", f"expected one of {known}, got {stress_form!r}")
         contact = d.get("contact")
