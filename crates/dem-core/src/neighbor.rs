@@ -47,8 +47,8 @@ pub struct NeighborList {
     max_j: u32,
 }
 
-/// Uniform cells of at least the cutoff in each direction, at least three a
-/// side.
+/// Uniform cells of at least the cutoff in each direction, three or more a
+/// side wherever the side holds three cutoffs.
 struct CellGrid {
     n: [usize; 3],
     size: Vector,
