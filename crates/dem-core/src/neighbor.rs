@@ -283,8 +283,8 @@ fn row_of(
     }
     out.truncate(len);
     out.sort_unstable();
-    // A side of fewer than three rows (one exactly three cutoffs long can
-    // round to two) visits a row twice.
+    // A side under three cutoffs (a preparation's box) keeps fewer than three
+    // rows, and the scan visits one of them twice.
     out.dedup();
 }
 

@@ -27,8 +27,9 @@ At fixed phi below phi_c the Bagnold coefficient p/g**2 is flat to 1e-2 and then
 last a fair share of the time between them (Campbell's elastic-inertial flow), which the
 collapse, organised by g/|d|**b, cannot place.  The factor acts on both sides, so p stays
 continuous at phi_c (on the inertial side alone it fitted as well, but jumped there); the
-critical law p ~ g**m* is then that of g << g_s.  Two constants; 7 more points within 10 %
-(docs/refit.md).  v1 files still load.
+critical law p ~ g**m* is then that of g << g_s.  As fitted to the campaign, g_s is 0.004-0.02
+and the factor mostly tilts the high-rate slope by -2 lambda_s (docs/refit.md): two constants,
+10 more points within 10 % with the stress ratio v2.  v1 files still load.
 
 ``S`` is piecewise linear with K smooth kinks at ``x_k = x_c + (k - (K-1)/2) h`` (width
 ``w = h/2``).  Its slope is m* as x -> +inf (the intermediate regime, p ~ g**m* whatever d),
@@ -318,7 +319,7 @@ COLLAPSE_V1 = PressureForm(
 )
 
 
-# -- refit-collapse v2: the softness factor below phi_c ------------------------------------
+# -- refit-collapse v2: the softness factor ----------------------------------------------------
 SOFT_KEYS = ("ln_g_s", "lambda_s")
 #: The factor's power of g at g >> g_s is -2 lambda_s (beta 2 fixed: per-mu fits with it free
 #: wandered to 0.2-7 without a better fit, and a free g_s ran off to infinity where the factor

@@ -140,7 +140,7 @@ def _sigmoid(x: Array, ln_x0: Array, beta: Array) -> Array:
     return 1.0 / (1.0 + np.exp(-z))
 
 
-def _softness(c: Mapping[str, Array], inertial: Array, rate: Array) -> Array:
+def _softness_variable(c: Mapping[str, Array], inertial: Array, rate: Array) -> Array:
     """``s = g p**kappa`` with ``p = (g / I)**2``; ``s = g`` for version 1 (no kappa)."""
     if "kappa" not in c:
         return rate
@@ -149,7 +149,7 @@ def _softness(c: Mapping[str, Array], inertial: Array, rate: Array) -> Array:
 
 def _eta(c: Mapping[str, Array], inertial: Array, rate: Array) -> Array:
     hard = c["eta_s"] + np.exp(c["ln_alpha_1"]) * _sigmoid(inertial, c["ln_I0"], c["beta_1"])
-    return hard - c["alpha_2"] * _sigmoid(_softness(c, inertial, rate), c["ln_gamma_0"], c["beta_2"])
+    return hard - c["alpha_2"] * _sigmoid(_softness_variable(c, inertial, rate), c["ln_gamma_0"], c["beta_2"])
 
 
 # -- a part's coefficients ----------------------------------------------------------------
@@ -741,7 +741,7 @@ def _transition_notes(part: _Part, table: StateTable, mus: Array) -> list[str]:
     for mu in mus:
         k = table.mu == mu
         c = {key: float(v[0]) for key, v in part.values(np.array([mu])).items()}
-        s = _softness(c, table.inertial_number[k], table.rate[k])
+        s = _softness_variable(c, table.inertial_number[k], table.rate[k])
         for x0, data_max, amp, what in (
             ("ln_I0", np.max(table.inertial_number[k]), "ln_alpha_1", "I0"),
             ("ln_gamma_0", np.max(s), "alpha_2", "gamma_0"),
