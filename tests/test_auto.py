@@ -117,8 +117,8 @@ def test_shear_auto_records_its_plan_and_round_trips() -> None:
     assert res.auto["target"] == 0.1
     back = ShearResult.from_json(res.to_json())
     assert back.auto == json.loads(json.dumps(res.to_dict()["auto"]))
-    kept = shear(**INERTIAL, n=400, rel_err=0.1, max_strain=3.0, settings="auto")
-    assert kept.config.n == 400 and kept.auto["control"]["max_strain"] == 3.0
+    kept = shear(**INERTIAL, n=400, rel_err=0.1, max_strain=6.0, settings="auto")
+    assert kept.config.n == 400 and kept.auto["control"]["max_strain"] == 6.0
 
 
 def test_bad_settings_are_refused_by_name(tmp_path) -> None:

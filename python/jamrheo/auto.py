@@ -417,6 +417,8 @@ class _Scene:
     honesty: float
     #: The least strain of any run (the caller's if fixed).
     min_strain: float
+    #: Start-up strain the run leaves out whatever MSER finds (RunControl.discard_strain).
+    discard: float
 
 
 @dataclass(frozen=True)
@@ -463,6 +465,7 @@ def _scene(config: ShearConfig, fixed: frozenset[str], ctl0: RunControl, tables:
         noise=_local_noise(tables["noise"], config),
         honesty=float(tables["honesty_near_phi_c"] if near else tables["honesty"]),
         min_strain=ctl0.min_strain if "min_strain" in fixed else DEFAULT_MIN_STRAIN,
+        discard=ctl0.discard_strain,
     )
 
 
@@ -515,14 +518,15 @@ def _stat_share(rel_err: float, b: float, sb: float) -> tuple[float, bool]:
 
 
 def _strains(scene: _Scene, n: int, run_target: float) -> tuple[float, float]:
-    """Median and 90th-percentile strain of a run stopping at ``run_target``: the transient plus
+    """Median and 90th-percentile strain of a run stopping at ``run_target``: the cut plus
     the steady strain the noise table's amplitude needs (``err = A / sqrt(steady strain)`` at
     N = 2000, scaling as 1/sqrt(N)), never less than the least strain."""
     noise = scene.noise
     steady50 = (noise["a50"] / run_target) ** 2 * 2000.0 / n
     steady90 = (noise["a90"] / run_target) ** 2 * 2000.0 / n
-    strain50 = max(scene.min_strain, noise["transient50"] + steady50)
-    strain90 = max(scene.min_strain, noise["transient90"] + steady90)
+    # the table's transients are MSER cuts; the run also leaves out at least ``discard``
+    strain50 = max(scene.min_strain, max(noise["transient50"], scene.discard) + steady50)
+    strain90 = max(scene.min_strain, max(noise["transient90"], scene.discard) + steady90)
     return strain50, strain90
 
 

@@ -220,6 +220,22 @@ class Catalog:
         ok = self._db.execute("PRAGMA quick_check").fetchone()[0]
         if ok != "ok":
             raise CatalogError(f"{self.path}: damaged ({ok})")
+        self._add_new_columns()
+
+    def _add_new_columns(self) -> None:
+        """Columns added to the schema after a catalog was made (``discard_strain``): added, empty.
+
+        An empty control column reads as the field's legacy value, which the row's
+        ``control`` JSON (written without the field) means too."""
+        have = self._column_names()
+        for c in CONTROL_COLUMNS:
+            if c not in have:
+                try:
+                    self._db.execute(f"ALTER TABLE points ADD COLUMN {c} {_decl(c)}")
+                except sqlite3.OperationalError as err:
+                    # another process added it first; or a read-only file, read as it is
+                    if "duplicate column" not in str(err) and "readonly" not in str(err):
+                        raise
 
     def _create(self) -> None:
         db = self._db

@@ -201,8 +201,13 @@ class ShearConfig:
 #: Defaults of the run control (see :class:`RunControl`).
 DEFAULT_REL_ERR = 0.02
 DEFAULT_MAX_STRAIN = 20.0
-DEFAULT_MIN_STRAIN = 2.0
+DEFAULT_MIN_STRAIN = 5.0
 DEFAULT_CHUNK_STRAIN = 0.5
+#: Start-up strain every run discards, whatever MSER finds (see :class:`RunControl`).
+DEFAULT_DISCARD_STRAIN = 2.0
+#: What ``discard_strain`` meant before it existed (MSER alone): a run control
+#: written without the field means this, and a point's key leaves it out at this value.
+LEGACY_DISCARD_STRAIN = 0.0
 
 
 def _finite_positive(name: str, x: Any) -> float:
@@ -221,6 +226,13 @@ class RunControl:
     ``chunk_strain``.  Together with the :class:`ShearConfig` this fixes a
     run's answer (a wall cap only through where it stops), so a sweep counts
     it as part of a point's identity.
+
+    The steady part starts at the later of MSER-5's transient cut and
+    ``discard_strain`` (at most half the run): after a start from rest the
+    stress of an inertial flow overshoots by 5-10 % and relaxes over 1-2
+    strains, a tail MSER cannot tell from noise in one run (it cuts at
+    0.4-0.8 strains), which read p 3-4 % high in runs stopped at 2.5 strains
+    (docs/tradeoff.md, "The start-up tail").  ``0`` leaves the cut to MSER alone.
     """
 
     rel_err: float = DEFAULT_REL_ERR
@@ -228,6 +240,7 @@ class RunControl:
     min_strain: float = DEFAULT_MIN_STRAIN
     chunk_strain: float = DEFAULT_CHUNK_STRAIN
     max_wall_s: float | None = None
+    discard_strain: float = DEFAULT_DISCARD_STRAIN
 
     def __post_init__(self) -> None:
         r = self.rel_err
@@ -238,6 +251,10 @@ class RunControl:
             object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
         if self.max_wall_s is not None:
             object.__setattr__(self, "max_wall_s", _finite_positive("max_wall_s", self.max_wall_s))
+        x = self.discard_strain
+        if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x) or x < 0:
+            raise invalid_parameter("discard_strain", x, "must be a finite strain >= 0")
+        object.__setattr__(self, "discard_strain", float(x))
 
     @classmethod
     def of(cls, **kw: Any) -> RunControl:
@@ -249,5 +266,8 @@ class RunControl:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RunControl:
-        """Inverse of :meth:`to_dict`; unknown keys raise TypeError."""
-        return cls(**d)
+        """Inverse of :meth:`to_dict`; unknown keys raise TypeError.
+
+        A dict without ``discard_strain`` was written before the field existed
+        and means :data:`LEGACY_DISCARD_STRAIN`."""
+        return cls(**{"discard_strain": LEGACY_DISCARD_STRAIN, **d})

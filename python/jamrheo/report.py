@@ -27,7 +27,15 @@ import numpy as np
 from ._json import json_safe
 from .analysis import model, phic
 from .analysis.fitting import FitError, FitResult, fit
-from .analysis.table import HOMOGENEITY_LIMITS, SCENE, StateTable, TableError, inhomogeneous_rows, select_scene
+from .analysis.table import (
+    HOMOGENEITY_LIMITS,
+    SCENE,
+    StateTable,
+    TableError,
+    drop_superseded,
+    inhomogeneous_rows,
+    select_scene,
+)
 from .catalog import Catalog
 
 __all__ = ["MAIN_SCENE", "PAPER_TABLE_II", "build", "markdown"]
@@ -54,7 +62,7 @@ _COLUMNS = ("phi", "rate", "mu", "p", "tau", "p_err", "tau_err", "z", "p_std", "
 
 def _columns(db: Path) -> dict[str, np.ndarray]:
     with Catalog(db) as cat:
-        cols = cat.columns("done")
+        cols = drop_superseded(cat.columns("done"), "catalog")
     if "p_std" not in cols and "sigma_p_over_p" in cols:
         cols["p_std"] = cols["sigma_p_over_p"] * cols["p"]
     return cols

@@ -20,7 +20,12 @@ phi_c + 0.05):
 * ``C``: finite size, N = 1000 and 4000 at mu = 0.5 and 0 near phi_c;
 * ``D``: e = 0.5 and 0.9 at mu = 0, 0.1, 0.5 near phi_c, gamma_hat = 1e-4;
 * ``E``: Hertzian contacts at mu = 0.5;
-* ``F``: gamma_hat = 3.2e-5 near phi_c (strain cap 4), mu = 0.5, 0.1, 0, for Figs. 3-4.
+* ``F``: gamma_hat = 3.2e-5 near phi_c (strain cap 4), mu = 0.5, 0.1, 0, for Figs. 3-4;
+* ``G``: A and B's points whose run stopped before 5 strains, again with the start-up floor
+  (:func:`remeasured`); their new records supersede the old in every table.
+
+Stages A-F keep the run control they were begun with (the MSER cut alone, least strain 2), so
+the points already run keep their keys.
 
 ``--quick`` runs a small grid end to end (sweep, fit, phi_c, plots) in a
 temporary folder in a few minutes; the test suite runs it.
@@ -29,14 +34,15 @@ temporary folder in a few minutes; the test suite runs it.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from .catalog import Catalog
-from .config import RunControl
+from .config import DEFAULT_DISCARD_STRAIN, DEFAULT_MIN_STRAIN, RunControl
 from .sweep import Point, grid, run_sweep, work_folder
 from .sweep.records import import_records, restore_inflight, save_inflight, write_record
 
@@ -69,7 +75,10 @@ def _near(phi_c: float, half: float = 0.015, step: float = 0.005) -> list[float]
 
 def stages() -> dict[str, list[Point]]:
     """The reproduction's points, stage by stage."""
-    ctl = {"rel_err": 0.02, "min_strain": 2.0}
+    # Begun before RunControl.discard_strain existed: its records cut by MSER alone (legacy 0), so
+    # the keys of the points already run stay theirs.  What that leaves in the means, per regime:
+    # docs/reproduction.md ("The start-up tail").
+    ctl = {"rel_err": 0.02, "min_strain": 2.0, "discard_strain": 0.0}
     mus = (0.5, 0.0, 0.1, 0.3, 1.0)
     a: list[Point] = []
     b: list[Point] = []
@@ -101,6 +110,31 @@ def stages() -> dict[str, list[Point]]:
     return {"A": a, "B": b, "C": c, "D": d, "E": e, "F": f}
 
 
+#: Stage G re-runs, with the start-up floor, the A/B points whose record stopped before this strain.
+REMEASURE_BELOW = 5.0
+
+
+def remeasured(done_strain: Mapping[str, float], base: Mapping[str, list[Point]]) -> list[Point]:
+    """Stage G: stages A and B's points whose legacy run (MSER cut alone) stopped before
+    :data:`REMEASURE_BELOW` strains, again with the default start-up floor and least strain (the
+    same seed, so the same trajectory, measured over a later window).  Below gamma_hat 1e-3 only the
+    inertial points (phi < phi_c - 0.02): there alone the campaign's own long runs show a tail the
+    MSER cut keeps (docs/reproduction.md, "The start-up tail"), and the dense ones cost hours.
+
+    ``done_strain`` maps the keys of done points to the strain they ran."""
+    out = []
+    for p in [*base["A"], *base["B"]]:
+        strain = done_strain.get(p.key)
+        if strain is None or strain >= REMEASURE_BELOW:
+            continue
+        c = p.config
+        if c.rate < 1e-3 and c.phi >= PAPER_PHI_C[c.mu] - 0.02:
+            continue
+        ctl = dataclasses.replace(p.control, discard_strain=DEFAULT_DISCARD_STRAIN, min_strain=DEFAULT_MIN_STRAIN)
+        out.append(Point(c, ctl))
+    return out
+
+
 def run_full(root: Path, stage_names: Iterable[str], workers: int) -> None:
     root.mkdir(parents=True, exist_ok=True)
     db = root / "runs.sqlite"
@@ -113,6 +147,10 @@ def run_full(root: Path, stage_names: Iterable[str], workers: int) -> None:
     if back:
         print(f"resuming {len(back)} point(s) from their saved checkpoints", file=sys.stderr)
     all_stages = stages()
+    if "G" in stage_names:
+        with Catalog(db) as cat:
+            cols = cat.columns("done")
+        all_stages["G"] = remeasured(dict(zip(cols["key"], cols["strain"], strict=True)), all_stages)
     pts = [p for s in stage_names for p in all_stages[s]]
     reader = Catalog(db)
 
@@ -192,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         "--report", action="store_true", help="Tables I-II and Figs. 1-8 from what has finished (jamrheo.report)"
     )
     ap.add_argument("--figures", default="docs/figures/reproduction", help="where --report draws its figures")
-    ap.add_argument("--stage", default="ABCDEF", help="stages to run, e.g. AB (default: all, in order)")
+    ap.add_argument("--stage", default="ABCDEFG", help="stages to run, e.g. AB (default: all, in order)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--root", default=str(ROOT), help="where the catalog and the records live")
     args = ap.parse_args(argv)
@@ -212,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         saved = save_inflight(work_folder(root / "runs.sqlite"), root / INFLIGHT, root / "points")
         print(f"saved {len(saved)} running point(s) in {root / INFLIGHT}", file=sys.stderr)
         return 0
-    bad = set(args.stage) - set(stages())
+    bad = set(args.stage) - set(stages()) - {"G"}
     if bad:
         print(f"error: invalid parameter `stage` = {args.stage!r}: unknown stage(s) {sorted(bad)}", file=sys.stderr)
         return 2

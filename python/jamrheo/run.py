@@ -39,8 +39,11 @@ default point (phi = 0.60, mu = 0.5, rate = 1e-3) meets 2 % after a strain of
 about 8, and the default cap :data:`DEFAULT_MAX_STRAIN` = 20 is the backstop
 for a point that never settles.  Lower rates cost proportionally more per unit
 strain, so pass a smaller ``max_strain`` (or ``max_wall_s``) there.
-:data:`DEFAULT_MIN_STRAIN` = 2 keeps the sequential stopping rule from
-accepting an early lucky stretch.
+:data:`DEFAULT_MIN_STRAIN` = 5 keeps the sequential stopping rule from
+accepting an early lucky stretch, and :data:`DEFAULT_DISCARD_STRAIN` = 2 keeps
+the start-up tail out of the means: together they leave at least three strains
+of steady flow, where a 1.5-strain window read p 3-4 % high and scattered 3x
+its stated error (docs/tradeoff.md, "The start-up tail").
 
 Warnings
 --------
@@ -78,6 +81,7 @@ from ._core import CheckpointError, SimulationError
 from ._json import json_safe
 from .config import (
     DEFAULT_CHUNK_STRAIN,
+    DEFAULT_DISCARD_STRAIN,
     DEFAULT_MAX_STRAIN,
     DEFAULT_MIN_STRAIN,
     RunControl,
@@ -95,6 +99,7 @@ __all__ = [
     "shear",
     "SAMPLES_PER_STRAIN",
     "DEFAULT_MAX_STRAIN",
+    "DEFAULT_DISCARD_STRAIN",
     "DEFAULT_MIN_STRAIN",
     "DEFAULT_CHUNK_STRAIN",
     "MAX_MEAN_OVERLAP",
@@ -365,15 +370,16 @@ def _auto_interval(cfg: ShearConfig) -> int:
     return max(1, int(cfg.steps_per_strain() // SAMPLES_PER_STRAIN))
 
 
-def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool) -> stats.SteadyState:
+def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool, discard: float) -> stats.SteadyState:
     series = {"p": samples["p"], "tau": samples["tau"], "ke_fluct": samples["ke_fluct"]}
+    floor = int(np.searchsorted(samples["strain"], discard)) if discard > 0 else 0
     if extra:
         series.update(z=samples["z"], mean_overlap=samples["mean_overlap"])
         s = samples["stress"]
         for a in range(3):
             for b in range(3):
                 series[f"s{a}{b}"] = s[:, a, b]
-    return stats.assess(series, rel_err_target=rel_err, drift_keys=DRIFT_KEYS)
+    return stats.assess(series, rel_err_target=rel_err, drift_keys=DRIFT_KEYS, min_start=floor)
 
 
 def _runaway(v: stats.SteadyState | None, samples: Mapping[str, np.ndarray]) -> str:
@@ -401,6 +407,7 @@ def shear(
     min_strain: float | None = None,
     chunk_strain: float | None = None,
     max_wall_s: float | None = None,
+    discard_strain: float | None = None,
     progress: Callable[[Progress], None] | None = None,
     checkpoint: str | Path | None = None,
     checkpoint_every_s: float | None = None,
@@ -422,8 +429,12 @@ def shear(
     rel_err
         Target relative standard error of p and tau (default 2 %).
     max_strain, min_strain, chunk_strain
-        Strain cap (default 20), minimum strain before stopping (default 2,
+        Strain cap (default 20), minimum strain before stopping (default 5,
         at most the cap) and strain between two convergence checks (0.5).
+    discard_strain
+        Start-up strain always left out of the means (default 2; at most
+        half the run); the MSER-5 cut may leave out more.  ``0`` trusts MSER
+        alone, as runs did before this knob (see :class:`RunControl`).
     max_wall_s
         Optional wall-time cap (seconds, over every session of the run),
         checked between chunks.
@@ -465,6 +476,7 @@ def shear(
             ("min_strain", min_strain),
             ("chunk_strain", chunk_strain),
             ("max_wall_s", max_wall_s),
+            ("discard_strain", discard_strain),
         )
         if v is not None
     }
@@ -581,6 +593,7 @@ def shear(
                                 state.interval,
                                 list(chunk_ends),
                                 "ended by the engine's overlap limit while heating",
+                                ctl.discard_strain,
                             )
                     except Exception:  # noqa: BLE001 -- nothing measurable: the note stands alone
                         pass
@@ -590,7 +603,7 @@ def shear(
             state.snapshots = list(chunk_ends)
             samples = sim.samples
             if samples["p"].size >= 2:
-                verdict = _assess(samples, ctl.rel_err, extra=False)
+                verdict = _assess(samples, ctl.rel_err, extra=False, discard=ctl.discard_strain)
             wall, _ = clocks()
             if progress is not None:
                 progress(_progress(sim.strain, cap, state.steps, wall, verdict, samples))
@@ -625,6 +638,7 @@ def shear(
                     cpu,
                     state.interval,  # type: ignore[attr-defined]
                     list(chunk_ends),
+                    discard=ctl.discard_strain,
                 )
         except Exception:  # noqa: BLE001 -- too little measured yet: nothing to offer
             pass
@@ -632,7 +646,9 @@ def shear(
     if checkpoint is not None:
         save()
     wall, cpu = clocks()
-    res = _measure(cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped)
+    res = _measure(
+        cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped, ctl.discard_strain
+    )
     extra: dict[str, Any] = {"resumed": state.resumed}
     if plan is not None:
         extra["auto"] = json_safe(plan.to_dict())
@@ -690,12 +706,13 @@ def _resumed_point(
     asked_cfg.update(overrides)
     asked_ctl = control.to_dict() if control is not None else {}
     asked_ctl.update(explicit)
+    have_ctl = ctl.to_dict()  # a checkpoint written before a control field existed holds its legacy value
     for name, have, want in [(k, state.config.get(k), v) for k, v in asked_cfg.items()] + [
-        (k, state.control.get(k), v) for k, v in asked_ctl.items()
+        (k, have_ctl.get(k), v) for k, v in asked_ctl.items()
     ]:
         if name in ("threads", "max_wall_s"):
             continue
-        if name not in state.config and name not in state.control:
+        if name not in state.config and name not in have_ctl:
             raise invalid_parameter(name, want, "not a parameter of a shear run")
         if have != want:
             raise invalid_parameter(
@@ -756,13 +773,14 @@ def _measure(
     interval: int,
     snapshots: list[tuple[int, np.ndarray, np.ndarray]],
     stopped: str = "",
+    discard: float = 0.0,
 ) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:
         raise invalid_parameter(
             "max_strain", sim.strain, "too small a strain for two samples; raise it or lower sample_interval"
         )
-    v = _assess(samples, rel_err, extra=True)
+    v = _assess(samples, rel_err, extra=True, discard=discard)
     start = v.start
     o = v.observables
     converged, reasons = v.converged, tuple(v.reasons)

@@ -594,6 +594,7 @@ def assess(
     min_eff: float = 20.0,
     c: float = SOKAL_C,
     drift_keys: Sequence[str] = (),
+    min_start: int = 0,
 ) -> SteadyState:
     """Steady-state means and errors of several observables, with a verdict.
 
@@ -621,6 +622,11 @@ def assess(
         is no steady state in the window: the series is listed in
         ``drifting``, the verdict is not converged and the first reasons say
         so (``"no steady state: p grows ..."``), whatever the error bars are.
+    min_start
+        Earliest sample the steady part may start at, whatever MSER finds (a
+        start-up tail too small for MSER to see in one run; at most half the
+        series is cut for it, and none of a series MSER would not cut either:
+        fewer than four batches).
 
     Procedure: MSER-5 transient per requested key (and per ratio series),
     common cut = the largest of these (so all observables and the ratio use
@@ -655,6 +661,11 @@ def assess(
         cut_keys += [k for k in ratio if k not in cut_keys]
     cuts: dict[str, tuple[int, bool]] = {k: _mser(v, MSER_BATCH, MSER_MAX_FRACTION) for k, v in data.items()}
     start = max((cuts[k][0] for k in cut_keys), default=0)
+    if isinstance(min_start, bool) or not isinstance(min_start, (int, np.integer)) or min_start < 0:
+        raise ValueError(f"assess: min_start must be a non-negative integer, got {min_start!r}")
+    n_all = next(iter(lengths))
+    if n_all >= 4 * MSER_BATCH:  # as MSER, a series of fewer than four batches keeps every sample
+        start = max(start, min(int(min_start), int(MSER_MAX_FRACTION * n_all)))
 
     drift_keys = tuple(drift_keys)
     missing = [k for k in drift_keys if k not in data]

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import RunControl, ShearConfig
+from .config import DEFAULT_DISCARD_STRAIN, DEFAULT_MIN_STRAIN, RunControl, ShearConfig
 from .sweep import Point
 
 __all__ = ["REGIME_POINTS", "KNOBS", "REFERENCE", "plan", "Row", "analyse", "pareto", "plot", "QUICK"]
@@ -96,10 +96,13 @@ def plan(
                 for seed in range(1, seeds + 1):
                     cfg = {**base, **state, "seed": seed}
                     if knob == "rel_err":
-                        ctl = RunControl(rel_err=float(v), max_strain=4 * strain, min_strain=2.0)
+                        # the default stopping rule, as a user gets it
+                        ctl = RunControl(rel_err=float(v), max_strain=4 * strain)
                     else:
                         cfg[knob] = int(v) if knob == "n" else float(v)
-                        ctl = RunControl(rel_err=0.5, max_strain=strain, min_strain=strain)
+                        # fixed-length runs keep the MSER cut alone (their records predate the floor;
+                        # a common cut leaves every knob value the same start-up tail)
+                        ctl = RunControl(rel_err=0.5, max_strain=strain, min_strain=strain, discard_strain=0.0)
                     out.append(Point(ShearConfig(**cfg), ctl))
     # the same run may serve several knobs (the base values); a sweep runs each key once
     seen: set[str] = set()
@@ -121,6 +124,8 @@ class Row:
     bias_err: dict[str, float]
     #: |bias| > 2 sigma.
     resolved: dict[str, bool]
+    #: Median strain the runs took (what a stopping target costs in strain).
+    strain: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -152,8 +157,14 @@ def _runs_at(rows: Sequence[Mapping[str, Any]], knob: str, v: float, others: Map
         if math.isclose(_field(r, knob), v, rel_tol=1e-9)
         and all(math.isclose(float(r[k]), float(x), rel_tol=1e-9) for k, x in others.items())
     ]
-    if knob == "rel_err":  # stopped by the rule
-        return [r for r in sel if r["max_strain"] != r["min_strain"]]
+    if knob == "rel_err":  # stopped by the rule: today's (least strain, start-up floor); older runs are another rule
+        rule = (DEFAULT_MIN_STRAIN, DEFAULT_DISCARD_STRAIN)
+        return [
+            r
+            for r in sel
+            if r["max_strain"] != r["min_strain"]
+            and (float(r["min_strain"]), float(r.get("discard_strain") or 0.0)) == rule
+        ]
     return [r for r in sel if r["max_strain"] == r["min_strain"]]
 
 
@@ -202,7 +213,8 @@ def analyse(
                         err[o] = math.hypot(se / m0, m * se0 / m0**2)
                     res[o] = bool(err[o] > 0 and abs(bias[o]) > 2 * err[o])
                 cpu = float(np.median([r["cpu_s"] for r in runs if r.get("cpu_s") is not None] or [math.nan]))
-                out.append(Row(regime, knob, float(v), float(reference[knob]), len(runs), cpu, bias, err, res))
+                strain = float(np.median([r["strain"] for r in runs if r.get("strain") is not None] or [math.nan]))
+                out.append(Row(regime, knob, float(v), float(reference[knob]), len(runs), cpu, bias, err, res, strain))
     return out
 
 
@@ -229,7 +241,7 @@ def error_of(row: Row, obs: str = "p") -> float:
 def table_text(rows: Sequence[Row]) -> str:
     """A plain-text table of the study."""
     lines = [
-        f"{'regime':20s} {'knob':11s} {'value':>9s} {'seeds':>5s} {'cpu s':>8s}  "
+        f"{'regime':20s} {'knob':11s} {'value':>9s} {'seeds':>5s} {'strain':>6s} {'cpu s':>8s}  "
         + "  ".join(f"{'bias ' + o:>16s}" for o in OBSERVABLES)
     ]
     for r in rows:
@@ -240,7 +252,9 @@ def table_text(rows: Sequence[Row]) -> str:
             cells.append(f"{100 * b:+7.2f}±{100 * e:5.2f}%{mark}" if math.isfinite(b) else f"{'n/a':>16s}")
         ref = " (ref)" if math.isclose(r.value, r.reference, rel_tol=1e-9) else ""
         lines.append(
-            f"{r.regime:20s} {r.knob:11s} {r.value:9.4g} {r.seeds:5d} {r.cpu_s:8.3g}  " + "  ".join(cells) + ref
+            f"{r.regime:20s} {r.knob:11s} {r.value:9.4g} {r.seeds:5d} {r.strain:6.3g} {r.cpu_s:8.3g}  "
+            + "  ".join(cells)
+            + ref
         )
     lines.append("* resolved: |bias| > 2 sigma (sigma from the seed-to-seed scatter of both means)")
     return "\n".join(lines)

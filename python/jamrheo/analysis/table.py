@@ -320,6 +320,34 @@ def _drop_inhomogeneous(cols: dict[str, Any], source: str, keep: bool) -> dict[s
     return {k: np.asarray(v)[~bad] for k, v in cols.items()}
 
 
+def drop_superseded(cols: dict[str, Any], source: str) -> dict[str, Any]:
+    """``cols`` without the runs measured again with a start-up floor.
+
+    A point run with ``discard_strain`` > 0 (the rule since that field exists) supersedes a run of
+    the same state point and seed made with the MSER cut alone (``discard_strain`` 0 or absent),
+    whose mean can keep a few per cent of the start-up tail (docs/tradeoff.md, "The start-up
+    tail").  Said in a warning."""
+    if "discard_strain" not in cols:
+        return cols
+    from ..catalog import CONFIG_COLUMNS
+
+    names = [c for c in CONFIG_COLUMNS.values() if c in cols and c != "threads"]
+    n = len(cols["phi"])
+    floor = np.nan_to_num(np.asarray(cols["discard_strain"], dtype=float), nan=0.0)
+    ident = [tuple(_plain(np.asarray(cols[c])[i]) for c in names) for i in range(n)]
+    floored = {ident[i] for i in range(n) if floor[i] > 0}
+    drop = np.array([floor[i] == 0 and ident[i] in floored for i in range(n)], dtype=bool)
+    if not np.any(drop):
+        return cols
+    warnings.warn(
+        f"{source}: {int(drop.sum())} point(s) measured again with a start-up floor; "
+        "their records cut by MSER alone are left out",
+        SkippedPointsWarning,
+        stacklevel=4,
+    )
+    return {k: np.asarray(v)[~drop] for k, v in cols.items()}
+
+
 def load(path: str | Path, *, where: Mapping[str, Any] | None = None, keep_inhomogeneous: bool = False) -> StateTable:
     """A table from a CSV file, a sweep catalog (by its suffix ``.sqlite``/``.db``) or a
     folder of point records.
@@ -443,7 +471,7 @@ def load_catalog(
         warnings.warn(f"{source}: skipped {failed} failed point(s)", SkippedPointsWarning, stacklevel=3)
     if cols["phi"].size == 0:
         raise TableError(None, f"{source} has no done points")
-    cols = select_scene(cols, where, source)
+    cols = select_scene(drop_superseded(cols, source), where, source)
     cols = _drop_inhomogeneous(cols, source, keep_inhomogeneous)
     return StateTable(**{k: cols[k] for k in REQUIRED + OPTIONAL if k in cols})
 

@@ -69,7 +69,13 @@ def register(sub: Any) -> None:
     )
     r = p.add_argument_group("run control")
     r.add_argument("--strain", type=float, help="strain cap (default 20)")
-    r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (default 2)")
+    r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (default 5)")
+    r.add_argument(
+        "--discard-strain",
+        dest="discard_strain",
+        type=float,
+        help="start-up strain always left out of the means (default 2; 0: the MSER cut alone)",
+    )
     r.add_argument(
         "--rel-err",
         dest="rel_err",
@@ -237,6 +243,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     rel_err=args.rel_err,
                     max_strain=args.strain,
                     min_strain=args.min_strain,
+                    discard_strain=args.discard_strain,
                     max_wall_s=args.max_wall_s,
                     progress=line,
                     checkpoint=args.checkpoint,

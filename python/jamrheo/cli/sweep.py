@@ -28,7 +28,13 @@ _CONFIG = {
     "threads": int,
     "sample_interval": int,
 }
-_CONTROL = {"rel_err": "rel_err", "strain": "max_strain", "min_strain": "min_strain", "max_wall_s": "max_wall_s"}
+_CONTROL = {
+    "rel_err": "rel_err",
+    "strain": "max_strain",
+    "min_strain": "min_strain",
+    "max_wall_s": "max_wall_s",
+    "discard_strain": "discard_strain",
+}
 
 
 class _Usage(ValueError):
@@ -69,7 +75,10 @@ def register(sub: Any) -> None:
     r = p.add_argument_group("run control (overrides the plan's)")
     r.add_argument("--rel-err", dest="rel_err", type=float, help="target relative error of p and tau (0.02)")
     r.add_argument("--strain", type=float, help="strain cap per point (20)")
-    r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (2)")
+    r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (5)")
+    r.add_argument(
+        "--discard-strain", dest="discard_strain", type=float, help="start-up strain left out of the means (2)"
+    )
     r.add_argument("--max-wall", dest="max_wall_s", type=float, help="wall-time cap per point, seconds")
     r.add_argument(
         "--auto",

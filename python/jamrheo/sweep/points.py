@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._json import json_safe
-from ..config import RunControl, ShearConfig, invalid_parameter
+from ..config import LEGACY_DISCARD_STRAIN, RunControl, ShearConfig, invalid_parameter
 
 __all__ = ["Point", "Snapshots", "grid", "as_point", "CONFIG_FIELDS", "CONTROL_FIELDS"]
 
@@ -61,7 +61,10 @@ class Point:
         the run control is in (another strain cap is another measurement).
         """
         cfg = {k: v for k, v in self.config.to_dict().items() if k not in _NOT_IDENTITY}
-        text = json.dumps(json_safe({"config": cfg, "control": self.control.to_dict()}), sort_keys=True)
+        ctl = self.control.to_dict()
+        if ctl["discard_strain"] == LEGACY_DISCARD_STRAIN:  # keys made before the field stay valid
+            del ctl["discard_strain"]
+        text = json.dumps(json_safe({"config": cfg, "control": ctl}), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:32]
 
     def label(self) -> str:

@@ -24,8 +24,9 @@ __all__ = ["Sink", "CatalogSink", "CsvSink", "CSV_COLUMNS", "open_sink"]
 
 IDENTITY = ("phi", "rate", "mu", "e", "contact", "n", "seed")
 CONTROL = ("rel_err", "max_strain", "min_strain", "chunk_strain", "max_wall_s")
-#: CSV columns, in order: identity, results, run control, bookkeeping.
-CSV_COLUMNS = (*IDENTITY, *RESULT_COLUMNS, *CONTROL, "status", "cpu_s", "error", "key")
+#: CSV columns, in order: identity, results, run control, bookkeeping, then columns added later
+#: (a file begun before them keeps its own header).
+CSV_COLUMNS = (*IDENTITY, *RESULT_COLUMNS, *CONTROL, "status", "cpu_s", "error", "key", "discard_strain")
 
 
 class Sink(Protocol):
@@ -109,6 +110,7 @@ class CsvSink:
     def __init__(self, path: Path) -> None:
         self.path = path
         self._status: dict[str, str] = {}
+        header: tuple[str, ...] = CSV_COLUMNS
         if path.exists() and path.stat().st_size > 0:
             self._repair_torn_tail()
         if path.exists() and path.stat().st_size > 0:
@@ -121,13 +123,14 @@ class CsvSink:
                         "this CSV has no point keys (written by an older "
                         "jamrheo or another program); write to a new file",
                     )
+                header = tuple(reader.fieldnames)
                 for row in reader:
                     # a later row of the same key (a retried failure) supersedes an earlier one
                     if self._status.get(row["key"]) != "done":
                         self._status[row["key"]] = row.get("status") or "failed"
         new = not path.exists() or path.stat().st_size == 0
         self._fh = path.open("a", newline="", encoding="utf-8")
-        self._writer = csv.DictWriter(self._fh, fieldnames=CSV_COLUMNS, extrasaction="ignore")
+        self._writer = csv.DictWriter(self._fh, fieldnames=CSV_COLUMNS if new else header, extrasaction="ignore")
         if new:
             self._writer.writeheader()
             self._sync()
