@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The tables of docs/refit.md from a refit model file: constants per mu, misfit per regime and per mu.
+"""The tables of docs/refit.md from a refit model file: constants per mu (pressure and stress ratio),
+misfit per regime and per mu.
 
     python bench/refit_tables.py bench/results/model_fit_collapse.json [--names phi_c,a,b,m_star]
 
@@ -50,6 +51,19 @@ def main(argv: list[str] | None = None) -> int:
     for note in f.get("notes", []):
         print(f"\nnote: {note}")
 
+    sr = d["fit"].get("stress_ratio")
+    if sr and sr.get("at_mu"):
+        keys = list(next(iter(sr["at_mu"].values())))
+        mu_f = sr.get("mu_f_error")
+        form = d.get("stress_form") or {"name": "refit-eta", "version": 1}
+        print(f"\nStress ratio ({form['name']} v{form.get('version', 1)}; floor {sr['floor']:.1%}", end="")
+        print(f", mu_f = {gm.stress_ratio.mu_f:.3g} +- {mu_f:.2g}):\n" if mu_f is not None else "):\n")
+        print("| mu | " + " | ".join(keys) + " |")
+        print("|---" * (len(keys) + 1) + "|")
+        for mu, row in sr["at_mu"].items():
+            print(f"| {mu} | " + " | ".join(_cell(row[n]) for n in keys) + " |")
+        for note in sr.get("notes", []):
+            print(f"\nnote: {note}")
     print("\n| regime | n | p max | p rms | tau max | tau rms | within 10 % | beyond noise |")
     print("|---|---|---|---|---|---|---|---|")
     for reg, m in d["misfit"].items():
