@@ -69,13 +69,15 @@ def replay(out: Path | None) -> None:
         f"# replayed stopping rule, mu 0.5 phi 0.50 gamma_hat 1e-3, {len(runs)} runs (N 1000-16000, dt t_c/50-t_c/200);",
         f"# error = reported p / the same run's mean over strain {REF_FROM:g}-10 - 1 (that reference has its own",
         "# 0.4-3 % noise, which the rms includes); stated = median stated relative error of p",
-        "target discard least | bias p        | rms   | stated | strain used (median, mean)",
+        "# net = rms with the reference's own blocking error taken out in quadrature",
+        "target discard least | bias p        | rms   | net   | stated | strain used (median, mean)",
     ]
     for rel in (0.1, 0.05, 0.02):
         for discard, least in ((0.0, 2.0), (0.0, 5.0), (1.0, 3.0), (1.5, 4.0), (2.0, 4.0), (2.0, 5.0), (2.5, 5.0)):
-            errs, used, stated = [], [], []
+            errs, used, stated, ref_var = [], [], [], []
             for st, p, tau in runs:
                 ref = p[st >= REF_FROM].mean()
+                ref_var.append((stats.blocking_analysis(p[st >= REF_FROM]).se / ref) ** 2)
                 upto = least
                 while True:
                     mean, se, ok = _cut(st, p, tau, upto, discard, rel)
@@ -86,9 +88,11 @@ def replay(out: Path | None) -> None:
                 used.append(upto)
                 stated.append(se / mean)
             e = np.array(errs)
+            net = np.sqrt(max((e**2).mean() - np.mean(ref_var), 0.0))
             lines.append(
                 f"{rel:6.2f} {discard:7.1f} {least:5.1f} | {100 * e.mean():+5.2f} ± {100 * e.std(ddof=1) / np.sqrt(e.size):.2f} % "
-                f"| {100 * np.sqrt((e**2).mean()):4.2f} % | {100 * np.median(stated):4.2f} % | {np.median(used):4.2f}, {np.mean(used):4.2f}"
+                f"| {100 * np.sqrt((e**2).mean()):4.2f} % | {100 * net:4.2f} % | {100 * np.median(stated):4.2f} % "
+                f"| {np.median(used):4.2f}, {np.mean(used):4.2f}"
             )
     _emit(lines, out)
 
