@@ -45,18 +45,20 @@ POINTS = {
 }
 #: Points whose state the tables were later built on (v3 added a near-phi_c time-step study
 #: at this state): in-sample for v3, kept because v1 and v2 ran there out of sample.
-IN_SAMPLE = {"mu0.5 phi0.59 1e-2": ("auto3", "auto4")}
+IN_SAMPLE = {"mu0.5 phi0.59 1e-2": ("auto3", "auto4", "auto5")}
 REFERENCE = {"n": 4000, "dt_over_tc": 1 / 100, "rel_err": 0.01, "min_strain": 5.0, "max_strain": 40.0}
 REF_SEEDS = (1, 2, 3, 4)
 AUTO_TARGETS = (0.02, 0.05)
 #: Auto runs by plan version: v1 had no strain floor and the honesty factor near phi_c only
 #: (its results are kept: they are why v2 exists); v2 runs 8 seeds, the first four v1's; v3
 #: takes the time-step bias from the measured point nearest in rate (near phi_c: 1e-2 added); v4
-#: chooses the skin from the speed table and has a quasi-static time-step table (phi 0.64, 1e-3).
-AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2", "auto3": "auto v3", "auto4": "auto v4"}
+#: chooses the skin from the speed table and has a quasi-static time-step table (phi 0.64, 1e-3); v5
+#: runs under the stopping rule with the start-up floor (discard 2 strains, least strain 5).  The
+#: references (1 %, 5-40 strains) and the paper's runs are kept from before the floor.
+AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2", "auto3": "auto v3", "auto4": "auto v4", "auto5": "auto v5"}
 AUTO_SEEDS = {"auto": (11, 12, 13, 14), "auto2": (11, 12, 13, 14, 15, 16, 17, 18)}
-AUTO_SEEDS["auto3"] = AUTO_SEEDS["auto4"] = AUTO_SEEDS["auto2"]
-CURRENT = "auto4"
+AUTO_SEEDS["auto3"] = AUTO_SEEDS["auto4"] = AUTO_SEEDS["auto5"] = AUTO_SEEDS["auto2"]
+CURRENT = "auto5"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
 KEEP = ("p", "p_err", "tau", "tau_err", "z", "strain", "cpu_s", "converged", "n", "dt_over_tc", "rel_err")

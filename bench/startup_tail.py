@@ -9,11 +9,16 @@ compares the mean it would have reported with the same run's mean over strains `
 
     python bench/startup_tail.py replay  [--out bench/results/tradeoff/startup_tail_replay.txt]
     python bench/startup_tail.py campaign [--out bench/results/reproduction/startup_tail.txt]
+    python bench/startup_tail.py stage-g [--out bench/results/reproduction/startup_tail_stage_g.txt]
 
 ``replay``: the tradeoff study's 10-strain and long runs at mu 0.5, phi 0.50, gamma_hat 1e-3
 (N >= 1000, dt <= t_c/50; 28 runs), the point where runs stopped at 2.5 strains read p high.
 ``campaign``: the reproduction's runs of >= 6 strains, per regime, with the MSER cut alone (as
 they were measured) and with a discard floor, against their own mean from strain 3.5 (and 4.5).
+``stage-g``: the campaign's points measured twice, first with the MSER cut alone and a least
+strain of 2, then (stage G) with the start-up floor: the old record's p and tau over the new's,
+per regime (the same trajectory, so the difference is what the old window kept of the tail, plus
+the noise of the strain the new run added).
 """
 
 from __future__ import annotations
@@ -133,6 +138,39 @@ def campaign(out: Path | None) -> None:
     _emit(lines, out)
 
 
+def stage_g(out: Path | None) -> None:
+    legacy: dict[tuple, dict] = {}
+    floored: dict[tuple, dict] = {}
+    for d in _records("bench/results/reproduction/points"):
+        c, r = d["config"], d["result"]
+        ident = tuple(sorted((k, v) for k, v in c.items() if k != "threads"))
+        (floored if d["control"].get("discard_strain", 0.0) > 0 else legacy)[ident] = {"c": c, "r": r}
+    rows: dict[str, list[list[float]]] = defaultdict(list)
+    for ident, new in floored.items():
+        old = legacy.get(ident)
+        if old is None or new["c"]["mu"] not in PHI_C:
+            continue
+        c = new["c"]
+        dphi = c["phi"] - PHI_C[c["mu"]]
+        reg = "inertial" if dphi < -0.02 else "near phi_c" if dphi < 0.01 else "quasi-static"
+        reg += " rate>=1e-3" if c["rate"] >= 1e-3 else " rate<1e-3"
+        o, n = old["r"], new["r"]
+        rows[reg].append([o["p"] / n["p"] - 1, o["tau"] / n["tau"] - 1, o["strain"], n["strain"], n["cpu_s"]])
+    lines = [
+        "# campaign points run twice: the old record (MSER cut alone, least strain 2, stopped < 5 strains)",
+        "# against its stage-G re-run (start-up floor 2, least strain 5): old / new - 1, mean ± se over points",
+        "regime                   points | p old/new - 1  | tau old/new - 1 | strain old, new (median) | CPU s new",
+    ]
+    for reg in sorted(rows):
+        a = np.array(rows[reg])
+        m, se = a.mean(0), a.std(0, ddof=1) / np.sqrt(len(a)) if len(a) > 1 else np.full(a.shape[1], np.nan)
+        lines.append(
+            f"{reg:24s} {len(a):6d} | {100 * m[0]:+5.2f} ± {100 * se[0]:4.2f} % | {100 * m[1]:+5.2f} ± {100 * se[1]:4.2f} %  "
+            f"| {np.median(a[:, 2]):4.2f}, {np.median(a[:, 3]):4.2f}               | {a[:, 4].sum():.0f}"
+        )
+    _emit(lines, out)
+
+
 def _emit(lines: list[str], out: Path | None) -> None:
     text = "\n".join(lines) + "\n"
     print(text, end="")
@@ -142,10 +180,10 @@ def _emit(lines: list[str], out: Path | None) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=("replay", "campaign"))
+    ap.add_argument("what", choices=("replay", "campaign", "stage-g"))
     ap.add_argument("--out", type=Path)
     a = ap.parse_args()
-    (replay if a.what == "replay" else campaign)(a.out)
+    {"replay": replay, "campaign": campaign, "stage-g": stage_g}[a.what](a.out)
 
 
 if __name__ == "__main__":

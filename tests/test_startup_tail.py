@@ -142,3 +142,14 @@ def test_a_series_too_short_for_mser_keeps_every_sample() -> None:
     x = _tailed(3, n=12)
     v = assess({"p": x}, keys=("p",), ratio=None, min_start=10)
     assert v.start == 0 and np.isfinite(v["p"].se)
+
+
+def test_a_run_stops_at_its_least_strain_not_a_chunk_later() -> None:
+    # A dilute flow converges at once to 50 %; chunks of 0.5 strain are each rounded down to whole
+    # steps, and four of them fell 2 steps short of the least strain's count: the run used to go on
+    # to 2.5 strains.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotSteadyWarning)
+        r = shear(phi=0.3, mu=0.5, rate=1e-2, n=500, rel_err=0.5, min_strain=2.0, max_strain=4.0, discard_strain=0.0)
+    assert r.converged
+    assert r.strain == pytest.approx(2.0, abs=1e-3)

@@ -552,6 +552,13 @@ def shear(
     cap_steps = max(1, sim.steps_for_strain(cap))
     least_steps = sim.steps_for_strain(least)
     chunk_steps = max(1, sim.steps_for_strain(ctl.chunk_strain))
+
+    def past_least() -> bool:
+        # A chunk is its strain's steps rounded down, so k chunks may fall up to k steps short of
+        # the least strain's count: without the allowance a run whose least strain is a multiple
+        # of the chunk would run one chunk more than it asked for.
+        return state.steps + state.steps // chunk_steps >= least_steps
+
     chunk_ends: collections.deque[tuple[int, np.ndarray, np.ndarray]] = collections.deque(
         state.snapshots, maxlen=HOMOGENEITY_SNAPSHOTS
     )
@@ -607,9 +614,9 @@ def shear(
             wall, _ = clocks()
             if progress is not None:
                 progress(_progress(sim.strain, cap, state.steps, wall, verdict, samples))
-            if verdict is not None and verdict.converged and state.steps >= least_steps:
+            if verdict is not None and verdict.converged and past_least():
                 break
-            stopped = _runaway(verdict, samples) if state.steps >= least_steps else ""
+            stopped = _runaway(verdict, samples) if past_least() else ""
             if stopped:  # heating past the model's validity: nothing to wait for
                 break
             if wall >= wall_cap:
