@@ -176,10 +176,12 @@ def _noise(rows: Sequence[Mapping[str, Any]]) -> list[list[float]]:
     A = err x sqrt(steady strain x N / 2000) (the worse of p and tau) is the error a run of unit
     steady strain at N = 2000 would state."""
     from .analysis import model
+    from .sweep.records import identity, superseded
 
+    gone = superseded([identity(r) for r in rows], [r.get("discard_strain") or 0.0 for r in rows])
     out = []
-    for r in rows:
-        if r.get("contact") != "hooke" or not r.get("p") or not r.get("tau"):
+    for r, replaced in zip(rows, gone, strict=True):
+        if replaced or r.get("contact") != "hooke" or not r.get("p") or not r.get("tau"):
             continue
         steady = float(r["strain"]) - float(r["transient_strain"])
         errs = [float(r["p_err"]) / abs(float(r["p"])), float(r["tau_err"]) / abs(float(r["tau"]))]

@@ -330,13 +330,12 @@ def drop_superseded(cols: dict[str, Any], source: str) -> dict[str, Any]:
     if "discard_strain" not in cols:
         return cols
     from ..catalog import CONFIG_COLUMNS
+    from ..sweep.records import superseded
 
     names = [c for c in CONFIG_COLUMNS.values() if c in cols and c != "threads"]
     n = len(cols["phi"])
-    floor = np.nan_to_num(np.asarray(cols["discard_strain"], dtype=float), nan=0.0)
     ident = [tuple(_plain(np.asarray(cols[c])[i]) for c in names) for i in range(n)]
-    floored = {ident[i] for i in range(n) if floor[i] > 0}
-    drop = np.array([floor[i] == 0 and ident[i] in floored for i in range(n)], dtype=bool)
+    drop = np.array(superseded(ident, np.asarray(cols["discard_strain"], dtype=float).tolist()), dtype=bool)
     if not np.any(drop):
         return cols
     warnings.warn(

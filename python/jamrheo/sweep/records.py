@@ -15,21 +15,42 @@ the time since its last save.
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
 import shutil
-from collections.abc import Iterator
+from collections.abc import Hashable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from .._json import json_safe
 from ..catalog import Catalog
+from ..config import ShearConfig
 from .points import Point
 from .worker import CHECKPOINT, POINT
 
-__all__ = ["write_record", "import_records", "iter_records", "read_records", "save_inflight", "restore_inflight"]
+__all__ = [
+    "write_record",
+    "import_records",
+    "iter_records",
+    "read_records",
+    "save_inflight",
+    "restore_inflight",
+    "superseded",
+    "identity",
+]
 
 #: A point's files in a sweep's work folder that a saved in-flight point keeps.
 _INFLIGHT = (POINT, CHECKPOINT)
+#: What makes two runs the same measurement but for their run control.
+_IDENTITY_FIELDS = tuple(f.name for f in dataclasses.fields(ShearConfig) if f.init and f.name != "threads")
+
+
+def _plain(v: Any) -> Any:
+    """A value as a hashable plain Python scalar (numpy scalars and floats compare by value)."""
+    if hasattr(v, "item"):
+        v = v.item()
+    return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
 
 def write_record(folder: Path, key: str, cat: Catalog) -> Path:
@@ -77,6 +98,20 @@ def iter_records(folder: str | Path) -> Iterator[dict]:
     for path in sorted(Path(folder).glob("*.json.gz")):
         with gzip.open(path, "rt", encoding="utf-8") as fh:
             yield json.load(fh)
+
+
+def superseded(idents: Sequence[Hashable], floors: Sequence[float]) -> list[bool]:
+    """Which runs a later measurement replaces: those with no start-up floor (``discard_strain``
+    0 or NaN: the MSER cut alone) whose identity (state point and seed) also has a run with one.
+    The same trajectory measured over a later window; docs/tradeoff.md, "The start-up tail"."""
+    flo = [0.0 if not f or f != f else float(f) for f in floors]
+    floored = {i for i, f in zip(idents, flo, strict=True) if f > 0}
+    return [f == 0 and i in floored for i, f in zip(idents, flo, strict=True)]
+
+
+def identity(row: Mapping[str, Any]) -> tuple:
+    """A run's state point and seed from a flat row (the ShearConfig fields but ``threads``)."""
+    return tuple(_plain(row.get(f)) for f in _IDENTITY_FIELDS)
 
 
 def read_records(folder: str | Path) -> list[dict]:
