@@ -53,6 +53,22 @@ def test_bias_is_the_difference_of_seed_means_with_the_seed_scatter_as_its_error
     assert "(ref)" in t.table_text(out)
 
 
+def test_the_stopping_knob_compares_runs_of_todays_rule_only():
+    def stopped(target, seed, p, strain, rule):
+        least, discard = rule
+        r = _row(0.02, seed, p, 0.5 * p)
+        r.update(rel_err=target, max_strain=40.0, min_strain=least, discard_strain=discard, strain=strain)
+        return r
+
+    now, old = (5.0, 2.0), (2.0, 0.0)
+    rows = [stopped(0.01, s, 1.0, 30.0, now) for s in (1, 2)] + [stopped(0.1, s, 1.0, 5.0, now) for s in (1, 2)]
+    rows += [stopped(0.1, s, 1.04, 2.5, old) for s in (1, 2)]  # another rule: not pooled with today's
+    out = t.analyse(rows, {"s": STATE}, {"rel_err": (0.1, 0.01)}, reference={"rel_err": 0.01}, base=BASE)
+    loose = next(r for r in out if r.value == 0.1)
+    assert loose.seeds == 2 and loose.bias["p"] == pytest.approx(0.0) and loose.strain == 5.0
+    assert " 5 " in t.table_text(out).splitlines()[1]
+
+
 def test_pareto_front_keeps_only_points_nothing_beats():
     costs = [1.0, 2.0, 3.0, 4.0, 0.5, math.nan]
     errors = [0.10, 0.05, 0.07, 0.01, 0.20, 0.0]
