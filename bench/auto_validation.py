@@ -61,6 +61,8 @@ AUTO_SEEDS["auto3"] = AUTO_SEEDS["auto4"] = AUTO_SEEDS["auto5"] = AUTO_SEEDS["au
 CURRENT = "auto5"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
+#: Label of the paper's runs measured alongside CURRENT (its cost ratios are taken against these).
+PAPER_NOW = "paper5"
 KEEP = ("p", "p_err", "tau", "tau_err", "z", "strain", "cpu_s", "converged", "n", "dt_over_tc", "rel_err")
 
 
@@ -74,6 +76,9 @@ def jobs() -> list[tuple[str, str, dict]]:
                 out.append((name, f"{CURRENT} {t:g} seed={s}", {**state, "rel_err": t, "seed": s, "settings": "auto"}))
         for s in PAPER_SEEDS:
             out.append((name, f"paper seed={s}", {**state, **PAPER, "seed": s}))
+            # the paper's run again beside the current auto runs: a cost ratio needs both measured on
+            # one machine under one load (the first ones ran on another VM)
+            out.append((name, f"{PAPER_NOW} seed={s}", {**state, **PAPER, "seed": s}))
     return out
 
 
@@ -159,12 +164,16 @@ def cmd_report(args: argparse.Namespace) -> None:
         refe = {o: float(np.std([r[o] for r in ref], ddof=1) / math.sqrt(len(ref))) / refm[o] for o in ("p", "tau")}
         paper = [r for k, r in runs.items() if k.startswith("paper ")]
         paper_cpu = float(np.median([r["cpu_s"] for r in paper])) if paper else math.nan
+        now = [r for k, r in runs.items() if k.startswith(f"{PAPER_NOW} ")]
+        now_cpu = float(np.median([r["cpu_s"] for r in now])) if now else paper_cpu
         groups = [("reference", ref, None)] + [
             (f"{label} {t:g}", [r for k, r in runs.items() if k.startswith(f"{prefix} {t:g} ")], t)
             for t in AUTO_TARGETS
             for prefix, label in AUTO_LABELS.items()
         ]
         groups.append(("paper (20 strains)", paper, None))
+        if now:
+            groups.append(("paper (now, beside the current auto)", now, None))
         for label, rs, target in groups:
             if not rs:
                 continue
@@ -178,7 +187,8 @@ def cmd_report(args: argparse.Namespace) -> None:
                 within = f"{ok}/{len(rs)} within 2x; rms {'<=' if max(rms.values()) <= target else '>'} target"
             n = int(np.median([r["n"] for r in rs]))
             dt = float(np.median([r["dt_over_tc"] for r in rs]))
-            ratio = f"{cpu / paper_cpu:.2f}x" if paper else ""
+            mine_now = label.startswith(AUTO_LABELS[CURRENT] + " ") or label.startswith("paper (now")
+            ratio = f"{cpu / (now_cpu if mine_now else paper_cpu):.2f}x" if paper else ""
             err = f"(ref ±{100 * refe['p']:.1f} %)" if label == "reference" else f"{100 * rms['p']:.1f} %"
             err_t = f"(ref ±{100 * refe['tau']:.1f} %)" if label == "reference" else f"{100 * rms['tau']:.1f} %"
             lines.append(
@@ -193,7 +203,7 @@ def cmd_report(args: argparse.Namespace) -> None:
             mine = float(np.median([r["cpu_s"] for k, r in runs.items() if k.startswith(f"{CURRENT} 0.02 ")]))
             lines.append(
                 f"| {name} | LAMMPS, the paper's run | - | 2000, 1/50 | 20 | | | | jamrheo/LAMMPS speed {ratio:.2f}x "
-                f"| time to a 2 % answer: jamrheo auto {ratio * paper_cpu / mine:.1f}x faster |"
+                f"| time to a 2 % answer: jamrheo auto {ratio * now_cpu / mine:.1f}x faster |"
             )
     print("\n".join(lines))
 
@@ -226,7 +236,9 @@ def cmd_chart(args: argparse.Namespace) -> None:
         ax = fig.add_subplot(nrow, ncol, k + 1)
         ax.axhspan(1e-4, refe, color="0.85", lw=0)
         ax.axhline(0.02, color="k", lw=0.6, ls=":")
-        paper = [r for key, r in runs.items() if key.startswith("paper ")]
+        paper = [r for key, r in runs.items() if key.startswith(f"{PAPER_NOW} ")] or [
+            r for key, r in runs.items() if key.startswith("paper ")
+        ]
         series = [
             (f"auto {t:g}", [r for key, r in runs.items() if key.startswith(f"{CURRENT} {t:g} ")], c)
             for t, c in zip(AUTO_TARGETS, ("C0", "C9"), strict=True)
