@@ -60,9 +60,13 @@ _COLUMNS = ("phi", "rate", "mu", "p", "tau", "p_err", "tau_err", "z", "p_std", "
 # ----- data -------------------------------------------------------------------------------------
 
 
-def _columns(db: Path) -> dict[str, np.ndarray]:
+def _columns(db: Path, *, superseded: bool = False) -> dict[str, np.ndarray]:
+    """The done points' columns; without the runs a re-measurement replaced unless ``superseded``
+    (the cost counts every run made)."""
     with Catalog(db) as cat:
-        cols = drop_superseded(cat.columns("done"), "catalog")
+        cols = cat.columns("done")
+    if not superseded:
+        cols = drop_superseded(cols, "catalog")
     if "p_std" not in cols and "sigma_p_over_p" in cols:
         cols["p_std"] = cols["sigma_p_over_p"] * cols["p"]
     return cols
@@ -541,7 +545,7 @@ def build(root: Path, figdir: Path | None = None, model_files: Sequence[Path] = 
         "fit_failures": failed,
         "left_out_inhomogeneous": left_out(cols),
         "checks": checks(cols),
-        "cost": cost(cols),
+        "cost": cost(_columns(db, superseded=True)),
     }
     if figdir is not None:
         rep["figures"] = figures(db, cols, fits, figdir, model_files)
