@@ -153,3 +153,12 @@ def test_a_run_stops_at_its_least_strain_not_a_chunk_later() -> None:
         r = shear(phi=0.3, mu=0.5, rate=1e-2, n=500, rel_err=0.5, min_strain=2.0, max_strain=4.0, discard_strain=0.0)
     assert r.converged
     assert r.strain == pytest.approx(2.0, abs=1e-3)
+
+
+def test_the_floor_counts_strain_of_either_sign() -> None:
+    kw = dict(phi=0.3, mu=0.5, n=300, rel_err=0.5, min_strain=5.0, max_strain=5.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotSteadyWarning)
+        up, down = shear(rate=1e-2, **kw), shear(rate=-1e-2, **kw)
+    assert up.transient_strain >= 2.0 and abs(down.transient_strain) >= 2.0
+    assert abs(down.transient_strain) == pytest.approx(up.transient_strain, abs=0.05)

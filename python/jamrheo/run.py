@@ -372,7 +372,8 @@ def _auto_interval(cfg: ShearConfig) -> int:
 
 def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool, discard: float) -> stats.SteadyState:
     series = {"p": samples["p"], "tau": samples["tau"], "ke_fluct": samples["ke_fluct"]}
-    floor = int(np.searchsorted(samples["strain"], discard)) if discard > 0 else 0
+    # |strain|: a negative rate shears to negative strain
+    floor = int(np.searchsorted(np.abs(samples["strain"]), discard)) if discard > 0 else 0
     if extra:
         series.update(z=samples["z"], mean_overlap=samples["mean_overlap"])
         s = samples["stress"]
