@@ -113,6 +113,7 @@ def test_a_remeasured_point_supersedes_its_legacy_record_in_tables(tmp_path) -> 
         "seed": np.array([1.0, 1.0, 1.0]),
         "contact": np.array(["hooke"] * 3, dtype=object),
         "discard_strain": np.array([0.0, 2.0, np.nan]),
+        "sample_interval": np.array([np.nan, np.nan, np.nan]),  # an empty column: NaN in each row
         "p": np.array([1.04, 1.00, 2.0]),
     }
     with pytest.warns(SkippedPointsWarning, match="1 point"):

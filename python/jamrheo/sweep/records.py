@@ -47,9 +47,12 @@ _IDENTITY_FIELDS = tuple(f.name for f in dataclasses.fields(ShearConfig) if f.in
 
 
 def _plain(v: Any) -> Any:
-    """A value as a hashable plain Python scalar (numpy scalars and floats compare by value)."""
+    """A value as a hashable plain Python scalar (numpy scalars and floats compare by value; NaN
+    is None)."""
     if hasattr(v, "item"):
         v = v.item()
+    if isinstance(v, float) and v != v:  # NaN equals nothing, not even itself
+        return None
     return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
 
