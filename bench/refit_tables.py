@@ -29,6 +29,16 @@ def _cell(v: dict) -> str:
     return f"{val:.{digits}f} ± {err:.{max(digits, 0)}f}" if digits <= 6 else f"{val:.4g} ± {err:.2g}"
 
 
+def _constants(part: dict, names: list[str]) -> None:
+    """A part's constants per mu as a markdown table, then the part's notes."""
+    print("| mu | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for mu, row in part["at_mu"].items():
+        print(f"| {mu} | " + " | ".join(_cell(row[n]) for n in names) + " |")
+    for note in part.get("notes", []):
+        print(f"\nnote: {note}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("model")
@@ -44,26 +54,17 @@ def main(argv: list[str] | None = None) -> int:
     names = [n for n in a.names.split(",") if n in next(iter(d["fit"]["pressure"]["at_mu"].values()))]
     f = d["fit"]["pressure"]
     print(f"Pressure ({d['form']['name']}; floor {f['floor']:.1%}, mu_f = {gm.pressure.mu_f:.3g}):\n")
-    print("| mu | " + " | ".join(names) + " |")
-    print("|---" * (len(names) + 1) + "|")
-    for mu, row in f["at_mu"].items():
-        print(f"| {mu} | " + " | ".join(_cell(row[n]) for n in names) + " |")
-    for note in f.get("notes", []):
-        print(f"\nnote: {note}")
+    _constants(f, names)
 
     sr = d["fit"].get("stress_ratio")
     if sr and sr.get("at_mu"):
-        keys = list(next(iter(sr["at_mu"].values())))
-        mu_f = sr.get("mu_f_error")
         form = d.get("stress_form") or {"name": "refit-eta", "version": 1}
-        print(f"\nStress ratio ({form['name']} v{form.get('version', 1)}; floor {sr['floor']:.1%}", end="")
-        print(f", mu_f = {gm.stress_ratio.mu_f:.3g} +- {mu_f:.2g}):\n" if mu_f is not None else "):\n")
-        print("| mu | " + " | ".join(keys) + " |")
-        print("|---" * (len(keys) + 1) + "|")
-        for mu, row in sr["at_mu"].items():
-            print(f"| {mu} | " + " | ".join(_cell(row[n]) for n in keys) + " |")
-        for note in sr.get("notes", []):
-            print(f"\nnote: {note}")
+        mu_f_err = sr.get("mu_f_error")
+        err = f" +- {mu_f_err:.2g}" if mu_f_err is not None else ""
+        print(f"\nStress ratio ({form['name']} v{form.get('version', 1)}; floor {sr['floor']:.1%}, ", end="")
+        print(f"mu_f = {gm.stress_ratio.mu_f:.3g}{err}):\n")
+        _constants(sr, list(next(iter(sr["at_mu"].values()))))
+
     print("\n| regime | n | p max | p rms | tau max | tau rms | within 10 % | beyond noise |")
     print("|---|---|---|---|---|---|---|---|")
     for reg, m in d["misfit"].items():

@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 
 from jamrheo import stats  # noqa: E402
+from jamrheo.run import discard_floor  # noqa: E402
 
 REF_FROM = 5.0
 #: phi_c per mu (the campaign's separatrix values, docs/reproduction.md) for the regime split.
@@ -51,7 +52,7 @@ def _records(folder: str):
 
 def _cut(st: np.ndarray, p: np.ndarray, tau: np.ndarray, upto: float, discard: float, rel: float):
     m = st <= upto + 1e-9
-    floor = int(np.searchsorted(st[m], discard)) if discard > 0 else 0
+    floor = discard_floor(st[m], discard)
     v = stats.assess({"p": p[m], "tau": tau[m]}, rel_err_target=rel, drift_keys=("p",), min_start=floor)
     return v["p"].mean, v["p"].se, v.converged
 

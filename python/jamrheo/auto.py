@@ -178,7 +178,7 @@ def _noise(rows: Sequence[Mapping[str, Any]]) -> list[list[float]]:
     from .analysis import model
     from .sweep.records import identity, superseded
 
-    gone = superseded([identity(r) for r in rows], [r.get("discard_strain") or 0.0 for r in rows])
+    gone = superseded([identity(r) for r in rows], [r.get("discard_strain") for r in rows])
     out = []
     for r, replaced in zip(rows, gone, strict=True):
         if replaced or r.get("contact") != "hooke" or not r.get("p") or not r.get("tau"):

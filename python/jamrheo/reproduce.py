@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from .catalog import Catalog
-from .config import DEFAULT_DISCARD_STRAIN, DEFAULT_MIN_STRAIN, RunControl
+from .config import DEFAULT_DISCARD_STRAIN, DEFAULT_MIN_STRAIN, LEGACY_DISCARD_STRAIN, RunControl
 from .sweep import Point, grid, run_sweep, work_folder
 from .sweep.records import import_records, restore_inflight, save_inflight, write_record
 
@@ -78,7 +78,7 @@ def stages() -> dict[str, list[Point]]:
     # Begun before RunControl.discard_strain existed: its records cut by MSER alone (legacy 0), so
     # the keys of the points already run stay theirs.  What that leaves in the means, per regime:
     # docs/reproduction.md ("The start-up tail").
-    ctl = {"rel_err": 0.02, "min_strain": 2.0, "discard_strain": 0.0}
+    ctl = {"rel_err": 0.02, "min_strain": 2.0, "discard_strain": LEGACY_DISCARD_STRAIN}
     mus = (0.5, 0.0, 0.1, 0.3, 1.0)
     a: list[Point] = []
     b: list[Point] = []
@@ -110,6 +110,8 @@ def stages() -> dict[str, list[Point]]:
     return {"A": a, "B": b, "C": c, "D": d, "E": e, "F": f}
 
 
+#: Every stage, in the order a full run takes them (G is built from the records of A and B).
+STAGE_NAMES = "ABCDEFG"
 #: Stage G re-runs, with the start-up floor, the A/B points whose record stopped before this strain.
 REMEASURE_BELOW = 5.0
 
@@ -230,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         "--report", action="store_true", help="Tables I-II and Figs. 1-8 from what has finished (jamrheo.report)"
     )
     ap.add_argument("--figures", default="docs/figures/reproduction", help="where --report draws its figures")
-    ap.add_argument("--stage", default="ABCDEFG", help="stages to run, e.g. AB (default: all, in order)")
+    ap.add_argument("--stage", default=STAGE_NAMES, help="stages to run, e.g. AB (default: all, in order)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--root", default=str(ROOT), help="where the catalog and the records live")
     args = ap.parse_args(argv)
@@ -250,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
         saved = save_inflight(work_folder(root / "runs.sqlite"), root / INFLIGHT, root / "points")
         print(f"saved {len(saved)} running point(s) in {root / INFLIGHT}", file=sys.stderr)
         return 0
-    bad = set(args.stage) - set(stages()) - {"G"}
+    bad = set(args.stage) - set(STAGE_NAMES)
     if bad:
         print(f"error: invalid parameter `stage` = {args.stage!r}: unknown stage(s) {sorted(bad)}", file=sys.stderr)
         return 2

@@ -370,10 +370,15 @@ def _auto_interval(cfg: ShearConfig) -> int:
     return max(1, int(cfg.steps_per_strain() // SAMPLES_PER_STRAIN))
 
 
+def discard_floor(strain: np.ndarray, discard: float) -> int:
+    """Index of the first sample at or past ``discard`` strain from the start (``RunControl.discard_strain``;
+    |strain|: a negative rate shears to negative strain); 0 for no floor."""
+    return int(np.searchsorted(np.abs(strain), discard)) if discard > 0 else 0
+
+
 def _assess(samples: Mapping[str, np.ndarray], rel_err: float, extra: bool, discard: float) -> stats.SteadyState:
     series = {"p": samples["p"], "tau": samples["tau"], "ke_fluct": samples["ke_fluct"]}
-    # |strain|: a negative rate shears to negative strain
-    floor = int(np.searchsorted(np.abs(samples["strain"]), discard)) if discard > 0 else 0
+    floor = discard_floor(samples["strain"], discard)
     if extra:
         series.update(z=samples["z"], mean_overlap=samples["mean_overlap"])
         s = samples["stress"]
@@ -601,7 +606,7 @@ def shear(
                                 state.interval,
                                 list(chunk_ends),
                                 "ended by the engine's overlap limit while heating",
-                                ctl.discard_strain,
+                                discard=ctl.discard_strain,
                             )
                     except Exception:  # noqa: BLE001 -- nothing measurable: the note stands alone
                         pass
@@ -655,7 +660,16 @@ def shear(
         save()
     wall, cpu = clocks()
     res = _measure(
-        cfg, sim, ctl.rel_err, state.steps, wall, cpu, state.interval, list(chunk_ends), stopped, ctl.discard_strain
+        cfg,
+        sim,
+        ctl.rel_err,
+        state.steps,
+        wall,
+        cpu,
+        state.interval,
+        list(chunk_ends),
+        stopped,
+        discard=ctl.discard_strain,
     )
     extra: dict[str, Any] = {"resumed": state.resumed}
     if plan is not None:
@@ -781,7 +795,8 @@ def _measure(
     interval: int,
     snapshots: list[tuple[int, np.ndarray, np.ndarray]],
     stopped: str = "",
-    discard: float = 0.0,
+    *,
+    discard: float,
 ) -> ShearResult:
     samples = sim.samples
     if samples["p"].size < 2:

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import DEFAULT_DISCARD_STRAIN, DEFAULT_MIN_STRAIN, RunControl, ShearConfig
+from .config import DEFAULT_DISCARD_STRAIN, DEFAULT_MIN_STRAIN, LEGACY_DISCARD_STRAIN, RunControl, ShearConfig
 from .sweep import Point
 
 __all__ = ["REGIME_POINTS", "KNOBS", "REFERENCE", "plan", "Row", "analyse", "pareto", "plot", "QUICK"]
@@ -102,7 +102,9 @@ def plan(
                         cfg[knob] = int(v) if knob == "n" else float(v)
                         # fixed-length runs keep the MSER cut alone (their records predate the floor;
                         # a common cut leaves every knob value the same start-up tail)
-                        ctl = RunControl(rel_err=0.5, max_strain=strain, min_strain=strain, discard_strain=0.0)
+                        ctl = RunControl(
+                            rel_err=0.5, max_strain=strain, min_strain=strain, discard_strain=LEGACY_DISCARD_STRAIN
+                        )
                     out.append(Point(ShearConfig(**cfg), ctl))
     # the same run may serve several knobs (the base values); a sweep runs each key once
     seen: set[str] = set()

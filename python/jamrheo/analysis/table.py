@@ -320,13 +320,6 @@ def _drop_inhomogeneous(cols: dict[str, Any], source: str, keep: bool) -> dict[s
     return {k: np.asarray(v)[~bad] for k, v in cols.items()}
 
 
-def _ident_value(v: Any) -> Any:
-    """A column value as part of an identity: NaN (an empty column, e.g. no sample_interval) is
-    None, since NaN equals nothing, not even itself."""
-    v = _plain(v)
-    return None if isinstance(v, float) and v != v else v
-
-
 def drop_superseded(cols: dict[str, Any], source: str) -> dict[str, Any]:
     """``cols`` without the runs measured again with a start-up floor.
 
@@ -340,9 +333,8 @@ def drop_superseded(cols: dict[str, Any], source: str) -> dict[str, Any]:
     from ..sweep.records import superseded
 
     names = [c for c in CONFIG_COLUMNS.values() if c in cols and c != "threads"]
-    n = len(cols["phi"])
-    ident = [tuple(_ident_value(np.asarray(cols[c])[i]) for c in names) for i in range(n)]
-    drop = np.array(superseded(ident, np.asarray(cols["discard_strain"], dtype=float).tolist()), dtype=bool)
+    idents = list(zip(*(np.asarray(cols[c]).tolist() for c in names), strict=True))
+    drop = np.array(superseded(idents, np.asarray(cols["discard_strain"], dtype=float).tolist()), dtype=bool)
     if not np.any(drop):
         return cols
     warnings.warn(

@@ -19,7 +19,7 @@ import dataclasses
 import gzip
 import json
 import shutil
-from collections.abc import Hashable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -103,18 +103,20 @@ def iter_records(folder: str | Path) -> Iterator[dict]:
             yield json.load(fh)
 
 
-def superseded(idents: Sequence[Hashable], floors: Sequence[float]) -> list[bool]:
+def superseded(idents: Sequence[Sequence[Any]], floors: Sequence[float | None]) -> list[bool]:
     """Which runs a later measurement replaces: those with no start-up floor (``discard_strain``
-    0 or NaN: the MSER cut alone) whose identity (state point and seed) also has a run with one.
-    The same trajectory measured over a later window; docs/tradeoff.md, "The start-up tail"."""
+    0, None or NaN: the MSER cut alone) whose identity (state point and seed: a run's values of
+    the same fields, in the same order) also has a run with one.  The same trajectory measured
+    over a later window; docs/tradeoff.md, "The start-up tail"."""
+    keys = [tuple(_plain(v) for v in ident) for ident in idents]
     flo = [0.0 if not f or f != f else float(f) for f in floors]
-    floored = {i for i, f in zip(idents, flo, strict=True) if f > 0}
-    return [f == 0 and i in floored for i, f in zip(idents, flo, strict=True)]
+    floored = {k for k, f in zip(keys, flo, strict=True) if f > 0}
+    return [f == 0 and k in floored for k, f in zip(keys, flo, strict=True)]
 
 
 def identity(row: Mapping[str, Any]) -> tuple:
     """A run's state point and seed from a flat row (the ShearConfig fields but ``threads``)."""
-    return tuple(_plain(row.get(f)) for f in _IDENTITY_FIELDS)
+    return tuple(row.get(f) for f in _IDENTITY_FIELDS)
 
 
 def read_records(folder: str | Path) -> list[dict]:
