@@ -549,6 +549,22 @@ def shear(
     def clocks() -> tuple[float, float]:
         return wall0 + time.perf_counter() - t0, cpu0 + time.process_time() - c0
 
+    def measure(steps: int, stopped: str = "") -> ShearResult:
+        """What the run has measured so far (its samples and the chunk ends kept)."""
+        wall, cpu = clocks()
+        return _measure(
+            cfg,
+            sim,
+            ctl.rel_err,
+            steps,
+            wall,
+            cpu,
+            state.interval,
+            list(chunk_ends),
+            stopped,
+            discard=ctl.discard_strain,
+        )
+
     def save() -> None:
         state.wall_s, state.cpu_s = clocks()
         runstate.save(checkpoint, state, sim)
@@ -593,20 +609,10 @@ def shear(
                     # measured ride on the error (``err.partial``), never as a result.
                     err.add_note(f"before it, the flow was heating without bound: {verdict.reasons[0]}")
                     try:
-                        wall, cpu = clocks()
                         with warnings.catch_warnings():
                             warnings.simplefilter("ignore")
-                            err.partial = _measure(  # type: ignore[attr-defined]
-                                cfg,
-                                sim,
-                                ctl.rel_err,
-                                sim.step - state.step0,
-                                wall,
-                                cpu,
-                                state.interval,
-                                list(chunk_ends),
-                                "ended by the engine's overlap limit while heating",
-                                discard=ctl.discard_strain,
+                            err.partial = measure(  # type: ignore[attr-defined]
+                                sim.step - state.step0, "ended by the engine's overlap limit while heating"
                             )
                     except Exception:  # noqa: BLE001 -- nothing measurable: the note stands alone
                         pass
@@ -639,38 +645,15 @@ def shear(
             save()
         # What was measured so far rides on the interrupt (``stop.partial``), never as a result.
         try:
-            wall, cpu = clocks()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                stop.partial = _measure(
-                    cfg,
-                    sim,
-                    ctl.rel_err,
-                    state.steps,
-                    wall,
-                    cpu,
-                    state.interval,  # type: ignore[attr-defined]
-                    list(chunk_ends),
-                    discard=ctl.discard_strain,
-                )
+                stop.partial = measure(state.steps)  # type: ignore[attr-defined]
         except Exception:  # noqa: BLE001 -- too little measured yet: nothing to offer
             pass
         raise
     if checkpoint is not None:
         save()
-    wall, cpu = clocks()
-    res = _measure(
-        cfg,
-        sim,
-        ctl.rel_err,
-        state.steps,
-        wall,
-        cpu,
-        state.interval,
-        list(chunk_ends),
-        stopped,
-        discard=ctl.discard_strain,
-    )
+    res = measure(state.steps, stopped)
     extra: dict[str, Any] = {"resumed": state.resumed}
     if plan is not None:
         extra["auto"] = json_safe(plan.to_dict())
