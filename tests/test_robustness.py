@@ -353,8 +353,23 @@ def test_ctrl_c_during_start_up_is_a_clean_exit() -> None:
     time.sleep(float(os.environ.get("JAMRHEO_TEST_SIGINT_DELAY", "1.5")))
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    # 130, or killed by SIGINT: CPython ends with SIGINT itself when the Ctrl-C passed through a nested
+    # interpreter eval (pybind11 modules of scipy run code so) even if it was caught; shells see 130 both ways.
+    assert proc.returncode in (130, -signal.SIGINT), err
     assert "Traceback" not in err and "interrupted" in err
+
+
+def test_ctrl_c_turned_into_an_import_error_is_still_ctrl_c() -> None:
+    from jamrheo import _caused_by_ctrl_c
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as stop:
+            raise ImportError("initialization failed") from stop
+    except ImportError as exc:
+        assert _caused_by_ctrl_c(exc)
+    assert not _caused_by_ctrl_c(ImportError("no module named x"))
 
 
 # -- 12. the model outside its domain ------------------------------------------------------------

@@ -36,6 +36,17 @@ def _cli_start_up() -> bool:
     return prog in ("jamrheo", "-m")
 
 
+def _caused_by_ctrl_c(exc: BaseException) -> bool:
+    """Did Ctrl-C cause this? Some C extensions (scipy's pocketfft) turn it into an ImportError."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 try:
     from ._core import (
         CheckpointError,
@@ -60,9 +71,9 @@ try:
         ShearResult,
         shear,
     )
-except KeyboardInterrupt:
+except (KeyboardInterrupt, ImportError) as _stop:
     # Ctrl-C while the command line imports numpy and scipy: exit as interrupted, without a traceback.
-    if _cli_start_up():
+    if _cli_start_up() and _caused_by_ctrl_c(_stop):
         print("interrupted", file=_sys.stderr)
         raise SystemExit(130) from None
     raise
