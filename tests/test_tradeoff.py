@@ -66,7 +66,9 @@ def test_the_stopping_knob_compares_runs_of_todays_rule_only():
     out = t.analyse(rows, {"s": STATE}, {"rel_err": (0.1, 0.01)}, reference={"rel_err": 0.01}, base=BASE)
     loose = next(r for r in out if r.value == 0.1)
     assert loose.seeds == 2 and loose.bias["p"] == pytest.approx(0.0) and loose.strain == 5.0
-    assert " 5 " in t.table_text(out).splitlines()[1]
+    header, first = t.table_text(out).splitlines()[:2]
+    at = header.index("strain")  # fixed-width columns: the cell under the header
+    assert first[at : at + len("strain")].strip() == "5"
 
 
 def test_pareto_front_keeps_only_points_nothing_beats():

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from .._json import json_safe
-from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, print_json
+from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, add_stopping_rule, print_json
 
 __all__ = ["register"]
 
@@ -68,21 +68,7 @@ def register(sub: Any) -> None:
         help="clamp the normal force at zero so the dashpot never pulls (default off)",
     )
     r = p.add_argument_group("run control")
-    r.add_argument("--strain", type=float, help="strain cap (default 20)")
-    r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (default 5)")
-    r.add_argument(
-        "--discard-strain",
-        dest="discard_strain",
-        type=float,
-        help="start-up strain always left out of the means (default 2; 0: the MSER cut alone)",
-    )
-    r.add_argument(
-        "--rel-err",
-        dest="rel_err",
-        type=float,
-        default=None,
-        help="target relative standard error of p and tau (default 0.02)",
-    )
+    add_stopping_rule(r, per_point=False)
     r.add_argument(
         "--auto",
         action="store_true",
@@ -90,7 +76,6 @@ def register(sub: Any) -> None:
         "meets --rel-err at the least predicted cost, from measured tables (given --n, --dt-over-tc, --strain, "
         "--min-strain are kept); the choice is printed and recorded",
     )
-    r.add_argument("--max-wall", dest="max_wall_s", type=float, help="wall-time cap in seconds")
     r.add_argument(
         "--checkpoint",
         help="save a run checkpoint here at the end, when interrupted and (with --checkpoint-every) while running",

@@ -13,7 +13,7 @@ import argparse
 import sys
 from typing import Any
 
-from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, print_json
+from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, add_stopping_rule, print_json
 
 __all__ = ["register"]
 
@@ -73,13 +73,7 @@ def register(sub: Any) -> None:
     for name in _CONFIG:
         g.add_argument("--" + name.replace("_", "-"), dest=name, help=f"ShearConfig.{name} for every point")
     r = p.add_argument_group("run control (overrides the plan's)")
-    r.add_argument("--rel-err", dest="rel_err", type=float, help="target relative error of p and tau (0.02)")
-    r.add_argument("--strain", type=float, help="strain cap per point (20)")
-    r.add_argument("--min-strain", dest="min_strain", type=float, help="minimum strain before stopping (5)")
-    r.add_argument(
-        "--discard-strain", dest="discard_strain", type=float, help="start-up strain left out of the means (2)"
-    )
-    r.add_argument("--max-wall", dest="max_wall_s", type=float, help="wall-time cap per point, seconds")
+    add_stopping_rule(r, per_point=True)
     r.add_argument(
         "--auto",
         action="store_true",
