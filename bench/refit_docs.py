@@ -70,7 +70,11 @@ def rewrite(s: str) -> tuple[str, dict]:
         i, j = _span(text, header)
         return text[:i] + "\n".join(rows) + text[j:]
 
-    s = put(s, "| mu | phi_c | alpha_qs | alpha_int | alpha_inert | a | b | m_star | w_qs |", _table(printed_blend, "| mu | phi_c |"))
+    s = put(
+        s,
+        "| mu | phi_c | alpha_qs | alpha_int | alpha_inert | a | b | m_star | w_qs |",
+        _table(printed_blend, "| mu | phi_c |"),
+    )
     s = put(s, "| mu | eta_s | alpha_1 | I0 |", _table(printed_blend, "| mu | eta_s |"))
     rows = _table(printed_coll, "| mu | phi_c |")
     rows[0] = rows[0].replace("m_star", "m*")
@@ -81,7 +85,10 @@ def rewrite(s: str) -> tuple[str, dict]:
     lines = s[i:j].splitlines()[:2]
     for reg in REGIMES:
         paper = blend["paper_misfit"][reg]
-        cells = _misfit_row(reg, blend["misfit"][reg], bold=False) + [str(paper["within_10"]), str(paper["beyond_noise"])]
+        cells = _misfit_row(reg, blend["misfit"][reg], bold=False) + [
+            str(paper["within_10"]),
+            str(paper["beyond_noise"]),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     s = s[:i] + "\n".join(lines) + s[j:]
 
