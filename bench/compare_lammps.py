@@ -171,6 +171,7 @@ def run_jamrheo(a) -> float:
 
 
 def scene_from(a, **kw) -> Scene:
+    kw.setdefault("dt_frac", a.dt_frac)
     return Scene(n=a.n, phi=a.phi, mu=a.mu, rate=a.rate, e=a.e, model=a.model, seed=a.seed, steps=a.steps, **kw)
 
 
@@ -296,7 +297,7 @@ def read_ts(path: str) -> tuple[list[str], list[list[float]]]:
 def jamrheo_constants(a) -> dict:
     """jamrheo's derived contact constants for this state point (its own derivation, contact.rs)."""
     cmd = ["cargo", "run", "--quiet", "--release", "-p", "dem-core", "--example", "state_point", "--"]
-    cmd += ["--contact", a.model, "--e", repr(a.e), "--mu", repr(a.mu), "--dt-over-tc", repr(1.0 / Scene.dt_frac)]
+    cmd += ["--contact", a.model, "--e", repr(a.e), "--mu", repr(a.mu), "--dt-over-tc", repr(1.0 / a.dt_frac)]
     cmd += ["--constants-only", "1"]
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     if r.returncode != 0:
@@ -526,6 +527,7 @@ def main(argv=None):
     ap.add_argument("--rate", type=float, default=1e-3)
     ap.add_argument("--e", type=float, default=0.7)
     ap.add_argument("--model", choices=("hooke", "hertz"), default="hooke")
+    ap.add_argument("--dt-frac", dest="dt_frac", type=float, default=Scene.dt_frac, help="dt = t_c / DT_FRAC (50)")
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--threads", type=int, default=1, help="LAMMPS MPI ranks / jamrheo threads")
     ap.add_argument("--repeats", type=int, default=1)
