@@ -18,6 +18,7 @@ import argparse
 import numpy as np
 
 import jamrheo
+from jamrheo.homogeneity import neighbour_pairs
 
 SCENES = [  # (phi, mu, rate, n): the standard scene, the two inertial points of auto's validation, Z ~ 6
     (0.60, 0.5, 1e-3, 2000),
@@ -29,17 +30,9 @@ GAPS = (0.005, 0.01, 0.02, 0.03, 0.05)
 
 
 def gaps(x: np.ndarray, box: np.ndarray, offset: float, d: float, reach: float) -> np.ndarray:
-    """Surface gaps of every pair within `reach` of contact, Lees-Edwards minimum image (gradient z, flow x)."""
-    out = []
-    for i in range(len(x) - 1):
-        r = x[i + 1 :] - x[i]
-        nz = np.round(r[:, 2] / box[2])
-        r[:, 2] -= nz * box[2]
-        r[:, 0] -= nz * offset
-        r[:, :2] -= box[:2] * np.round(r[:, :2] / box[:2])
-        g = np.linalg.norm(r, axis=1) - d
-        out.append(g[g < reach])
-    return np.concatenate(out)
+    """Surface gaps of every pair within `reach` of contact (Lees-Edwards minimum image, jamrheo.homogeneity)."""
+    _, _, rij = neighbour_pairs(x, box, offset, d + reach)
+    return np.linalg.norm(rij, axis=1) - d
 
 
 def main() -> None:

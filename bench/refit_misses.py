@@ -10,7 +10,6 @@ with a tight error is the form's, one with a loose error may be the data's.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import warnings
 from pathlib import Path
@@ -19,9 +18,9 @@ import numpy as np
 
 from jamrheo.analysis import table as T
 from jamrheo.analysis.refit import GlobalModel
+from jamrheo.reproduce import PAPER_PHI_C
 
 ROOT = Path(__file__).resolve().parent.parent
-PAPER_PHI_C = {0.0: 0.636, 0.1: 0.613, 0.3: 0.596, 0.5: 0.587, 1.0: 0.581}
 
 
 def main() -> None:
@@ -36,11 +35,7 @@ def main() -> None:
         warnings.simplefilter("ignore")
         t = T.load(ROOT / doc["data"]["path"], where=doc["data"]["where"])
     if args.min_rate is not None:  # e.g. leave out records finished after the file was fitted
-        keep = t.rate >= args.min_rate * (1 - 1e-9)
-        arrays = {f.name: getattr(t, f.name) for f in dataclasses.fields(t)}
-        t = dataclasses.replace(
-            t, **{k: v[keep] for k, v in arrays.items() if isinstance(v, np.ndarray) and v.shape[:1] == keep.shape}
-        )
+        t = t.select(t.rate >= args.min_rate * (1 - 1e-9))
     if len(t.p) != doc["data"]["rows"]:
         print(f"note: {len(t.p)} points here, {doc['data']['rows']} in the fit (records added or left out since)")
     dp = model.pressure_at(t.phi, t.mu, t.rate) / t.p - 1

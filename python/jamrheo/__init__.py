@@ -47,6 +47,13 @@ def _caused_by_ctrl_c(exc: BaseException) -> bool:
     return False
 
 
+def _exit_if_ctrl_c(exc: BaseException) -> None:
+    """Exit as interrupted (130, no traceback) if Ctrl-C caused ``exc``; else return (the caller re-raises)."""
+    if _caused_by_ctrl_c(exc):
+        print("interrupted", file=_sys.stderr)
+        raise SystemExit(130) from None
+
+
 try:
     from ._core import (
         CheckpointError,
@@ -73,9 +80,8 @@ try:
     )
 except (KeyboardInterrupt, ImportError) as _stop:
     # Ctrl-C while the command line imports numpy and scipy: exit as interrupted, without a traceback.
-    if _cli_start_up() and _caused_by_ctrl_c(_stop):
-        print("interrupted", file=_sys.stderr)
-        raise SystemExit(130) from None
+    if _cli_start_up():
+        _exit_if_ctrl_c(_stop)
     raise
 
 #: Version of the package (the wheel's version, compiled into the extension).

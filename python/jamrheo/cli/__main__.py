@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import sys
 
-from .. import _caused_by_ctrl_c
+from .. import _exit_if_ctrl_c
 
 try:
     from . import main
 except (KeyboardInterrupt, ImportError) as stop:  # Ctrl-C while the command line is still importing
-    if not _caused_by_ctrl_c(stop):
-        raise
-    print("interrupted", file=sys.stderr)
-    sys.exit(130)
+    _exit_if_ctrl_c(stop)
+    raise
 
 sys.exit(main())
