@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jamrheo.analysis.pressure_forms import COLLAPSE, COLLAPSE_V1, KINKS
+from jamrheo.analysis.pressure_forms import COLLAPSE, COLLAPSE_V1, COLLAPSE_V2, KINKS
 from jamrheo.analysis.refit import GlobalModel, RefitError, fit_global
 from jamrheo.analysis.table import StateTable, save_csv
 from jamrheo.cli import main
@@ -31,8 +31,9 @@ COLLAPSE_TRUTH = {
     **{f"beta_up_{k}": v for k, v in enumerate((0.1, 0.15, 0.1, 0.1))},
     "ln_g_s": float(np.log(0.2)),  # version 2 softness factor: -16 % at g = 0.1
     "lambda_s": 0.8,
+    "c_s": 5.0,  # version 3: g_s moves with phi, 0.2 at phi_c, 0.10 at phi = 0.45
 }
-SOFT = ("ln_g_s", "lambda_s")
+SOFT = ("ln_g_s", "lambda_s", "c_s")
 STRESS = {
     "eta_s": 0.38,
     "ln_alpha_1": float(np.log(0.37)),
@@ -44,12 +45,12 @@ STRESS = {
 }
 
 
-def _model(pressure: dict[str, float], version: int = 2) -> GlobalModel:
+def _model(pressure: dict[str, float], version: int = 3) -> GlobalModel:
     def part(c: dict[str, float]) -> dict:
         return {"degree": 0, "mu_f": 0.2, "coefficients": {k: [v] for k, v in c.items()}}
 
-    if version == 1:
-        pressure = {k: v for k, v in pressure.items() if k not in SOFT}
+    dropped = {1: SOFT, 2: ("c_s",), 3: ()}[version]  # the constants each older version lacks
+    pressure = {k: v for k, v in pressure.items() if k not in dropped}
     return GlobalModel.from_dict(
         {
             "schema": {"name": "jamrheo.refit-model", "version": 1},
@@ -115,13 +116,30 @@ def test_pressure_is_continuous_at_phi_c_and_the_prefactors_are_its_limits() -> 
 
 
 def test_the_softness_factor_is_the_only_change_from_version_1() -> None:
-    v1, v2 = _model(COLLAPSE_TRUTH, 1), _model(COLLAPSE_TRUTH)
-    assert v1.form is COLLAPSE_V1 and v2.form is COLLAPSE
+    v1, v2 = _model(COLLAPSE_TRUTH, 1), _model(COLLAPSE_TRUTH, 2)
+    assert v1.form is COLLAPSE_V1 and v2.form is COLLAPSE_V2
     phi = np.array([0.45, 0.55, 0.586, 0.588, 0.62, 0.65])
     for rate in (1e-4, 1e-2, 0.1, 1.0):
         ratio = v2.pressure_at(phi, 0.5, rate) / v1.pressure_at(phi, 0.5, rate)
         np.testing.assert_allclose(ratio, (1.0 + (rate / 0.2) ** 2) ** -0.8, rtol=1e-12)
     assert v1.constants(0.5).keys() <= v2.constants(0.5).keys()
+
+
+def test_version_3_moves_the_softness_scale_with_phi_and_is_version_2_at_c_s_0() -> None:
+    v1, v2, v3 = _model(COLLAPSE_TRUTH, 1), _model(COLLAPSE_TRUTH, 2), _model(COLLAPSE_TRUTH)
+    assert v3.form is COLLAPSE
+    phi = np.array([0.45, 0.55, 0.586, 0.588, 0.62, 0.65])
+    for rate in (1e-4, 1e-2, 0.1, 1.0):
+        g_s = 0.2 * np.exp(5.0 * (phi - 0.587))
+        ratio = v3.pressure_at(phi, 0.5, rate) / v1.pressure_at(phi, 0.5, rate)
+        np.testing.assert_allclose(ratio, (1.0 + (rate / g_s) ** 2) ** -0.8, rtol=1e-12)
+    flat = _model({**COLLAPSE_TRUTH, "c_s": 0.0})
+    for phi, rate in ((0.45, 0.1), (0.58, 1e-3), (0.62, 3e-2)):
+        assert flat.evaluate(phi, 0.5, rate) == v2.evaluate(phi, 0.5, rate)
+    # p stays continuous at phi_c, and the stated local slope is the derivative there too
+    assert v3.pressure_at(0.587 - 1e-10, 0.5, 0.05) == pytest.approx(v3.pressure_at(0.587 + 1e-10, 0.5, 0.05), rel=1e-6)
+    for phi, rate in ((0.45, 0.1), (0.57, 3e-2), (0.62, 0.3)):
+        assert v3.local_slope_at(phi, 0.5, rate) == pytest.approx(_slope(v3, phi, rate), abs=1e-5)
 
 
 def test_regimes_follow_the_asymptotes() -> None:
@@ -149,12 +167,13 @@ def test_collapse_refit_recovers_the_critical_constants(collapse_fit) -> None:
     for k, tol in {"alpha_int": 0.08, "alpha_qs": 0.15, "alpha_inert": 0.25}.items():
         assert abs(got[k] / want[k] - 1.0) < tol, (k, got[k], want[k])
 
-    # The data reach g = 0.1 = g_s / 2: what they determine is the factor there, not g_s and
-    # lambda_s apart.
-    def factor(c: dict[str, float]) -> float:
-        return (1.0 + (0.1 / c["g_s"]) ** 2) ** -c["lambda_s"]
+    # The data reach g = 0.1 = g_s / 2: what they determine is the factor there, not g_s,
+    # lambda_s and c_s apart; it is checked at phi_c and far below.
+    def factor(c: dict[str, float], d: float) -> float:
+        return (1.0 + (0.1 / (c["g_s"] * np.exp(c["c_s"] * d))) ** 2) ** -c["lambda_s"]
 
-    assert factor(got) == pytest.approx(factor(want), abs=0.03)
+    for d in (0.0, -0.137):
+        assert factor(got, d) == pytest.approx(factor(want, d), abs=0.03), d
     # The fit reaches at least the truth's chi2 (not a local minimum), and the floor stays below
     # the noise (chi2_red of this draw at the truth is 83/52).
     chi2 = [float(np.sum((np.log(m.pressure_at(t.phi, t.mu, t.rate) / t.p) / NOISE) ** 2)) for m in (fitted, truth)]

@@ -29,7 +29,17 @@ collapse, organised by g/|d|**b, cannot place.  The factor acts on both sides, s
 continuous at phi_c (on the inertial side alone it fitted as well, but jumped there); the
 critical law p ~ g**m* is then that of g << g_s.  As fitted to the campaign, g_s is 0.004-0.02
 and the factor mostly tilts the high-rate slope by -2 lambda_s (docs/refit.md): two constants,
-10 more points within 10 % with the stress ratio v2.  v1 files still load.
+10 more points within 10 % with the stress ratio v2.
+
+``refit-collapse`` (v3): v2 with a softness scale that moves with phi::
+
+    ln p = (v1) - lambda_s ln(1 + (g / g_s(phi))**2),    ln g_s(phi) = ln g_s + c_s d
+
+One fixed g_s cannot put the bend of a dilute isochore (phi = 0.45, where p/g**2 falls from
+g ~ 1e-2) and the high-rate tilt near phi_c at the rates the data ask for; with c_s free the
+campaign's fit puts 11 more points within 10 % and the misses away from phi_c go from 21 to 10
+(docs/refit.md).  d = 0 leaves g_s as it was, so p stays continuous at phi_c.  v1 and v2 files
+still load.
 
 ``S`` is piecewise linear with K smooth kinks at ``x_k = x_c + (k - (K-1)/2) h`` (width
 ``w = h/2``).  Its slope is m* as x -> +inf (the intermediate regime, p ~ g**m* whatever d),
@@ -55,7 +65,7 @@ from numpy.typing import NDArray
 from . import model
 from .table import StateTable
 
-__all__ = ["PressureForm", "BLEND", "COLLAPSE", "COLLAPSE_V1", "FORMS", "BY_ID", "KINKS"]
+__all__ = ["PressureForm", "BLEND", "COLLAPSE", "COLLAPSE_V1", "COLLAPSE_V2", "FORMS", "BY_ID", "KINKS"]
 
 Array = NDArray[np.float64]
 Constants = Mapping[str, Array]
@@ -319,7 +329,7 @@ COLLAPSE_V1 = PressureForm(
 )
 
 
-# -- refit-collapse v2: the softness factor ----------------------------------------------------
+# -- refit-collapse v2 and v3: the softness factor ----------------------------------------------------
 SOFT_KEYS = ("ln_g_s", "lambda_s")
 #: The factor's power of g at g >> g_s is -2 lambda_s (beta 2 fixed: per-mu fits with it free
 #: wandered to 0.2-7 without a better fit, and a free g_s ran off to infinity where the factor
@@ -327,19 +337,20 @@ SOFT_KEYS = ("ln_g_s", "lambda_s")
 SOFT_POWER = 2.0
 
 
-def _softness(c: Constants, rate: Array) -> tuple[Array, Array]:
-    """``-lambda_s ln(1 + (g/g_s)**2)`` and its slope in ln g."""
-    z = SOFT_POWER * (np.log(rate) - c["ln_g_s"])
+def _softness(c: Constants, phi: Array, rate: Array) -> tuple[Array, Array]:
+    """``-lambda_s ln(1 + (g/g_s)**2)`` and its slope in ln g; v3 moves g_s with phi (no ``c_s``: v2)."""
+    ln_g_s = c["ln_g_s"] + (c["c_s"] * (phi - c["phi_c"]) if "c_s" in c else 0.0)
+    z = SOFT_POWER * (np.log(rate) - ln_g_s)
     logistic = 0.5 * (1.0 + np.tanh(0.5 * z))
     return -c["lambda_s"] * np.logaddexp(0.0, z), -c["lambda_s"] * SOFT_POWER * logistic
 
 
 def _soft_log_pressure(c: Constants, phi: Array, rate: Array) -> Array:
-    return _collapse_log_pressure(c, phi, rate) + _softness(c, rate)[0]
+    return _collapse_log_pressure(c, phi, rate) + _softness(c, phi, rate)[0]
 
 
 def _soft_local_slope(c: Constants, phi: Array, rate: Array) -> Array:
-    return _collapse_local_slope(c, phi, rate) + _softness(c, rate)[1]
+    return _collapse_local_slope(c, phi, rate) + _softness(c, phi, rate)[1]
 
 
 def _soft_starts(table: StateTable, contact: model.Contact, phi_cs: Array) -> list[dict[str, float]]:
@@ -350,7 +361,7 @@ def _soft_starts(table: StateTable, contact: model.Contact, phi_cs: Array) -> li
     ]
 
 
-COLLAPSE = PressureForm(
+COLLAPSE_V2 = PressureForm(
     name="refit-collapse",
     version=2,
     keys=COLLAPSE_KEYS + SOFT_KEYS,
@@ -362,7 +373,26 @@ COLLAPSE = PressureForm(
     bounds={**COLLAPSE_V1.bounds, "ln_g_s": (float(np.log(1e-3)), float(np.log(10.0))), "lambda_s": (-1.0, 5.0)},
 )
 
+
+def _moving_soft_starts(table: StateTable, contact: model.Contact, phi_cs: Array) -> list[dict[str, float]]:
+    # The campaign's fit found c_s from -15 (mu = 1) to +13 (mu = 0): start from both a fixed and a
+    # scale that falls away from phi_c.
+    return [{**st, "c_s": c_s} for st in _soft_starts(table, contact, phi_cs) for c_s in (0.0, 20.0)]
+
+
+COLLAPSE = PressureForm(
+    name="refit-collapse",
+    version=3,
+    keys=COLLAPSE_V2.keys + ("c_s",),
+    log_pressure=_soft_log_pressure,
+    asymptotes=_collapse_asymptotes,
+    local_slope=_soft_local_slope,
+    starts=_moving_soft_starts,
+    derived=_collapse_derived,
+    bounds={**COLLAPSE_V2.bounds, "c_s": (-50.0, 50.0)},
+)
+
 #: The latest version of each law, by name (what a fit uses).
 FORMS = {f.name: f for f in (BLEND, COLLAPSE)}
 #: Every version, by :attr:`PressureForm.id` (what a model file may name).
-BY_ID = {f.id: f for f in (BLEND, COLLAPSE_V1, COLLAPSE)}
+BY_ID = {f.id: f for f in (BLEND, COLLAPSE_V1, COLLAPSE_V2, COLLAPSE)}
