@@ -5,7 +5,7 @@
 
 Tables rewritten: the blend's pressure and stress-ratio constants per mu and its misfit per regime (from
 bench/results/model_fit.json), the collapse's constants per mu and its misfit per regime (from
-model_fit_collapse.json; the collapse v1 columns, a record of the older form, are kept). Each table is found by
+model_fit_collapse.json; the collapse v2 columns, a record of the older form, are kept). Each table is found by
 its header line, which stays; the rows after it are replaced. `--check` changes nothing and exits 1 if the page
 is out of date. Prints the headline counts either way.
 """
@@ -23,7 +23,7 @@ DOC = ROOT / "docs" / "refit.md"
 BLEND = ROOT / "bench" / "results" / "model_fit.json"
 COLLAPSE = ROOT / "bench" / "results" / "model_fit_collapse.json"
 BLEND_NAMES = "phi_c,alpha_qs,alpha_int,alpha_inert,a,b,m_star,w_qs,w_inert,c_int,c_inert"
-COLLAPSE_NAMES = "phi_c,a,b,m_star,alpha_qs,alpha_int,alpha_inert,g_s,lambda_s"
+COLLAPSE_NAMES = "phi_c,a,b,m_star,alpha_qs,alpha_int,alpha_inert,g_s,lambda_s,c_s"
 REGIMES = ("quasi-static", "intermediate", "inertial", "all")
 
 
@@ -92,7 +92,7 @@ def rewrite(s: str) -> tuple[str, dict]:
         lines.append("| " + " | ".join(cells) + " |")
     s = s[:i] + "\n".join(lines) + s[j:]
 
-    header = "| regime | n | p max | p rms | tau max | tau rms | within 10 % | beyond noise | collapse v1 (stress v1)"
+    header = "| regime | n | p max | p rms | tau max | tau rms | within 10 % | beyond noise | collapse v2:"
     i, j = _span(s, header)
     old = s[i:j].splitlines()
     new = old[:2]

@@ -34,10 +34,11 @@ def main() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t = T.load(ROOT / doc["data"]["path"], where=doc["data"]["where"])
-    if args.min_rate is not None:  # e.g. leave out records finished after the file was fitted
-        t = t.select(t.rate >= args.min_rate * (1 - 1e-9))
     if len(t.p) != doc["data"]["rows"]:
-        print(f"note: {len(t.p)} points here, {doc['data']['rows']} in the fit (records added or left out since)")
+        print(f"note: {len(t.p)} points in the records, {doc['data']['rows']} in the fit (records added since)")
+    if args.min_rate is not None:  # e.g. the rates every mu has, without a stage still running
+        t = t.select(t.rate >= args.min_rate * (1 - 1e-9))
+        print(f"note: {len(t.p)} of them at gamma_hat >= {args.min_rate:g}")
     dp = model.pressure_at(t.phi, t.mu, t.rate) / t.p - 1
     dtau = model.shear_stress_at(t.phi, t.mu, t.rate) / t.tau - 1
     miss = (np.abs(dp) > 0.1) | (np.abs(dtau) > 0.1)

@@ -364,8 +364,10 @@ def _series_figure(db: Path, cols: Mapping[str, np.ndarray]) -> Any:
         for phi in sorted(pick):
             k = int(np.flatnonzero(sel & np.isclose(cols["phi"], phi))[0])
             s = cat.series(str(cols["key"][k]))
-            ax_p.plot(s["strain"], s["p"] / np.mean(s["p"]), lw=0.6, label=rf"$\phi = {phi:.3f}$")
+            # <p> is the run's steady-state mean (the start from rest left out), as in the paper
+            ax_p.plot(s["strain"], s["p"] / cols["p"][k], lw=0.6, label=rf"$\phi = {phi:.3f}$")
             ax_z.plot(s["strain"], s["z"], lw=0.6)
+    ax_p.set_yscale("log")  # near phi_c p(t) spans decades (bursts, and the start from rest)
     ax_p.set_ylabel(r"$p(t) / \langle p \rangle$")
     ax_z.set_ylabel(r"$Z(t)$")
     ax_z.set_xlabel("strain")
