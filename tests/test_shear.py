@@ -188,6 +188,22 @@ def test_overlap_and_inhomogeneity_warnings(monkeypatch: pytest.MonkeyPatch) -> 
     assert all(issubclass(c, jamrheo.JamrheoWarning) for c in (OverlapWarning, InhomogeneousWarning, NotSteadyWarning))
 
 
+def test_an_intermittent_run_says_so_and_gives_the_mean_without_the_transient_cut(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The threshold lowered so that an ordinary run crosses it: the message and its figures are
+    # what is checked here (which runs reach sigma_p/p >= 1: docs/stability.md).
+    monkeypatch.setattr(run_mod, "INTERMITTENT_SIGMA", 0.0)
+    with pytest.warns(jamrheo.IntermittentWarning, match="intermittent stress") as rec:
+        r = shear(rel_err=0.5, max_strain=6.0, discard_strain=0.5, **QUICK)
+    assert issubclass(jamrheo.IntermittentWarning, jamrheo.JamrheoWarning)
+    (msg,) = [str(w.message) for w in rec if issubclass(w.category, jamrheo.IntermittentWarning)]
+    assert msg in r.warnings and f"sigma_p/p = {r.sigma_p_over_p:.3g}" in msg
+    floor = run_mod.discard_floor(r.series["strain"], 0.5)
+    assert f"from strain {r.series['strain'][floor]:.3g}: {np.mean(r.series['p'][floor:]):.4g})" in msg
+    assert f"cut at strain {r.transient_strain:.3g}" in msg
+
+
 def test_interrupt_saves_the_checkpoint(tmp_path: Path) -> None:
     def stop(_: object) -> None:
         raise KeyboardInterrupt

@@ -21,7 +21,7 @@ Exceptions (all raised by the engine are a :class:`JamrheoError`)::
 
 Warnings emitted by :func:`shear` derive from :class:`JamrheoWarning` (a
 ``UserWarning``): :class:`OverlapWarning`, :class:`NotSteadyWarning`,
-:class:`InhomogeneousWarning`.
+:class:`InhomogeneousWarning`, :class:`IntermittentWarning`.
 """
 
 from __future__ import annotations
@@ -71,6 +71,7 @@ try:
     from .config import RunControl, ShearConfig
     from .run import (
         InhomogeneousWarning,
+        IntermittentWarning,
         JamrheoWarning,
         NotSteadyWarning,
         OverlapWarning,
@@ -109,4 +110,5 @@ __all__ = [
     "OverlapWarning",
     "NotSteadyWarning",
     "InhomogeneousWarning",
+    "IntermittentWarning",
 ]

@@ -57,6 +57,9 @@ in :attr:`ShearResult.warnings`:
 * :class:`NotSteadyWarning` -- the error target was not met within the cap.
 * :class:`InhomogeneousWarning` -- banding, clustering or Q6 above its
   threshold in the final snapshot (see :mod:`jamrheo.homogeneity`).
+* :class:`IntermittentWarning` -- sigma_p/p of the steady part at or above
+  :data:`INTERMITTENT_SIGMA`: the flow switches between jammed and flowing
+  episodes (next to phi_c at slow rates), so one run's mean is one draw.
 """
 
 from __future__ import annotations
@@ -114,6 +117,12 @@ HOMOGENEITY_SNAPSHOTS = 8
 #: Series tested for a trend over the steady part: a flow that heats without
 #: bound shows it in both (see :func:`jamrheo.stats.drift_test`).
 DRIFT_KEYS = ("p", "ke_fluct")
+#: sigma_p/p at or above which a run is called intermittent.  In the reproduction's 791 runs
+#: 11 reach it, all within 0.01 of phi_c at 1e-4 or 3.2e-5, where seeds scatter by factors
+#: and the MSER cut can take a jammed episode for the start-up; the highest of the others is
+#: 0.93 (next to phi_c too), and runs farther than 0.01 from phi_c stay at or below 0.70
+#: (docs/stability.md, "Near phi_c").
+INTERMITTENT_SIGMA = 1.0
 
 
 class JamrheoWarning(UserWarning):
@@ -130,6 +139,10 @@ class NotSteadyWarning(JamrheoWarning):
 
 class InhomogeneousWarning(JamrheoWarning):
     """Shear banding, density clustering or crystallisation in the final state."""
+
+
+class IntermittentWarning(JamrheoWarning):
+    """sigma_p/p >= INTERMITTENT_SIGMA: jammed and flowing episodes; one run's mean is one draw."""
 
 
 @dataclass(frozen=True)
@@ -834,6 +847,18 @@ def _measure(
                 f"mean overlap delta/d = {o['mean_overlap'].mean:.3g} exceeds {MAX_MEAN_OVERLAP}: "
                 "outside the soft-sphere model's validity (paper Sec. II)",
                 OverlapWarning,
+            )
+        )
+    if sigma_p >= INTERMITTENT_SIGMA:
+        floor = discard_floor(samples["strain"], discard)
+        p_floor = float(np.mean(samples["p"][floor:]))
+        pending.append(
+            (
+                f"intermittent stress: sigma_p/p = {sigma_p:.3g} >= {INTERMITTENT_SIGMA:g}, the flow switches between "
+                "jammed and flowing episodes; one run's mean is one draw and its error understates the scatter "
+                f"between seeds; the transient cut at strain {float(samples['strain'][start]):.3g} may have removed "
+                f"an episode (mean p from strain {float(samples['strain'][floor]):.3g}: {p_floor:.4g})",
+                IntermittentWarning,
             )
         )
     if not converged:
