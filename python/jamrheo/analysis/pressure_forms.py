@@ -36,10 +36,10 @@ and the factor mostly tilts the high-rate slope by -2 lambda_s (docs/refit.md): 
     ln p = (v1) - lambda_s ln(1 + (g / g_s(phi))**2),    ln g_s(phi) = ln g_s + c_s d
 
 One fixed g_s cannot put the bend of a dilute isochore (phi = 0.45, where p/g**2 falls from
-g ~ 1e-2) and the high-rate tilt near phi_c at the rates the data ask for; with c_s free the
-campaign's fit puts 11 more points within 10 % and the misses away from phi_c go from 21 to 10
-(docs/refit.md).  d = 0 leaves g_s as it was, so p stays continuous at phi_c.  v1 and v2 files
-still load.
+g ~ 1e-2) and the high-rate tilt near phi_c at the rates the data ask for; with c_s free, on v2's 524
+campaign points, 488 lie within 10 % in place of 477 and the misses away from phi_c go from 21 to
+10 (the committed file, on 530 points: 490, and 13 away from phi_c at >= 1e-4; docs/refit.md).
+d = 0 leaves g_s as it was, so p stays continuous at phi_c.  v1 and v2 files still load.
 
 ``S`` is piecewise linear with K smooth kinks at ``x_k = x_c + (k - (K-1)/2) h`` (width
 ``w = h/2``).  Its slope is m* as x -> +inf (the intermediate regime, p ~ g**m* whatever d),
