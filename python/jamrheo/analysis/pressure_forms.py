@@ -375,9 +375,10 @@ COLLAPSE_V2 = PressureForm(
 
 
 def _moving_soft_starts(table: StateTable, contact: model.Contact, phi_cs: Array) -> list[dict[str, float]]:
-    # The campaign's fit found c_s from -15 (mu = 1) to +13 (mu = 0): start from both a fixed and a
-    # scale that falls away from phi_c.
-    return [{**st, "c_s": c_s} for st in _soft_starts(table, contact, phi_cs) for c_s in (0.0, 20.0)]
+    # v2's starts with a fixed scale.  A second start at c_s = 20 made the campaign's fit take 1.7x as
+    # long and end at a higher floor (6.2 % against 6.1 %, 490 points within 10 % against 492): the
+    # best per-mu start is not the best node for the fit across mu.
+    return [{**st, "c_s": 0.0} for st in _soft_starts(table, contact, phi_cs)]
 
 
 COLLAPSE = PressureForm(
