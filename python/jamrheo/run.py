@@ -117,7 +117,7 @@ HOMOGENEITY_SNAPSHOTS = 8
 #: Series tested for a trend over the steady part: a flow that heats without
 #: bound shows it in both (see :func:`jamrheo.stats.drift_test`).
 DRIFT_KEYS = ("p", "ke_fluct")
-#: sigma_p/p at or above which a run is called intermittent.  In the reproduction's 791 runs
+#: sigma_p/p at or above which a run is called intermittent.  In the reproduction's 792 runs
 #: 11 reach it, all within 0.01 of phi_c at 1e-4 or 3.2e-5, where seeds scatter by factors
 #: and the MSER cut can take a jammed episode for the start-up; the highest of the others is
 #: 0.93 (next to phi_c too), and runs farther than 0.01 from phi_c stay at or below 0.70
