@@ -37,8 +37,8 @@ and the factor mostly tilts the high-rate slope by -2 lambda_s (docs/refit.md): 
 
 One fixed g_s cannot put the bend of a dilute isochore (phi = 0.45, where p/g**2 falls from
 g ~ 1e-2) and the high-rate tilt near phi_c at the rates the data ask for; with c_s free, on v2's 524
-campaign points, 488 lie within 10 % in place of 477 and the misses away from phi_c go from 21 to
-10 (the committed file, on 530 points: 490, and 13 away from phi_c at >= 1e-4; docs/refit.md).
+campaign points, a one-off fit put 488 within 10 % in place of 477 and the misses away from phi_c
+went from 21 to 10 (the committed file's counts: docs/refit.md).
 d = 0 leaves g_s as it was, so p stays continuous at phi_c.  v1 and v2 files still load.
 
 ``S`` is piecewise linear with K smooth kinks at ``x_k = x_c + (k - (K-1)/2) h`` (width
