@@ -4,7 +4,10 @@
 
 From saved runs only: the tradeoff study's records (time-step and finite-size bias), the
 reproduction campaign's records (error amplitude and transient per regime) and the near-phi_c
-error-honesty runs (ratio of seed scatter to stated error).  Rerun it when those grow.
+error-honesty runs (ratio of seed scatter to stated error).  Rerun it when those grow, and run
+bench/auto_validation.py on the result before it replaces the package's tables: the rebuild of
+2026-12 (v6) chose plans whose runs missed their target near phi_c and was not adopted
+(docs/tradeoff.md).
 """
 
 from __future__ import annotations

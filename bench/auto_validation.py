@@ -45,7 +45,7 @@ POINTS = {
 }
 #: Points whose state the tables were later built on (v3 added a near-phi_c time-step study
 #: at this state): in-sample for v3, kept because v1 and v2 ran there out of sample.
-IN_SAMPLE = {"mu0.5 phi0.59 1e-2": ("auto3", "auto4", "auto5")}
+IN_SAMPLE = {"mu0.5 phi0.59 1e-2": ("auto3", "auto4", "auto5", "auto6")}
 REFERENCE = {"n": 4000, "dt_over_tc": 1 / 100, "rel_err": 0.01, "min_strain": 5.0, "max_strain": 40.0}
 REF_SEEDS = (1, 2, 3, 4)
 AUTO_TARGETS = (0.02, 0.05)
@@ -53,16 +53,22 @@ AUTO_TARGETS = (0.02, 0.05)
 #: (its results are kept: they are why v2 exists); v2 runs 8 seeds, the first four v1's; v3
 #: takes the time-step bias from the measured point nearest in rate (near phi_c: 1e-2 added); v4
 #: chooses the skin from the speed table and has a quasi-static time-step table (phi 0.64, 1e-3); v5
-#: runs under the stopping rule with the start-up floor (discard 2 strains, least strain 5).  The
-#: references (1 %, 5-40 strains) and the paper's runs are kept from before the floor.
-AUTO_LABELS = {"auto": "auto v1", "auto2": "auto v2", "auto3": "auto v3", "auto4": "auto v4", "auto5": "auto v5"}
-AUTO_SEEDS = {"auto": (11, 12, 13, 14), "auto2": (11, 12, 13, 14, 15, 16, 17, 18)}
-AUTO_SEEDS["auto3"] = AUTO_SEEDS["auto4"] = AUTO_SEEDS["auto5"] = AUTO_SEEDS["auto2"]
+#: runs under the stopping rule with the start-up floor (discard 2 strains, least strain 5); v6
+#: ran on the tables rebuilt from the grown studies (finite size and time step at mu = 0, finite
+#: size near phi_c at 1e-2, the campaign's 798 records, pooled honesty 1.28; kept as
+#: bench/results/auto_tables_v6_not_adopted.json) and was not adopted: near phi_c it chose N = 500
+#: at 5 %, whose sequentially stopped runs scatter 2.5x their stated error (docs/tradeoff.md).
+#: The references (1 %, 5-40 strains) and the paper's runs are kept from before the floor.
+AUTO_LABELS = {"auto": "auto v1"} | {f"auto{v}": f"auto v{v}" for v in range(2, 6)} | {"auto6": "auto v6 (not adopted)"}
+AUTO_SEEDS = {"auto": (11, 12, 13, 14)} | {f"auto{v}": tuple(range(11, 19)) for v in range(2, 7)}
+#: The version of the package's tables (its runs are what `run` makes and `--lammps` compares).
 CURRENT = "auto5"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
-#: Label of the paper's runs measured alongside CURRENT (its cost ratios are taken against these).
-PAPER_NOW = "paper5"
+#: The paper's runs measured beside each version from v5 on (its cost ratios are taken against
+#: these: CPU seconds move with the VM and its load); older versions against the first ones.
+BESIDE = {"auto5": "paper5", "auto6": "paper6"}
+PAPER_NOW = BESIDE[CURRENT]
 KEEP = ("p", "p_err", "tau", "tau_err", "z", "strain", "cpu_s", "converged", "n", "dt_over_tc", "rel_err")
 
 
@@ -164,17 +170,22 @@ def cmd_report(args: argparse.Namespace) -> None:
         refe = {o: float(np.std([r[o] for r in ref], ddof=1) / math.sqrt(len(ref))) / refm[o] for o in ("p", "tau")}
         paper = [r for k, r in runs.items() if k.startswith("paper ")]
         paper_cpu = float(np.median([r["cpu_s"] for r in paper])) if paper else math.nan
-        now = [r for k, r in runs.items() if k.startswith(f"{PAPER_NOW} ")]
-        now_cpu = float(np.median([r["cpu_s"] for r in now])) if now else paper_cpu
-        groups = [("reference", ref, None)] + [
-            (f"{label} {t:g}", [r for k, r in runs.items() if k.startswith(f"{prefix} {t:g} ")], t)
+        beside = {v: [r for k, r in runs.items() if k.startswith(f"{pv} ")] for v, pv in BESIDE.items()}
+        base_cpu = {v: float(np.median([r["cpu_s"] for r in rs])) for v, rs in beside.items() if rs}
+        now_cpu = base_cpu.get(CURRENT, paper_cpu)
+        groups = [("reference", ref, None, paper_cpu)] + [
+            (
+                f"{label} {t:g}",
+                [r for k, r in runs.items() if k.startswith(f"{prefix} {t:g} ")],
+                t,
+                base_cpu.get(prefix, paper_cpu),
+            )
             for t in AUTO_TARGETS
             for prefix, label in AUTO_LABELS.items()
         ]
-        groups.append(("paper (20 strains)", paper, None))
-        if now:
-            groups.append(("paper (now, beside the current auto)", now, None))
-        for label, rs, target in groups:
+        groups.append(("paper (20 strains)", paper, None, paper_cpu))
+        groups += [(f"paper (beside {AUTO_LABELS[v]})", beside[v], None, base_cpu[v]) for v in BESIDE if v in base_cpu]
+        for label, rs, target, base in groups:
             if not rs:
                 continue
             if any(label.startswith(AUTO_LABELS[v] + " ") for v in IN_SAMPLE.get(name, ())):
@@ -187,8 +198,7 @@ def cmd_report(args: argparse.Namespace) -> None:
                 within = f"{ok}/{len(rs)} within 2x; rms {'<=' if max(rms.values()) <= target else '>'} target"
             n = int(np.median([r["n"] for r in rs]))
             dt = float(np.median([r["dt_over_tc"] for r in rs]))
-            mine_now = label.startswith(AUTO_LABELS[CURRENT] + " ") or label.startswith("paper (now")
-            ratio = f"{cpu / (now_cpu if mine_now else paper_cpu):.2f}x" if paper else ""
+            ratio = f"{cpu / base:.2f}x" if paper else ""
             err = f"(ref ±{100 * refe['p']:.1f} %)" if label == "reference" else f"{100 * rms['p']:.1f} %"
             err_t = f"(ref ±{100 * refe['tau']:.1f} %)" if label == "reference" else f"{100 * rms['tau']:.1f} %"
             lines.append(
