@@ -57,7 +57,7 @@ AUTO_TARGETS = (0.02, 0.05)
 #: ran on the tables rebuilt from the grown studies (finite size and time step at mu = 0, finite
 #: size near phi_c at 1e-2, the campaign's 798 records, pooled honesty 1.28; kept as
 #: bench/results/auto_tables_v6_not_adopted.json) and was not adopted: near phi_c it chose N = 500
-#: at 5 %, whose sequentially stopped runs scatter 2.1-2.6x their stated error (docs/tradeoff.md).
+#: at 5 %, whose short runs scatter 2.1-2.6x their stated error (docs/tradeoff.md).
 #: The references (1 %, 5-40 strains) and the paper's runs are kept from before the floor.
 AUTO_LABELS = {"auto": "auto v1"} | {f"auto{v}": f"auto v{v}" for v in range(2, 6)} | {"auto6": "auto v6 (not adopted)"}
 AUTO_SEEDS = {"auto": (11, 12, 13, 14)} | {f"auto{v}": tuple(range(11, 19)) for v in range(2, 7)}
