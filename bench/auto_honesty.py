@@ -1,6 +1,6 @@
 """How far a sequentially stopped auto run's stated error undercounts the seed scatter, by regime and run length.
 
-    python bench/auto_honesty.py > bench/results/auto_honesty.txt
+    python bench/auto_honesty.py > bench/results/auto_honesty.txt     # about 40 s
 
 From the auto groups of bench/auto_validation.py (8 seeds each, v2 on): per group the ratio of the seed
 scatter of p (and of tau) to the rms stated error, then pooled over groups as sqrt(mean(var / err^2)), the
@@ -8,6 +8,14 @@ way the tables' pooled factor is (jamrheo.auto.pooled_honesty), near phi_c (as j
 calls it, the plan's own test) and away from it, in bins of the runs' median strain.  An 8-seed ratio is uncertain by about 25 %;
 the pooled values' errors here are the spread over groups / sqrt(groups), a group (p and tau
 averaged, since they are correlated) one sample.
+
+Then whether the groups differ beyond 8-seed sampling: a random-effects fit in which a group's true
+ratio r has ln r normal about a line in ln(N strain) (the run's particle-strains, a count of its
+independent samples) with a spread between groups, and the observed var/err^2 is r^2 chi2_k / k
+(k = seeds - 1).  Its likelihood ratios say whether the spread and the run-length trend are resolved;
+the 90th percentile of r it gives is a factor that bounds the groups, not their mean; and a
+leave-one-point-out check (fit without a state point's groups, then the tail probability of each of
+its groups under that fit) says whether the bound holds at points it was not fitted to.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ import math
 
 import numpy as np
 from auto_validation import AUTO_SEEDS, AUTO_TARGETS, OUT, POINTS
+from scipy import optimize, stats
 
 from jamrheo.auto import regime_of
 
@@ -49,8 +58,138 @@ def groups() -> list[dict]:
                     e = np.array([r[f"{obs}_err"] for r in rs])
                     q[obs] = float(v.var(ddof=1) / np.mean(e**2))
                 strain = float(np.median([r["strain"] for r in rs]))
-                out.append({"point": name, "version": ver, "target": target, "near": near, "strain": strain, **q})
+                n = float(np.median([r["n"] for r in rs]))
+                out.append(
+                    {"point": name, "version": ver, "target": target, "near": near, "strain": strain, "n": n}
+                    | {"seeds": len(rs), **q}
+                )
     return out
+
+
+#: Particle-strains of the reference run (N = 2000, 10 strains) at which the trend's intercept is quoted.
+REF_PARTICLE_STRAINS = 2.0e4
+#: Quadrature nodes of the normal spread of ln r^2 between groups.
+_Z = np.linspace(-6.0, 6.0, 241)
+_W = stats.norm.pdf(_Z) / stats.norm.pdf(_Z).sum()
+
+
+def _design(gs: list[dict], trend: bool) -> np.ndarray:
+    x = np.log([g["n"] * g["strain"] / REF_PARTICLE_STRAINS for g in gs])
+    return np.c_[np.ones(len(gs)), x] if trend else np.ones((len(gs), 1))
+
+
+def _ln_r2(theta: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """ln r^2 of each group (row of x) at every quadrature node: the line plus the between-group
+    spread exp(theta[-1])."""
+    return (x @ theta[:-1])[:, None] + math.exp(theta[-1]) * _Z[None, :]
+
+
+def _nll(theta: np.ndarray, q: np.ndarray, x: np.ndarray, k: np.ndarray) -> float:
+    r2 = np.exp(_ln_r2(theta, x))
+    kk = k[:, None]
+    dens = stats.chi2.pdf(q[:, None] * kk / r2, kk) * kk / r2
+    return float(-np.log(np.maximum(dens @ _W, 1e-300)).sum())
+
+
+def random_effects(gs: list[dict], obs: str, trend: bool, spread: bool = True) -> dict:
+    """Maximum-likelihood fit of ln r (intercept at REF_PARTICLE_STRAINS, slope in ln(N strain) if
+    ``trend``, between-group spread if ``spread``) to the groups' var/err^2 of ``obs``."""
+    q = np.array([g[obs] for g in gs])
+    k = np.array([g["seeds"] - 1 for g in gs])
+    x = _design(gs, trend)
+    best = None
+    for ls0 in (-3.0, -1.0, 0.0) if spread else (-30.0,):
+        start = np.r_[np.log(q.mean()), np.zeros(x.shape[1] - 1), ls0]
+        if spread:
+            res = optimize.minimize(_nll, start, args=(q, x, k), method="Nelder-Mead", options={"maxiter": 4000})
+            theta, fun = res.x, res.fun
+        else:
+            res = optimize.minimize(
+                lambda t: _nll(np.r_[t, -30.0], q, x, k), start[:-1], method="Nelder-Mead", options={"maxiter": 4000}
+            )
+            theta, fun = np.r_[res.x, -30.0], res.fun
+        if best is None or fun < best[1]:
+            best = (theta, fun)
+    theta, fun = best
+    slope_err = math.nan
+    if trend and spread:
+        # the slope's standard error from the curvature of the likelihood (central differences)
+        h = 1e-3
+        hess = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                e_i, e_j = np.eye(3)[i] * h, np.eye(3)[j] * h
+                hess[i, j] = (
+                    _nll(theta + e_i + e_j, q, x, k)
+                    - _nll(theta + e_i - e_j, q, x, k)
+                    - _nll(theta - e_i + e_j, q, x, k)
+                    + _nll(theta - e_i - e_j, q, x, k)
+                ) / (4 * h * h)
+        cov = np.linalg.pinv(hess)
+        slope_err = math.sqrt(max(cov[1, 1], 0.0)) / 2
+    return {
+        "theta": theta,
+        "nll": float(fun),
+        "r_ref": math.exp(theta[0] / 2),
+        "slope": float(theta[1] / 2) if trend else 0.0,
+        "slope_err": slope_err,
+        "spread": math.exp(theta[-1]) / 2,  # of ln r
+    }
+
+
+def r_upper(fit: dict, n: float, strain: float, quantile: float = 0.9) -> float:
+    """The ``quantile`` of the true ratio r between groups at a run of n spheres and ``strain``."""
+    x = math.log(n * strain / REF_PARTICLE_STRAINS)
+    return math.exp(math.log(fit["r_ref"]) + fit["slope"] * x + stats.norm.ppf(quantile) * fit["spread"])
+
+
+def tail_probability(fit: dict, g: dict, obs: str, trend: bool) -> float:
+    """P(var/err^2 >= the group's) under ``fit``: uniform over groups if the fit describes them."""
+    ln_r2 = _ln_r2(fit["theta"], _design([g], trend))[0]
+    k = g["seeds"] - 1
+    return float(_W @ stats.chi2.sf(g[obs] * k / np.exp(ln_r2), k))
+
+
+def spread_report(gs: list[dict]) -> None:
+    print()
+    print(
+        "Random effects: ln r = ln r_ref + slope ln(N strain / 2e4) + spread z; 2 dNLL of the spread "
+        "(against none) and of the trend (against a constant with spread): about 2.7 is p = 0.1, 6.6 p = 0.01"
+    )
+    print(
+        "| where | obs | r_ref | slope | spread of ln r | 2 dNLL spread | 2 dNLL trend | r90, N 2000 x 10 | x 20 | N 500 x 9 |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    fits = {}
+    for near in (True, False):
+        sel = [g for g in gs if g["near"] == near]
+        for obs in ("p", "tau"):
+            f = random_effects(sel, obs, trend=True)
+            f0 = random_effects(sel, obs, trend=True, spread=False)
+            fc = random_effects(sel, obs, trend=False)
+            fits[near, obs] = f
+            print(
+                f"| {'near phi_c' if near else 'away'} | {obs} | {f['r_ref']:.2f} | {f['slope']:+.2f} ± {f['slope_err']:.2f} | {f['spread']:.2f} "
+                f"| {2 * (f0['nll'] - f['nll']):.1f} | {2 * (fc['nll'] - f['nll']):.1f} "
+                f"| {r_upper(f, 2000, 10):.2f} | {r_upper(f, 2000, 20):.2f} | {r_upper(f, 500, 9):.2f} |"
+            )
+    print()
+    print(
+        "Leave one point out: each state point's groups against the fit to the others' (tail probability of "
+        "their var/err^2; a calibrated fit puts a tenth of them below 0.1 and a tenth above 0.9)"
+    )
+    print("| where | obs | groups | tail < 0.1 | tail > 0.9 |")
+    print("|---|---|---|---|---|")
+    for near in (True, False):
+        sel = [g for g in gs if g["near"] == near]
+        for obs in ("p", "tau"):
+            tails = []
+            for point in sorted({g["point"] for g in sel}):
+                f = random_effects([g for g in sel if g["point"] != point], obs, trend=True)
+                for g in (g for g in sel if g["point"] == point):
+                    tails.append(tail_probability(f, g, obs, trend=True))
+            t = np.array(tails)
+            print(f"| {'near phi_c' if near else 'away'} | {obs} | {len(t)} | {(t < 0.1).sum()} | {(t > 0.9).sum()} |")
 
 
 def main() -> None:
@@ -75,6 +214,7 @@ def main() -> None:
                 f"| {'near phi_c' if near else 'away'} | {span} | {len(sel)} | {pooled:.2f} | {err:.2f} "
                 f"| {np.median(rp):.2f} | {(rp > 1.74).sum()} |"
             )
+    spread_report(gs)
 
 
 if __name__ == "__main__":
