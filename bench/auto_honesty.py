@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 from auto_validation import AUTO_SEEDS, AUTO_TARGETS, OUT, POINTS
-from scipy import optimize, stats
 
+from jamrheo.analysis.honesty import HonestyGroup, fit_trend, tail_probability
 from jamrheo.auto import regime_of
 
 #: The versions run with 8 seeds a target (v1 had four).
@@ -37,15 +37,15 @@ BINS = ((0.0, 10.0), (10.0, 20.0), (20.0, 41.0))
 ALL = (0.0, math.inf)
 
 
-def groups() -> list[dict]:
-    """One entry per distinct group: versions whose plan did not change at a point ran the same seeds
-    with the same settings, so their runs (and ratios) repeat and are counted once."""
+def groups(versions: tuple[str, ...] = VERSIONS) -> list[dict]:
+    """One entry per distinct group of ``versions``: versions whose plan did not change at a point ran
+    the same seeds with the same settings, so their runs (and ratios) repeat and are counted once."""
     out = []
     seen: set[tuple[float, ...]] = set()
     for name, runs in json.loads(OUT.read_text()).items():
         state = POINTS[name]
         near = regime_of(state["phi"], state["rate"], state["mu"])[1]
-        for ver in VERSIONS:
+        for ver in versions:
             for target in AUTO_TARGETS:
                 rs = [r for k, r in runs.items() if k.startswith(f"{ver} {target:g} ")]
                 ident = tuple(sorted(r["p"] for r in rs))
@@ -66,112 +66,32 @@ def groups() -> list[dict]:
     return out
 
 
-#: Particle-strains of the reference run (N = 2000, 10 strains) at which the trend's intercept is quoted.
-REF_PARTICLE_STRAINS = 2.0e4
-#: Quadrature nodes of the normal spread of ln r^2 between groups.
-_Z = np.linspace(-6.0, 6.0, 241)
-_W = stats.norm.pdf(_Z) / stats.norm.pdf(_Z).sum()
-
-
-def _design(gs: list[dict], trend: bool) -> np.ndarray:
-    x = np.log([g["n"] * g["strain"] / REF_PARTICLE_STRAINS for g in gs])
-    return np.c_[np.ones(len(gs)), x] if trend else np.ones((len(gs), 1))
-
-
-def _ln_r2(theta: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """ln r^2 of each group (row of x) at every quadrature node: the line plus the between-group
-    spread exp(theta[-1])."""
-    return (x @ theta[:-1])[:, None] + math.exp(theta[-1]) * _Z[None, :]
-
-
-def _nll(theta: np.ndarray, q: np.ndarray, x: np.ndarray, k: np.ndarray) -> float:
-    r2 = np.exp(_ln_r2(theta, x))
-    kk = k[:, None]
-    dens = stats.chi2.pdf(q[:, None] * kk / r2, kk) * kk / r2
-    return float(-np.log(np.maximum(dens @ _W, 1e-300)).sum())
-
-
-def random_effects(gs: list[dict], obs: str, trend: bool, spread: bool = True) -> dict:
-    """Maximum-likelihood fit of ln r (intercept at REF_PARTICLE_STRAINS, slope in ln(N strain) if
-    ``trend``, between-group spread if ``spread``) to the groups' var/err^2 of ``obs``."""
-    q = np.array([g[obs] for g in gs])
-    k = np.array([g["seeds"] - 1 for g in gs])
-    x = _design(gs, trend)
-    best = None
-    for ls0 in (-3.0, -1.0, 0.0) if spread else (-30.0,):
-        start = np.r_[np.log(q.mean()), np.zeros(x.shape[1] - 1), ls0]
-        if spread:
-            res = optimize.minimize(_nll, start, args=(q, x, k), method="Nelder-Mead", options={"maxiter": 4000})
-            theta, fun = res.x, res.fun
-        else:
-            res = optimize.minimize(
-                lambda t: _nll(np.r_[t, -30.0], q, x, k), start[:-1], method="Nelder-Mead", options={"maxiter": 4000}
-            )
-            theta, fun = np.r_[res.x, -30.0], res.fun
-        if best is None or fun < best[1]:
-            best = (theta, fun)
-    theta, fun = best
-    slope_err = math.nan
-    if trend and spread:
-        # the slope's standard error from the curvature of the likelihood (central differences)
-        h = 1e-3
-        hess = np.empty((3, 3))
-        for i in range(3):
-            for j in range(3):
-                e_i, e_j = np.eye(3)[i] * h, np.eye(3)[j] * h
-                hess[i, j] = (
-                    _nll(theta + e_i + e_j, q, x, k)
-                    - _nll(theta + e_i - e_j, q, x, k)
-                    - _nll(theta - e_i + e_j, q, x, k)
-                    + _nll(theta - e_i - e_j, q, x, k)
-                ) / (4 * h * h)
-        cov = np.linalg.pinv(hess)
-        slope_err = math.sqrt(max(cov[1, 1], 0.0)) / 2
-    return {
-        "theta": theta,
-        "nll": float(fun),
-        "r_ref": math.exp(theta[0] / 2),
-        "slope": float(theta[1] / 2) if trend else 0.0,
-        "slope_err": slope_err,
-        "spread": math.exp(theta[-1]) / 2,  # of ln r
-    }
-
-
-def r_upper(fit: dict, n: float, strain: float, quantile: float = 0.9) -> float:
-    """The ``quantile`` of the true ratio r between groups at a run of n spheres and ``strain``."""
-    x = math.log(n * strain / REF_PARTICLE_STRAINS)
-    return math.exp(math.log(fit["r_ref"]) + fit["slope"] * x + stats.norm.ppf(quantile) * fit["spread"])
-
-
-def tail_probability(fit: dict, g: dict, obs: str, trend: bool) -> float:
-    """P(var/err^2 >= the group's) under ``fit``: uniform over groups if the fit describes them."""
-    ln_r2 = _ln_r2(fit["theta"], _design([g], trend))[0]
-    k = g["seeds"] - 1
-    return float(_W @ stats.chi2.sf(g[obs] * k / np.exp(ln_r2), k))
+def _as_groups(gs: list[dict], obs: str) -> list[HonestyGroup]:
+    return [HonestyGroup(g[obs], g["seeds"], g["n"], g["strain"]) for g in gs]
 
 
 def spread_report(gs: list[dict]) -> None:
     print()
     print(
-        "Random effects: ln r = ln r_ref + slope ln(N strain / 2e4) + spread z; 2 dNLL of the spread "
-        "(against none) and of the trend (against a constant with spread): about 2.7 is p = 0.1, 6.6 p = 0.01"
+        "Random effects (jamrheo.analysis.honesty): ln r = ln r_ref + slope ln(N strain / 2e4) + spread z; "
+        "2 dNLL of the spread (against none) and of the trend (against a constant with spread): about 2.7 is "
+        "p = 0.1, 6.6 p = 0.01"
     )
     print(
         "| where | obs | r_ref | slope | spread of ln r | 2 dNLL spread | 2 dNLL trend | r90, N 2000 x 10 | x 20 | N 500 x 9 |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    fits = {}
     for near in (True, False):
         sel = [g for g in gs if g["near"] == near]
         for obs in ("p", "tau"):
-            f = random_effects(sel, obs, trend=True)
-            f0 = random_effects(sel, obs, trend=True, spread=False)
-            fc = random_effects(sel, obs, trend=False)
-            fits[near, obs] = f
+            hg = _as_groups(sel, obs)
+            f = fit_trend(hg)
+            f0 = fit_trend(hg, spread=False)
+            fc = fit_trend(hg, trend=False)
             print(
-                f"| {'near phi_c' if near else 'away'} | {obs} | {f['r_ref']:.2f} | {f['slope']:+.2f} ± {f['slope_err']:.2f} | {f['spread']:.2f} "
-                f"| {2 * (f0['nll'] - f['nll']):.1f} | {2 * (fc['nll'] - f['nll']):.1f} "
-                f"| {r_upper(f, 2000, 10):.2f} | {r_upper(f, 2000, 20):.2f} | {r_upper(f, 500, 9):.2f} |"
+                f"| {'near phi_c' if near else 'away'} | {obs} | {f.r_ref:.2f} | {f.slope:+.2f} ± {f.slope_err:.2f} "
+                f"| {f.spread:.2f} | {2 * (f0.nll - f.nll):.1f} | {2 * (fc.nll - f.nll):.1f} "
+                f"| {f.upper(2000, 10):.2f} | {f.upper(2000, 20):.2f} | {f.upper(500, 9):.2f} |"
             )
     print()
     print(
@@ -185,9 +105,8 @@ def spread_report(gs: list[dict]) -> None:
         for obs in ("p", "tau"):
             tails = []
             for point in sorted({g["point"] for g in sel}):
-                f = random_effects([g for g in sel if g["point"] != point], obs, trend=True)
-                for g in (g for g in sel if g["point"] == point):
-                    tails.append(tail_probability(f, g, obs, trend=True))
+                f = fit_trend(_as_groups([g for g in sel if g["point"] != point], obs))
+                tails += [tail_probability(f, g) for g in _as_groups([g for g in sel if g["point"] == point], obs)]
             t = np.array(tails)
             print(f"| {'near phi_c' if near else 'away'} | {obs} | {len(t)} | {(t < 0.1).sum()} | {(t > 0.9).sum()} |")
 

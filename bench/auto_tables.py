@@ -1,6 +1,6 @@
 """Build the measured tables of the auto settings (python/jamrheo/data/auto_tables.json).
 
-    python bench/auto_tables.py [--out PATH]
+    python bench/auto_tables.py [--out PATH] [--honesty-trend [--versions V,..] [--exclude-point NAME]] [--base TABLES]
 
 From saved runs only: the tradeoff study's records (time-step and finite-size bias), the
 reproduction campaign's records (error amplitude and transient per regime) and the near-phi_c
@@ -8,6 +8,12 @@ error-honesty runs (ratio of seed scatter to stated error).  Rerun it when those
 bench/auto_validation.py on the result before it replaces the package's tables: the rebuild of
 2026-12 (v6) chose plans whose runs missed their target near phi_c and was not adopted
 (docs/tradeoff.md).
+
+``--honesty-trend`` adds the trend of the honesty ratio with a run's particle-strains, fitted to the
+auto validation's groups of sequentially stopped runs (bench/auto_honesty.py); ``--exclude-point``
+leaves one validation point's groups out (so that the tables a point is validated with were not
+fitted to it); ``--base`` takes every other table from a tables file instead of rebuilding them
+(v7 = the v6 file plus the trend: one change at a time).
 """
 
 from __future__ import annotations
@@ -50,10 +56,40 @@ def honesty_ratio(path: Path) -> float:
     return max(ratios)
 
 
+def trend_groups(exclude: str | None, versions: str | None) -> list[dict]:
+    from auto_honesty import VERSIONS, groups  # noqa: PLC0415 -- only with --honesty-trend
+
+    vers = tuple(versions.split(",")) if versions else VERSIONS
+    if not set(vers) <= set(VERSIONS):
+        raise SystemExit(f"--versions: not all of {vers} ran 8 seeds a target ({', '.join(VERSIONS)} did)")
+    gs = groups(vers)
+    if exclude is not None and exclude not in {g["point"] for g in gs}:
+        raise SystemExit(f"--exclude-point: {exclude!r} is not a validation point")
+    return [g for g in gs if g["point"] != exclude]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(auto.TABLES_PATH))
+    ap.add_argument("--honesty-trend", action="store_true", help="fit the honesty trend to the auto groups")
+    ap.add_argument("--exclude-point", default=None, help="leave this validation point's groups out of the trend")
+    ap.add_argument("--base", default=None, help="take the other tables from this tables file")
+    ap.add_argument("--versions", default=None, help="auto versions whose groups the trend is fitted to (all)")
     args = ap.parse_args()
+    if args.base is not None:
+        if not args.honesty_trend:
+            raise SystemExit("--base only makes sense with --honesty-trend")
+        tables = json.loads(Path(args.base).read_text())
+        gs = trend_groups(args.exclude_point, args.versions)
+        tables["honesty_trend"] = auto.honesty_trend(gs)
+        tables["sources"] = dict(tables.get("sources", {})) | {
+            "base": args.base,
+            "honesty_trend": f"bench/results/auto_validation.json ({len(gs)} groups of {args.versions or 'all versions'}"
+            + (f"; {args.exclude_point} left out)" if args.exclude_point else ")"),
+        }
+        Path(args.out).write_text(json.dumps(tables, sort_keys=True, allow_nan=False) + "\n")
+        print(json.dumps(tables["honesty_trend"], indent=1))
+        return
     trade = read_records(TRADEOFF)
     camp = read_records(CAMPAIGN)
     speeds = [r["particle_steps_per_s"] for r in camp if r.get("particle_steps_per_s")]
@@ -69,6 +105,7 @@ def main() -> None:
             "skin": "bench/results/skin_speed.json",
         },
         skin_speed=json.loads(SKIN.read_text())["rows"],
+        honesty_groups=trend_groups(args.exclude_point, args.versions) if args.honesty_trend else (),
     )
     Path(args.out).write_text(json.dumps(tables, sort_keys=True, allow_nan=False) + "\n")
     print(json.dumps({k: tables[k] for k in ("bias", "honesty_near_phi_c", "speed")}, indent=1))

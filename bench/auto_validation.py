@@ -58,41 +58,59 @@ AUTO_TARGETS = (0.02, 0.05)
 #: size near phi_c at 1e-2, the campaign's 798 records, pooled honesty 1.28; kept as
 #: bench/results/auto_tables_v6_not_adopted.json) and was not adopted: near phi_c it chose N = 500
 #: at 5 %, whose short runs scatter 2.1-2.6x their stated error (docs/tradeoff.md).
+#: v7 is v6 with the honesty trend (jamrheo.analysis.honesty: the factor grows as a run's particle-
+#: strains shrink), fitted to the groups of v2-v6; each point runs with tables whose trend was
+#: fitted without that point's groups (bench/results/auto_tables_v7/, bench/auto_tables.py).
 #: The references (1 %, 5-40 strains) and the paper's runs are kept from before the floor.
-AUTO_LABELS = {"auto": "auto v1"} | {f"auto{v}": f"auto v{v}" for v in range(2, 6)} | {"auto6": "auto v6 (not adopted)"}
-AUTO_SEEDS = {"auto": (11, 12, 13, 14)} | {f"auto{v}": tuple(range(11, 19)) for v in range(2, 7)}
+AUTO_LABELS = (
+    {"auto": "auto v1"}
+    | {f"auto{v}": f"auto v{v}" for v in range(2, 6)}
+    | {"auto6": "auto v6 (not adopted)", "auto7": "auto v7"}
+)
+AUTO_SEEDS = {"auto": (11, 12, 13, 14)} | {f"auto{v}": tuple(range(11, 19)) for v in range(2, 8)}
+#: Versions run with tables other than the package's: the file each point's runs load.
+TABLES_OF = {"auto7": lambda point: ROOT / "bench" / "results" / "auto_tables_v7" / f"{_file_name(point)}.json"}
 #: The version of the package's tables (its runs are what `run` makes and `--lammps` compares).
 CURRENT = "auto5"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
 #: The paper's runs measured beside each version from v5 on (its cost ratios are taken against
 #: these: CPU seconds move with the VM and its load); older versions against the first ones.
-BESIDE = {"auto5": "paper5", "auto6": "paper6"}
+BESIDE = {"auto5": "paper5", "auto6": "paper6", "auto7": "paper7"}
 PAPER_NOW = BESIDE[CURRENT]
 KEEP = ("p", "p_err", "tau", "tau_err", "z", "strain", "cpu_s", "converged", "n", "dt_over_tc", "rel_err")
 
 
-def jobs() -> list[tuple[str, str, dict]]:
+def _file_name(point: str) -> str:
+    return "".join(c if c.isalnum() or c == "." else "_" for c in point)
+
+
+def jobs(version: str = CURRENT) -> list[tuple[str, str, dict]]:
     out = []
     for name, state in POINTS.items():
         for s in REF_SEEDS:
             out.append((name, f"ref seed={s}", {**state, **REFERENCE, "seed": s}))
+        tables = {"tables": str(TABLES_OF[version](name))} if version in TABLES_OF else {}
         for t in AUTO_TARGETS:
-            for s in AUTO_SEEDS[CURRENT]:
-                out.append((name, f"{CURRENT} {t:g} seed={s}", {**state, "rel_err": t, "seed": s, "settings": "auto"}))
+            for s in AUTO_SEEDS[version]:
+                kw = {**state, "rel_err": t, "seed": s, "settings": "auto"} | tables
+                out.append((name, f"{version} {t:g} seed={s}", kw))
         for s in PAPER_SEEDS:
             out.append((name, f"paper seed={s}", {**state, **PAPER, "seed": s}))
-            # the paper's run again beside the current auto runs: a cost ratio needs both measured on
-            # one machine under one load (the first ones ran on another VM)
-            out.append((name, f"{PAPER_NOW} seed={s}", {**state, **PAPER, "seed": s}))
+            # the paper's run again beside the version's auto runs: a cost ratio needs both measured
+            # on one machine under one load (the first ones ran on another VM)
+            out.append((name, f"{BESIDE[version]} seed={s}", {**state, **PAPER, "seed": s}))
     return out
 
 
 def one(kw: dict) -> dict:
     import warnings
 
-    from jamrheo import shear
+    from jamrheo import auto, shear
 
+    tables = kw.pop("tables", None)
+    if tables is not None:  # the run goes through shear(settings="auto") as a user's would, other tables
+        auto.TABLES_PATH = Path(tables)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = shear(**kw)
@@ -111,7 +129,7 @@ def load() -> dict:
 
 def cmd_run(args: argparse.Namespace) -> None:
     done = load()
-    todo = [(p, k, kw) for p, k, kw in jobs() if k not in done.get(p, {})]
+    todo = [(p, k, kw) for p, k, kw in jobs(args.version) if k not in done.get(p, {})]
     if args.no_auto:  # the references and the paper's runs only (they do not depend on the tables)
         todo = [(p, k, kw) for p, k, kw in todo if "settings" not in kw]
     print(f"{len(todo)} runs to do", flush=True)
@@ -291,6 +309,7 @@ def main() -> None:
     r = sub.add_parser("run")
     r.add_argument("--workers", type=int, default=1)
     r.add_argument("--no-auto", action="store_true", help="run only the references and the paper's runs")
+    r.add_argument("--version", default=CURRENT, choices=sorted(BESIDE), help="the auto version to run")
     rep = sub.add_parser("report")
     rep.add_argument("--lammps", action="store_true")
     rep.add_argument(

@@ -171,3 +171,54 @@ def test_the_skin_follows_the_speed_table_and_a_given_skin_is_kept() -> None:
     assert slow.config.skin == 0.1
     kept = auto.plan(near.replace(skin=0.2), 0.05, tables=tables, fixed={"skin"})
     assert kept.config.skin == 0.2 and kept.reasons["skin"] == "given"
+
+
+def _with_trend(r_ref: float, slope: float, spread: float) -> dict:
+    """The package's tables with a honesty trend (the same law near phi_c and away, for p and tau)."""
+    law = {"r_ref": r_ref, "slope": slope, "slope_err": 0.05, "spread": spread, "nll": 0.0, "groups": 20}
+    tables = dict(auto.load_tables())
+    tables["honesty_trend"] = {"quantile": 0.9} | {w: {"p": law, "tau": law} for w in ("near_phi_c", "away")}
+    return tables
+
+
+def test_with_a_honesty_trend_the_factor_is_its_quantile_at_the_planned_run() -> None:
+    from jamrheo.analysis.honesty import HonestyTrend
+
+    tables = _with_trend(1.4, -0.3, 0.2)
+    law = HonestyTrend.from_dict(tables["honesty_trend"]["near_phi_c"]["p"])
+    cfg = ShearConfig(phi=0.59, mu=0.5, rate=1e-2)
+    for target in (0.02, 0.05):
+        p = auto.plan(cfg, target, tables=tables)
+        # self-consistent: the factor is the law's 90th percentile at the strain the plan predicts
+        # for the stopping target that factor sets
+        assert p.honesty == pytest.approx(max(1.0, law.upper(p.config.n, p.strain, 0.9)), rel=1e-6)
+        share = math.sqrt(target**2 - p.bias**2 - p.bias_err**2)
+        assert p.stat_target * p.honesty == pytest.approx(share, rel=1e-9)
+        assert "particle-strains" in p.reasons["rel_err"]
+    # fewer spheres, fewer particle-strains for the same target: a larger factor
+    small = auto.plan(ShearConfig(phi=0.59, mu=0.5, rate=1e-2, n=500), 0.05, fixed={"n"}, tables=tables)
+    large = auto.plan(ShearConfig(phi=0.59, mu=0.5, rate=1e-2, n=4000), 0.05, fixed={"n"}, tables=tables)
+    assert small.honesty > large.honesty
+
+
+def test_a_trend_below_one_does_not_loosen_the_target() -> None:
+    p = auto.plan(ShearConfig(**INERTIAL), 0.05, tables=_with_trend(0.5, -0.3, 0.0))
+    assert p.honesty == 1.0
+    assert p.stat_target == pytest.approx(math.sqrt(0.05**2 - p.bias**2 - p.bias_err**2), rel=1e-9)
+
+
+def test_the_tables_honesty_trend_is_fitted_near_phi_c_and_away_for_p_and_tau() -> None:
+    rng = np.random.default_rng(5)
+    groups = []
+    for near in (True, False):
+        for _ in range(12):
+            n, strain = float(rng.choice([500, 2000])), float(rng.uniform(5, 40))
+            r = (1.6 if near else 1.1) * (n * strain / 2e4) ** -0.3
+            groups.append(
+                {"near": near, "seeds": 8, "n": n, "strain": strain}
+                | {o: r * r * rng.chisquare(7) / 7 for o in ("p", "tau")}
+            )
+    trend = auto.honesty_trend(groups)
+    assert trend["quantile"] == auto.HONESTY_QUANTILE
+    assert trend["near_phi_c"]["p"]["groups"] == trend["away"]["tau"]["groups"] == 12
+    assert trend["near_phi_c"]["p"]["r_ref"] > trend["away"]["p"]["r_ref"]

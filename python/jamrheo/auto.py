@@ -13,6 +13,10 @@ measured tables (:data:`TABLES_PATH`, built by :func:`build_tables` from saved r
 * **honesty**: a run's stated (blocking) error undercounts the seed-to-seed scatter of its mean,
   by a factor pooled over the tradeoff study's fixed-length runs (4 seeds a setting), and by more
   near phi_c (the error-honesty study, docs/stability.md); the stopping target is divided by it.
+  Tables that carry ``honesty_trend`` (fitted to groups of sequentially stopped auto runs,
+  :mod:`jamrheo.analysis.honesty`) replace the constant by the 90th percentile of the ratio
+  between groups at the planned run's particle-strains, N x strain (short runs undercount more),
+  never below 1; the factor and the stopping target it sets are solved together.
   And a run may not stop before the strain the noise table predicts for its target: the
   sequential rule otherwise accepts the first stretch whose error estimate happens to dip low
   (checked in docs/tradeoff.md: without this floor, short auto runs missed their target).
@@ -43,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from .analysis.honesty import HonestyGroup, HonestyTrend, fit_trend
 from .config import DEFAULT_MAX_STRAIN, DEFAULT_MIN_STRAIN, RunControl, ShearConfig, invalid_parameter
 
 __all__ = ["TABLES_PATH", "AutoPlan", "plan", "describe", "load_tables", "build_tables", "regime_of"]
@@ -66,6 +71,9 @@ NOISE_NEIGHBOURS = 8
 NOISE_SCALES = (0.2, 0.01, 0.5)
 #: Strain cap: this many times the 90th-percentile predicted strain, within these bounds.
 CAP_FACTOR = 2.0
+#: The quantile of the ratio of seed scatter to stated error between groups that a honesty trend
+#: gives the stopping target (a bound on the groups, not their mean).
+HONESTY_QUANTILE = 0.9
 CAP_BOUNDS = (4.0, 2 * DEFAULT_MAX_STRAIN)
 #: The forms fitted to a knob's bias, ``b = c x**k`` for each power k: a time step's error may be
 #: first order (contact onsets fall between steps) or second (velocity Verlet on smooth forces), so
@@ -236,6 +244,21 @@ def pooled_honesty(rows: Sequence[Mapping[str, Any]]) -> float:
     return float(math.sqrt(np.mean(ratios)))
 
 
+def honesty_trend(groups: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The trend of the honesty ratio with a run's particle-strains (:func:`jamrheo.analysis.honesty.fit_trend`),
+    fitted near phi_c and away from it, for p and tau apart (the plan takes the larger)."""
+    out: dict[str, Any] = {"quantile": HONESTY_QUANTILE}
+    for where, near in (("near_phi_c", True), ("away", False)):
+        sel = [g for g in groups if bool(g["near"]) == near]
+        out[where] = {
+            obs: fit_trend(
+                [HonestyGroup(float(g[obs]), int(g["seeds"]), float(g["n"]), float(g["strain"])) for g in sel]
+            ).to_dict()
+            for obs in ("p", "tau")
+        }
+    return out
+
+
 def build_tables(
     tradeoff_rows: Sequence[Mapping[str, Any]],
     campaign_rows: Sequence[Mapping[str, Any]],
@@ -245,16 +268,21 @@ def build_tables(
     honesty: float | None = None,
     sources: Mapping[str, str] | None = None,
     skin_speed: Sequence[Mapping[str, Any]] = (),
+    honesty_groups: Sequence[Mapping[str, Any]] = (),
 ) -> dict[str, Any]:
     """The tables :func:`plan` works from.
 
     ``honesty_near_phi_c`` is the measured ratio of seed scatter to stated error near phi_c,
     ``honesty`` the same elsewhere (default: pooled from ``tradeoff_rows``, :func:`pooled_honesty`),
     ``speed`` the engine's particle-steps per core-second (for the predicted cost only).
+    ``honesty_groups`` (each with ``near``, ``seeds``, ``n``, ``strain`` and the var / err^2 ratios
+    ``p`` and ``tau`` of sequentially stopped runs) adds ``honesty_trend``, which then replaces
+    the two constants in the plan (:func:`honesty_trend`).
     """
     if honesty is None:
         honesty = pooled_honesty(tradeoff_rows)
-    return {
+    trend = honesty_trend(honesty_groups) if honesty_groups else None
+    return ({"honesty_trend": trend} if trend else {}) | {
         "version": 1,
         "domain": {"contact": "hooke", "e": [0.6, 0.8], "mu": [0.0, 1.0]},
         "bias": _tradeoff_bias(tradeoff_rows),
@@ -288,6 +316,8 @@ class AutoPlan:
     target: float
     #: Relative error the stopping rule is given (after the bias budget and the honesty factor).
     stat_target: float
+    #: The honesty factor the statistics' share was divided by to give ``stat_target``.
+    honesty: float
     #: Predicted relative bias (dt and finite size; the worse of p and tau) and its uncertainty.
     bias: float
     bias_err: float
@@ -415,8 +445,10 @@ class _Scene:
     outside: str
     #: The noise amplitude and transient here (:func:`_local_noise`).
     noise: Mapping[str, float]
-    #: How much a stated error undercounts the seed scatter here.
+    #: How much a stated error undercounts the seed scatter here (the tables' constant) ...
     honesty: float
+    #: ... or, where the tables carry a trend, its fits for p and tau (:func:`_honesty_at`).
+    trend: tuple[HonestyTrend, ...]
     #: The least strain of any run (the caller's if fixed).
     min_strain: float
     #: Start-up strain the run leaves out whatever MSER finds (RunControl.discard_strain).
@@ -434,7 +466,9 @@ class _Candidate:
     sources: tuple[str, ...]
     #: Whether the bias leaves at least MIN_STAT_SHARE of the target to the statistics.
     share_ok: bool
-    #: The stopping rule's target, the median and 90th-percentile strain, and the median CPU seconds.
+    #: The stopping rule's target (the statistics' share over ``honesty``), the median and
+    #: 90th-percentile strain, and the median CPU seconds.
+    honesty: float
     run_target: float
     strain50: float
     strain90: float
@@ -466,6 +500,10 @@ def _scene(config: ShearConfig, fixed: frozenset[str], ctl0: RunControl, tables:
         outside=_in_domain(config, tables),
         noise=_local_noise(tables["noise"], config),
         honesty=float(tables["honesty_near_phi_c"] if near else tables["honesty"]),
+        trend=tuple(
+            HonestyTrend.from_dict(f)
+            for f in tables.get("honesty_trend", {}).get("near_phi_c" if near else "away", {}).values()
+        ),
         min_strain=ctl0.min_strain if "min_strain" in fixed else DEFAULT_MIN_STRAIN,
         discard=ctl0.discard_strain,
     )
@@ -532,13 +570,37 @@ def _strains(scene: _Scene, n: int, run_target: float) -> tuple[float, float]:
     return strain50, strain90
 
 
+def _honesty_at(scene: _Scene, n: int, stat: float) -> float:
+    """The honesty factor h of a run of ``n`` spheres whose statistics may take ``stat``: the tables'
+    constant, or with a trend the larger of p's and tau's HONESTY_QUANTILE at the strain the run
+    needs to stop at stat / h (floored at 1: a stated error is never trusted beyond itself).  The
+    shorter the run, the larger h, so T h(T) grows with the stopping target T and T h(T) = stat
+    has one root, found by bisection in ln T."""
+    if not scene.trend:
+        return scene.honesty
+
+    def h(target: float) -> float:
+        strain = _strains(scene, n, target)[0]
+        return max(1.0, *(f.upper(n, strain, HONESTY_QUANTILE) for f in scene.trend))
+
+    lo, hi = math.log(stat) - 12.0, math.log(stat)  # T h(T) < stat at e^-12 stat (h is bounded there)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if math.exp(mid) * h(math.exp(mid)) < stat:
+            lo = mid
+        else:
+            hi = mid
+    return h(math.exp(hi))  # the factor at the root (exactly 1 where the floor holds)
+
+
 def _predict(scene: _Scene, n: int, dt: float, rel_err: float) -> _Candidate | None:
     """What running (n, dt) predicts: bias, stopping target (the statistics' share over the honesty
     factor), skin, strain and CPU seconds; None if the engine refuses the setting (box too small,
     dt past stability), which is then simply not a candidate."""
     b, sb, src = _bias(scene, n, dt)
     stat, share_ok = _stat_share(rel_err, b, sb)
-    run_target = stat / scene.honesty
+    honesty = _honesty_at(scene, n, stat)
+    run_target = stat / honesty
     skin, speed = _skin(scene.tables, scene.config, dt, "skin" in scene.fixed)
     try:
         cfg = scene.config.replace(n=n, dt_over_tc=dt, skin=skin)
@@ -546,7 +608,7 @@ def _predict(scene: _Scene, n: int, dt: float, rel_err: float) -> _Candidate | N
         return None
     strain50, strain90 = _strains(scene, n, run_target)
     cost = n * strain50 * cfg.steps_per_strain() / speed  # CPU seconds
-    return _Candidate(cfg, b, sb, src, share_ok, run_target, strain50, strain90, cost)
+    return _Candidate(cfg, b, sb, src, share_ok, honesty, run_target, strain50, strain90, cost)
 
 
 def _choose(scene: _Scene, cands: Sequence[_Candidate], rel_err: float) -> tuple[_Candidate, bool]:
@@ -611,10 +673,17 @@ def _plan_reasons(
             f"and the expected error is ~{100 * rms:.2g} %, not {100 * rel_err:.3g} %"
         )
     where = "near phi_c " if scene.near else ""
-    reasons["rel_err"] = (
-        f"stopping target divided by {scene.honesty:.3g}: "
-        f"{where}a run's stated error undercounts the seed scatter by that"
-    )
+    if scene.trend:
+        reasons["rel_err"] = (
+            f"stopping target divided by {best.honesty:.3g}: {where}the {100 * HONESTY_QUANTILE:g}th percentile "
+            f"of how far a stated error undercounts the seed scatter, at this run's {best.config.n} x "
+            f"{best.strain50:.3g} particle-strains"
+        )
+    else:
+        reasons["rel_err"] = (
+            f"stopping target divided by {best.honesty:.3g}: "
+            f"{where}a run's stated error undercounts the seed scatter by that"
+        )
     return b, sb
 
 
@@ -681,6 +750,7 @@ def plan(
         near_phi_c=scene.near,
         target=float(rel_err),
         stat_target=best.run_target,
+        honesty=best.honesty,
         bias=b,
         bias_err=sb,
         strain=best.strain50,
