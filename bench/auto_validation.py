@@ -71,7 +71,7 @@ AUTO_SEEDS = {"auto": (11, 12, 13, 14)} | {f"auto{v}": tuple(range(11, 19)) for 
 #: Versions run with tables other than the package's: the file each point's runs load.
 TABLES_OF = {"auto7": lambda point: ROOT / "bench" / "results" / "auto_tables_v7" / f"{_file_name(point)}.json"}
 #: The version of the package's tables (its runs are what `run` makes and `--lammps` compares).
-CURRENT = "auto5"
+CURRENT = "auto7"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
 #: The paper's runs measured beside each version from v5 on (its cost ratios are taken against

@@ -6,11 +6,13 @@ import json
 import math
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 
 from jamrheo import InvalidParameterError, ShearConfig, ShearResult, auto, shear
+from jamrheo.run import NotSteadyWarning
 
 INERTIAL = {"phi": 0.525, "mu": 0.3, "rate": 1e-2}
 
@@ -20,12 +22,25 @@ def test_the_plan_meets_its_budget_and_looser_targets_cost_less() -> None:
     costs = []
     for target in (0.02, 0.05, 0.1):
         p = auto.plan(cfg, target)
-        honesty = auto.load_tables()["honesty_near_phi_c" if p.near_phi_c else "honesty"]
-        total = math.sqrt((p.stat_target * honesty) ** 2 + p.bias**2 + p.bias_err**2)
+        assert p.honesty == pytest.approx(_tables_honesty(p), rel=1e-9)
+        total = math.sqrt((p.stat_target * p.honesty) ** 2 + p.bias**2 + p.bias_err**2)
         assert total <= target * (1 + 1e-9)
         costs.append(p.cpu_s)
         assert p.control.min_strain == pytest.approx(min(p.strain, p.control.max_strain))
     assert costs[0] > costs[1] >= costs[2]
+
+
+def _tables_honesty(p: auto.AutoPlan) -> float:
+    """The honesty factor the package's tables give the plan's run: the trend's quantile at its N and
+    predicted strain (floored at 1) where they carry one, else the constant."""
+    from jamrheo.analysis.honesty import HonestyTrend
+
+    tables = auto.load_tables()
+    where = "near_phi_c" if p.near_phi_c else "away"
+    if "honesty_trend" not in tables:
+        return float(tables["honesty_near_phi_c" if p.near_phi_c else "honesty"])
+    fits = [HonestyTrend.from_dict(f) for f in tables["honesty_trend"][where].values()]
+    return max(1.0, *(f.upper(p.config.n, p.strain, auto.HONESTY_QUANTILE) for f in fits))
 
 
 def test_outside_the_tables_the_knobs_keep_the_papers_values() -> None:
@@ -38,8 +53,10 @@ def test_outside_the_tables_the_knobs_keep_the_papers_values() -> None:
 def test_near_phi_c_the_stopping_target_is_tightened_by_the_measured_honesty_factor() -> None:
     p = auto.plan(ShearConfig(phi=0.59, mu=0.5, rate=1e-2), 0.05)
     assert p.near_phi_c
-    h = auto.load_tables()["honesty_near_phi_c"]
-    assert h > 1 and p.stat_target < 0.05 / h * (1 + 1e-9)
+    h = _tables_honesty(p)
+    assert h > 1 and p.honesty == pytest.approx(h, rel=1e-9) and p.stat_target < 0.05 / h * (1 + 1e-9)
+    away = auto.plan(ShearConfig(**INERTIAL, n=p.config.n), 0.05, fixed={"n"})
+    assert not away.near_phi_c and away.honesty < h
 
 
 def test_given_knobs_are_kept() -> None:
@@ -55,24 +72,27 @@ def test_a_target_no_measured_setting_reaches_is_refused() -> None:
         auto.plan(ShearConfig(phi=0.587, mu=0.5, rate=1e-3), 0.002)
     assert e.value.parameter == "rel_err" and e.value.value == "0.002"
     assert "least predicted bias" in e.value.reason and "ask for more" in e.value.reason
-    # a given knob without a bias table here (no finite-size table near phi_c) did not tie auto's
-    # hands: still refused
+    # a given knob that carries no bias (the skin costs time only) did not tie auto's hands: still refused
     with pytest.raises(InvalidParameterError) as e:
-        auto.plan(ShearConfig(phi=0.587, mu=0.5, rate=1e-3, n=700), 0.002, fixed={"n"})
+        auto.plan(ShearConfig(phi=0.587, mu=0.5, rate=1e-3, skin=0.2), 0.002, fixed={"skin"})
     assert e.value.parameter == "rel_err"
 
 
 def _floored(p: auto.AutoPlan) -> tuple[float, float]:
     """The plan's statistics share (stopping target x honesty) and its expected RMS error."""
-    honesty = auto.load_tables()["honesty_near_phi_c" if p.near_phi_c else "honesty"]
-    stat = p.stat_target * honesty
+    assert p.honesty == pytest.approx(_tables_honesty(p), rel=1e-9)
+    stat = p.stat_target * p.honesty
     return stat, math.sqrt(stat**2 + p.bias**2 + p.bias_err**2)
 
 
 def test_a_given_knob_whose_bias_eats_the_target_runs_with_the_statistics_share_floored() -> None:
-    # the paper's step near phi_c at 1e-3: its measured bias (~3 %) exceeds a 2 % target
-    p = auto.plan(ShearConfig(phi=0.59, mu=0.5, rate=1e-3, dt_over_tc=1 / 50), 0.02, fixed={"dt_over_tc"})
-    assert (p.config.n, p.config.dt_over_tc) == (2000, 1 / 50)
+    # the paper's step near phi_c at 1e-3: its measured bias (~3 %) exceeds a 2 % target; N is
+    # auto's, and the least-biased one is taken
+    cfg = ShearConfig(phi=0.59, mu=0.5, rate=1e-3, dt_over_tc=1 / 50)
+    p = auto.plan(cfg, 0.02, fixed={"dt_over_tc"})
+    each = {n: auto.plan(cfg.replace(n=n), 0.02, fixed={"n", "dt_over_tc"}) for n in auto.N_CANDIDATES}
+    assert p.config.n == min(each, key=lambda n: each[n].bias ** 2 + each[n].bias_err ** 2)
+    assert p.config.dt_over_tc == 1 / 50
     assert math.hypot(p.bias, p.bias_err) > math.sqrt(1 - auto.MIN_STAT_SHARE**2) * 0.02
     stat, rms = _floored(p)
     assert stat == pytest.approx(auto.MIN_STAT_SHARE * 0.02, rel=1e-12)
@@ -117,7 +137,11 @@ def test_shear_auto_records_its_plan_and_round_trips() -> None:
     assert res.auto["target"] == 0.1
     back = ShearResult.from_json(res.to_json())
     assert back.auto == json.loads(json.dumps(res.to_dict()["auto"]))
-    kept = shear(**INERTIAL, n=400, rel_err=0.1, max_strain=6.0, settings="auto")
+    with warnings.catch_warnings():
+        # a 6-strain cap at N = 400 may stop short of the stopping target; what is checked here is
+        # that the given knobs are kept
+        warnings.simplefilter("ignore", NotSteadyWarning)
+        kept = shear(**INERTIAL, n=400, rel_err=0.1, max_strain=6.0, settings="auto")
     assert kept.config.n == 400 and kept.auto["control"]["max_strain"] == 6.0
 
 
