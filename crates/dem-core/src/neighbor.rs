@@ -54,6 +54,12 @@ struct CellGrid {
     size: Vector,
     start: Vec<u32>,
     members: Vec<u32>,
+    /// Position components and radius of `members[k]` at k: a run of cells
+    /// reads its candidates from contiguous memory.
+    xs: Vec<Real>,
+    ys: Vec<Real>,
+    zs: Vec<Real>,
+    rs: Vec<Real>,
 }
 
 impl CellGrid {
@@ -98,11 +104,22 @@ impl CellGrid {
                 .collect();
         // Members of a cell in ascending particle order.
         let (start, members) = bucket(&cell_of, ncell);
+        let pick = |f: &dyn Fn(usize) -> Real| members.iter().map(|&j| f(j as usize)).collect();
+        let (xs, ys, zs) = (
+            pick(&|j| p.x[j].x),
+            pick(&|j| p.x[j].y),
+            pick(&|j| p.x[j].z),
+        );
+        let rs = pick(&|j| p.radius[j]);
         CellGrid {
             n,
             size,
             start,
             members,
+            xs,
+            ys,
+            zs,
+            rs,
         }
     }
 
@@ -183,10 +200,78 @@ fn wrap_cell(c: isize, n: usize) -> usize {
     }
 }
 
+/// k in `c = w + k n` (w = `wrap_cell(c, n)`): how many boxes along a side a
+/// cell index lies; a compare for the cells next to the grid, a division
+/// (tens of cycles) only beyond them.
+#[inline(always)]
+fn boxes_along(c: isize, w: usize, n: usize) -> isize {
+    let d = c - w as isize;
+    let n = n as isize;
+    if d == 0 {
+        0
+    } else if d == n {
+        1
+    } else if d == -n {
+        -1
+    } else {
+        d / n
+    }
+}
+
 /// Distance from `x` to the interval [a, b] (0 inside).
 #[inline(always)]
 fn gap(x: Real, a: Real, b: Real) -> Real {
     (a - x).max(x - b).max(0.0)
+}
+
+/// What `ShearBox::separation` subtracts from the raw separation `x_i - x_j`
+/// for a partner in one run of cells: the offset for a z face (`dx_off`), then
+/// a box side in x, y, z.
+#[derive(Clone, Copy)]
+struct RowImage {
+    dx_off: Real,
+    dx_img: Real,
+    dy_img: Real,
+    dz_img: Real,
+}
+
+/// Append to `out[len..]` the members of `grid` at `cells` that are partners
+/// j > i within r_i + r_j + skin, reading their positions from the cell-ordered
+/// copies; returns the new length.  The separation is `separation`'s, in the
+/// same operations and order (so the same bits) for every partner within the
+/// cutoff, whose image the run fixes: no branch per candidate.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn scan_run(
+    i: usize,
+    xi: Vector,
+    ri: Real,
+    skin: Real,
+    grid: &CellGrid,
+    cells: std::ops::Range<usize>,
+    img: RowImage,
+    out: &mut Vec<u32>,
+    mut len: usize,
+) -> usize {
+    if out.len() < len + cells.len() {
+        out.resize(len + cells.len(), 0);
+    }
+    let (xs, ys, zs) = (
+        &grid.xs[cells.clone()],
+        &grid.ys[cells.clone()],
+        &grid.zs[cells.clone()],
+    );
+    let (rs, js) = (&grid.rs[cells.clone()], &grid.members[cells]);
+    for k in 0..js.len() {
+        let dx = ((xi.x - xs[k]) - img.dx_off) - img.dx_img;
+        let dy = (xi.y - ys[k]) - img.dy_img;
+        let dz = (xi.z - zs[k]) - img.dz_img;
+        let cut = ri + rs[k] + skin;
+        let j = js[k];
+        out[len] = j;
+        len += ((j as usize > i) & (dx * dx + dy * dy + dz * dz < cut * cut)) as usize;
+    }
+    len
 }
 
 /// Partners j > i of particle i within r_i + r_j + skin, ascending.
@@ -221,13 +306,15 @@ fn row_of(
             continue;
         }
         // Rows across a z face hold particles whose images are shifted by the
-        // offset.
-        let (z, shift) = if zc < 0 {
-            (zc + nz as isize, -bx.offset)
+        // offset. `dz_img` and `dx_off` are what `ShearBox::separation`
+        // subtracts from the raw separation for such a partner (0.0 where it
+        // subtracts nothing: `a - 0.0` is `a`, bit for bit).
+        let (z, shift, dz_img, dx_off) = if zc < 0 {
+            (zc + nz as isize, -bx.offset, -bx.l.z, -bx.offset)
         } else if zc >= nz as isize {
-            (zc - nz as isize, bx.offset)
+            (zc - nz as isize, bx.offset, bx.l.z, bx.offset)
         } else {
-            (zc, 0.0)
+            (zc, 0.0, 0.0, 0.0)
         };
         for dy in -1isize..=1 {
             let yc = cy + dy;
@@ -246,6 +333,7 @@ fn row_of(
             let xlo = floor_isize((xi.x - shift - w) / grid.size.x);
             let xhi = floor_isize((xi.x - shift + w) / grid.size.x);
             let y = wrap_cell(yc, ny);
+            let dy_img = boxes_along(yc, y, ny) as Real * bx.l.y;
             // The row's cells are consecutive in the grid, so the x range
             // is one or (across the x face) two runs of members: scanned
             // without a loop per cell, j > i and the cutoff tested together
@@ -271,12 +359,36 @@ fn row_of(
                 // (Cell by cell, a cell covered twice listed its pairs twice.)
                 scan(run(0, nx - 1));
             } else {
+                // One run of cells, or two across the x face; in each, every
+                // partner within the cutoff is the image the run's cells
+                // place it at, which is the minimum image.
                 let (a, b) = (wrap_cell(xlo, nx), wrap_cell(xhi, nx));
+                let img = |c: isize, w: usize| boxes_along(c, w, nx) as Real * bx.l.x;
+                let near = RowImage {
+                    dx_off,
+                    dx_img: 0.0,
+                    dy_img,
+                    dz_img,
+                };
+                let mut fast = |lo: usize, hi: usize, dx_img: Real| {
+                    let cells = grid.start[c0 + lo] as usize..grid.start[c0 + hi + 1] as usize;
+                    len = scan_run(
+                        i,
+                        xi,
+                        ri,
+                        skin,
+                        grid,
+                        cells,
+                        RowImage { dx_img, ..near },
+                        out,
+                        len,
+                    );
+                };
                 if a <= b {
-                    scan(run(a, b));
+                    fast(a, b, img(xlo, a));
                 } else {
-                    scan(run(a, nx - 1));
-                    scan(run(0, b));
+                    fast(a, nx - 1, img(xlo, a));
+                    fast(0, b, img(xhi, b));
                 }
             }
         }
