@@ -71,10 +71,10 @@ NOISE_NEIGHBOURS = 8
 NOISE_SCALES = (0.2, 0.01, 0.5)
 #: Strain cap: this many times the 90th-percentile predicted strain, within these bounds.
 CAP_FACTOR = 2.0
+CAP_BOUNDS = (4.0, 2 * DEFAULT_MAX_STRAIN)
 #: The quantile of the ratio of seed scatter to stated error between groups that a honesty trend
 #: gives the stopping target (a bound on the groups, not their mean).
 HONESTY_QUANTILE = 0.9
-CAP_BOUNDS = (4.0, 2 * DEFAULT_MAX_STRAIN)
 #: The forms fitted to a knob's bias, ``b = c x**k`` for each power k: a time step's error may be
 #: first order (contact onsets fall between steps) or second (velocity Verlet on smooth forces), so
 #: both are fitted and their difference counts as model-form uncertainty; finite size as 1/N.
@@ -466,8 +466,8 @@ class _Candidate:
     sources: tuple[str, ...]
     #: Whether the bias leaves at least MIN_STAT_SHARE of the target to the statistics.
     share_ok: bool
-    #: The stopping rule's target (the statistics' share over ``honesty``), the median and
-    #: 90th-percentile strain, and the median CPU seconds.
+    #: The honesty factor, the stopping rule's target (the statistics' share over that factor),
+    #: the median and 90th-percentile strain, and the median CPU seconds.
     honesty: float
     run_target: float
     strain50: float
