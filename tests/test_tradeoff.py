@@ -53,6 +53,28 @@ def test_bias_is_the_difference_of_seed_means_with_the_seed_scatter_as_its_error
     assert "(ref)" in t.table_text(out)
 
 
+def test_a_study_whose_reference_has_not_run_is_read_against_the_nearest_value_and_says_so():
+    rows = [
+        _row(0.1, 1, 1.10, 0.5),
+        _row(0.1, 2, 1.12, 0.5),
+        _row(0.02, 1, 1.00, 0.5),
+        _row(0.02, 2, 1.02, 0.5),
+        _row(0.01, 1, 1.01, 0.5),  # one seed: not a reference
+    ]
+    knobs = {"dt_over_tc": (0.1, 0.02, 0.01, 0.005)}
+    out = t.analyse(rows, {"s": STATE}, knobs, reference={"dt_over_tc": 0.005}, base=BASE)
+    assert {r.reference for r in out} == {0.02} and all(r.provisional for r in out)
+    coarse = next(r for r in out if r.value == 0.1)
+    assert coarse.bias["p"] == pytest.approx(1.11 / 1.01 - 1)
+    text = t.table_text(out)
+    assert "(ref) (provisional ref)" in text and "has no runs yet" in text
+    # once the reference has runs, it is used, and nothing is provisional
+    rows += [_row(0.005, 1, 1.00, 0.5), _row(0.005, 2, 1.00, 0.5)]
+    out = t.analyse(rows, {"s": STATE}, knobs, reference={"dt_over_tc": 0.005}, base=BASE)
+    assert {r.reference for r in out} == {0.005} and not any(r.provisional for r in out)
+    assert "provisional" not in t.table_text(out)
+
+
 def test_the_stopping_knob_compares_runs_of_todays_rule_only():
     def stopped(target, seed, p, strain, rule):
         least, discard = rule

@@ -128,6 +128,9 @@ class Row:
     resolved: dict[str, bool]
     #: Median strain the runs took (what a stopping target costs in strain).
     strain: float = math.nan
+    #: True when the study's reference value has no runs yet and the bias is against the measured
+    #: value nearest to it (a study part-way through: the bias relative to that value, provisional).
+    provisional: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -180,7 +183,9 @@ def analyse(
 ) -> list[Row]:
     """Bias and cost per (regime, knob, value) from done catalog rows (``Catalog.rows()``).
 
-    A knob's runs are those with every other knob at its base value.
+    A knob's runs are those with every other knob at its base value.  Where the reference value
+    has no runs yet (a study still running) the bias is taken against the value with two or more
+    seeds nearest to it in ratio, and the rows say so (``Row.provisional``).
     """
     points = REGIME_POINTS if points is None else points
     knobs = KNOBS if knobs is None else knobs
@@ -196,9 +201,14 @@ def analyse(
         for knob, values in knobs.items():
             others = {k: v for k, v in base.items() if k != knob}
 
-            ref_runs = _runs_at(mine, knob, reference[knob], others)
+            ref_value, provisional = float(reference[knob]), False
+            ref_runs = _runs_at(mine, knob, ref_value, others)
             if not ref_runs:
-                continue
+                measured = [float(v) for v in values if len(_runs_at(mine, knob, v, others)) >= 2]
+                if not measured:
+                    continue
+                ref_value = min(measured, key=lambda v: abs(math.log(v / reference[knob])))
+                ref_runs, provisional = _runs_at(mine, knob, ref_value, others), True
             ref = {o: _seed_mean([r[o] for r in ref_runs]) for o in OBSERVABLES}
             for v in values:
                 runs = _runs_at(mine, knob, v, others)
@@ -208,7 +218,7 @@ def analyse(
                 for o in OBSERVABLES:
                     m, se = _seed_mean([r[o] for r in runs])
                     m0, se0 = ref[o]
-                    if math.isclose(v, reference[knob], rel_tol=1e-9):
+                    if math.isclose(v, ref_value, rel_tol=1e-9):
                         bias[o], err[o] = 0.0, 0.0
                     else:
                         bias[o] = m / m0 - 1.0
@@ -216,7 +226,7 @@ def analyse(
                     res[o] = bool(err[o] > 0 and abs(bias[o]) > 2 * err[o])
                 cpu = float(np.median([r["cpu_s"] for r in runs if r.get("cpu_s") is not None] or [math.nan]))
                 strain = float(np.median([r["strain"] for r in runs if r.get("strain") is not None] or [math.nan]))
-                out.append(Row(regime, knob, float(v), float(reference[knob]), len(runs), cpu, bias, err, res, strain))
+                out.append(Row(regime, knob, float(v), ref_value, len(runs), cpu, bias, err, res, strain, provisional))
     return out
 
 
@@ -253,12 +263,18 @@ def table_text(rows: Sequence[Row]) -> str:
             mark = "*" if r.resolved[o] else " "
             cells.append(f"{100 * b:+7.2f}±{100 * e:5.2f}%{mark}" if math.isfinite(b) else f"{'n/a':>16s}")
         ref = " (ref)" if math.isclose(r.value, r.reference, rel_tol=1e-9) else ""
+        ref += " (provisional ref)" if ref and r.provisional else ""
         lines.append(
             f"{r.regime:20s} {r.knob:11s} {r.value:9.4g} {r.seeds:5d} {r.strain:6.3g} {r.cpu_s:8.3g}  "
             + "  ".join(cells)
             + ref
         )
     lines.append("* resolved: |bias| > 2 sigma (sigma from the seed-to-seed scatter of both means)")
+    if any(r.provisional for r in rows):
+        lines.append(
+            "provisional ref: the study's reference value has no runs yet; biases are against the nearest "
+            "measured value, not a converged one"
+        )
     return "\n".join(lines)
 
 
