@@ -1,6 +1,9 @@
 """How far a sequentially stopped auto run's stated error undercounts the seed scatter, by regime and run length.
 
-    python bench/auto_honesty.py > bench/results/auto_honesty.txt     # about 40 s
+    python bench/auto_honesty.py --versions auto2,auto3,auto4,auto5,auto6 > bench/results/auto_honesty.txt
+    python bench/auto_honesty.py            # every version with 8 seeds a target (v7's runs too); ~40 s
+
+The committed table is of the groups the v7 tables were fitted to (v2-v6).
 
 From the auto groups of bench/auto_validation.py (8 seeds each, v2 on): per group the ratio of the seed
 scatter of p (and of tau) to the rms stated error, then pooled over groups as sqrt(mean(var / err^2)), the
@@ -20,6 +23,7 @@ its groups under that fit) says whether the bound holds at points it was not fit
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 
@@ -35,6 +39,14 @@ VERSIONS = tuple(v for v, seeds in AUTO_SEEDS.items() if len(seeds) >= 8)
 #: rounding past 40, so the last bin reaches 41).
 BINS = ((0.0, 10.0), (10.0, 20.0), (20.0, 41.0))
 ALL = (0.0, math.inf)
+
+
+def parse_versions(text: str) -> tuple[str, ...]:
+    """``--versions`` of this script and of bench/auto_tables.py: a comma-separated subset of VERSIONS."""
+    vers = tuple(text.split(","))
+    if not set(vers) <= set(VERSIONS):
+        raise SystemExit(f"--versions: not all of {vers} ran 8 seeds a target ({', '.join(VERSIONS)} did)")
+    return vers
 
 
 def groups(versions: tuple[str, ...] = VERSIONS) -> list[dict]:
@@ -112,9 +124,12 @@ def spread_report(gs: list[dict]) -> None:
 
 
 def main() -> None:
-    gs = groups()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--versions", default=",".join(VERSIONS), help="comma-separated auto versions (8 seeds each)")
+    vers = parse_versions(ap.parse_args().versions)
+    gs = groups(vers)
     print(
-        f"{len(gs)} distinct auto groups of 8 seeds ({', '.join(VERSIONS)}); pooled ratio = sqrt(mean over groups of var/err^2, p and tau averaged)"
+        f"{len(gs)} distinct auto groups of 8 seeds ({', '.join(vers)}); pooled ratio = sqrt(mean over groups of var/err^2, p and tau averaged)"
     )
     print("| where | median strain | groups | pooled ratio | +- | median group ratio (p) | groups above 1.74 (p) |")
     print("|---|---|---|---|---|---|---|")

@@ -57,12 +57,9 @@ def honesty_ratio(path: Path) -> float:
 
 
 def trend_groups(exclude: str | None, versions: str | None) -> list[dict]:
-    from auto_honesty import VERSIONS, groups  # noqa: PLC0415 -- only with --honesty-trend
+    from auto_honesty import VERSIONS, groups, parse_versions  # noqa: PLC0415 -- only with --honesty-trend
 
-    vers = tuple(versions.split(",")) if versions else VERSIONS
-    if not set(vers) <= set(VERSIONS):
-        raise SystemExit(f"--versions: not all of {vers} ran 8 seeds a target ({', '.join(VERSIONS)} did)")
-    gs = groups(vers)
+    gs = groups(parse_versions(versions) if versions else VERSIONS)
     if exclude is not None and exclude not in {g["point"] for g in gs}:
         raise SystemExit(f"--exclude-point: {exclude!r} is not a validation point")
     return [g for g in gs if g["point"] != exclude]

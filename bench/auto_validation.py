@@ -70,7 +70,8 @@ AUTO_LABELS = (
 AUTO_SEEDS = {"auto": (11, 12, 13, 14)} | {f"auto{v}": tuple(range(11, 19)) for v in range(2, 8)}
 #: Versions run with tables other than the package's: the file each point's runs load.
 TABLES_OF = {"auto7": lambda point: ROOT / "bench" / "results" / "auto_tables_v7" / f"{_file_name(point)}.json"}
-#: The version of the package's tables (its runs are what `run` makes and `--lammps` compares).
+#: The version of the package's tables (its runs are what `run` makes and `--lammps` compares; v7's
+#: runs load the left-one-point-out files of TABLES_OF, the package holds the all-points fit).
 CURRENT = "auto7"
 PAPER = {"n": 2000, "dt_over_tc": 1 / 50, "rel_err": 0.5, "min_strain": 20.0, "max_strain": 20.0}
 PAPER_SEEDS = (21, 22)
@@ -108,12 +109,18 @@ def one(kw: dict) -> dict:
 
     from jamrheo import auto, shear
 
+    # the run goes through shear(settings="auto") as a user's would, with the version's tables; the
+    # worker process is reused, so the package's path is put back whatever happens
     tables = kw.pop("tables", None)
-    if tables is not None:  # the run goes through shear(settings="auto") as a user's would, other tables
-        auto.TABLES_PATH = Path(tables)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = shear(**kw)
+    package_tables = auto.TABLES_PATH
+    try:
+        if tables is not None:
+            auto.TABLES_PATH = Path(tables)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = shear(**kw)
+    finally:
+        auto.TABLES_PATH = package_tables
     s = res.summary()
     out = {k: s[k] for k in KEEP if k in s}
     if res.auto is not None:

@@ -243,6 +243,9 @@ def test_the_tables_honesty_trend_is_fitted_near_phi_c_and_away_for_p_and_tau() 
                 | {o: r * r * rng.chisquare(7) / 7 for o in ("p", "tau")}
             )
     trend = auto.honesty_trend(groups)
-    assert trend["quantile"] == auto.HONESTY_QUANTILE
     assert trend["near_phi_c"]["p"]["groups"] == trend["away"]["tau"]["groups"] == 12
+    # the drawn law's slope comes back on each side
+    for where in ("near_phi_c", "away"):
+        fit = trend[where]["p"]
+        assert abs(fit["slope"] + 0.3) < 3 * fit["slope_err"]
     assert trend["near_phi_c"]["p"]["r_ref"] > trend["away"]["p"]["r_ref"]

@@ -126,27 +126,18 @@ def fit_trend(groups: Sequence[HonestyGroup], *, trend: bool = True, spread: boo
     if len(groups) < (3 if trend else 2):
         raise ValueError(f"fit_trend: {len(groups)} groups are too few")
     q, k, design = _columns(groups, trend)
-    lnq = math.log(max(float(q.mean()), 1e-12))
-    best: tuple[np.ndarray, float] | None = None
-    for ls0 in (-3.0, -1.0, 0.0) if spread else (_NO_SPREAD,):
-        start = np.r_[lnq, np.zeros(design.shape[1] - 1)]
-        if spread:
-            res = optimize.minimize(
-                _nll, np.r_[start, ls0], args=(q, k, design), method="Nelder-Mead", options={"maxiter": 4000}
-            )
-            theta, fun = res.x, float(res.fun)
-        else:
-            res = optimize.minimize(
-                lambda t: _nll(np.r_[t, _NO_SPREAD], q, k, design),
-                start,
-                method="Nelder-Mead",
-                options={"maxiter": 4000},
-            )
-            theta, fun = np.r_[res.x, _NO_SPREAD], float(res.fun)
-        if best is None or fun < best[1]:
-            best = (theta, fun)
-    assert best is not None
-    theta, fun = best
+    line0 = np.r_[math.log(max(float(q.mean()), 1e-12)), np.zeros(design.shape[1] - 1)]
+
+    def full(t: np.ndarray) -> np.ndarray:  # the free parameters, with the spread held where it is not
+        return t if spread else np.r_[t, _NO_SPREAD]
+
+    starts = [np.r_[line0, ls0] for ls0 in (-3.0, -1.0, 0.0)] if spread else [line0]
+    fits = [
+        optimize.minimize(lambda t: _nll(full(t), q, k, design), s, method="Nelder-Mead", options={"maxiter": 4000})
+        for s in starts
+    ]
+    best = min(fits, key=lambda r: r.fun)
+    theta, fun = full(best.x), float(best.fun)
     # the slope's error where the fit has one and a spread to profile with it (a fit without a
     # spread is only a null model for the likelihood-ratio test)
     slope_err = _curvature_err(theta, q, k, design, 1) / 2 if trend and spread else math.nan
