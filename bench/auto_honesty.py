@@ -30,7 +30,7 @@ import math
 import numpy as np
 from auto_validation import AUTO_SEEDS, AUTO_TARGETS, OUT, POINTS
 
-from jamrheo.analysis.honesty import HonestyGroup, fit_trend, tail_probability
+from jamrheo.analysis.honesty import HonestyGroup, fit_trend, tail_probability, variance_ratio
 from jamrheo.auto import regime_of
 
 #: The versions run with 8 seeds a target (v1 had four).
@@ -64,11 +64,7 @@ def groups(versions: tuple[str, ...] = VERSIONS) -> list[dict]:
                 if len(rs) < 6 or ident in seen:
                     continue
                 seen.add(ident)
-                q = {}
-                for obs in ("p", "tau"):
-                    v = np.array([r[obs] for r in rs])
-                    e = np.array([r[f"{obs}_err"] for r in rs])
-                    q[obs] = float(v.var(ddof=1) / np.mean(e**2))
+                q = {o: variance_ratio([r[o] for r in rs], [r[f"{o}_err"] for r in rs]) for o in ("p", "tau")}
                 strain = float(np.median([r["strain"] for r in rs]))
                 n = float(np.median([r["n"] for r in rs]))
                 out.append(

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from .analysis.honesty import HonestyGroup, HonestyTrend, fit_trend
+from .analysis.honesty import HonestyGroup, HonestyTrend, fit_trend, variance_ratio
 from .config import DEFAULT_MAX_STRAIN, DEFAULT_MIN_STRAIN, RunControl, ShearConfig, invalid_parameter
 
 __all__ = ["TABLES_PATH", "AutoPlan", "plan", "describe", "load_tables", "build_tables", "regime_of"]
@@ -73,7 +73,8 @@ NOISE_SCALES = (0.2, 0.01, 0.5)
 CAP_FACTOR = 2.0
 CAP_BOUNDS = (4.0, 2 * DEFAULT_MAX_STRAIN)
 #: The quantile of the ratio of seed scatter to stated error between groups that a honesty trend
-#: gives the stopping target (a bound on the groups, not their mean).
+#: gives the stopping target (a bound on the groups, not their mean); the tables record it and the
+#: plan reads it from them.
 HONESTY_QUANTILE = 0.9
 #: The forms fitted to a knob's bias, ``b = c x**k`` for each power k: a time step's error may be
 #: first order (contact onsets fall between steps) or second (velocity Verlet on smooth forces), so
@@ -231,14 +232,12 @@ def pooled_honesty(rows: Sequence[Mapping[str, Any]]) -> float:
             continue
         key = tuple(r[k] for k in ("phi", "mu", "rate", "n", "dt_over_tc", "skin", "e", "contact"))
         groups.setdefault(key, []).append(r)
-    ratios = []
-    for rs in groups.values():
-        if len(rs) < 3:
-            continue
-        for obs in ("p", "tau"):
-            v = np.array([abs(float(r[obs])) for r in rs])
-            e = np.array([float(r[f"{obs}_err"]) for r in rs])
-            ratios.append(v.var(ddof=1) / np.mean(e**2))
+    ratios = [
+        variance_ratio([abs(float(r[obs])) for r in rs], [float(r[f"{obs}_err"]) for r in rs])
+        for rs in groups.values()
+        if len(rs) >= 3
+        for obs in ("p", "tau")
+    ]
     if not ratios:
         raise ValueError("no group of fixed-length runs with 3 or more seeds to pool")
     return float(math.sqrt(np.mean(ratios)))
@@ -447,8 +446,10 @@ class _Scene:
     noise: Mapping[str, float]
     #: How much a stated error undercounts the seed scatter here (the tables' constant) ...
     honesty: float
-    #: ... or, where the tables carry a trend, its fits for p and tau (:func:`_honesty_at`).
+    #: ... or, where the tables carry a trend, its fits for p and tau and the quantile of the ratio
+    #: between groups the tables were built (and validated) with (:func:`_honesty_at`).
     trend: tuple[HonestyTrend, ...]
+    quantile: float
     #: The least strain of any run (the caller's if fixed).
     min_strain: float
     #: Start-up strain the run leaves out whatever MSER finds (RunControl.discard_strain).
@@ -504,6 +505,7 @@ def _scene(config: ShearConfig, fixed: frozenset[str], ctl0: RunControl, tables:
             HonestyTrend.from_dict(f)
             for f in tables.get("honesty_trend", {}).get("near_phi_c" if near else "away", {}).values()
         ),
+        quantile=float(tables.get("honesty_trend", {}).get("quantile", HONESTY_QUANTILE)),
         min_strain=ctl0.min_strain if "min_strain" in fixed else DEFAULT_MIN_STRAIN,
         discard=ctl0.discard_strain,
     )
@@ -572,7 +574,7 @@ def _strains(scene: _Scene, n: int, run_target: float) -> tuple[float, float]:
 
 def _honesty_at(scene: _Scene, n: int, stat: float) -> float:
     """The honesty factor h of a run of ``n`` spheres whose statistics may take ``stat``: the tables'
-    constant, or with a trend the larger of p's and tau's HONESTY_QUANTILE at the strain the run
+    constant, or with a trend the larger of p's and tau's ``scene.quantile`` at the strain the run
     needs to stop at stat / h (floored at 1: a stated error is never trusted beyond itself).  The
     shorter the run, the larger h, so T h(T) grows with the stopping target T and T h(T) = stat
     has one root, found by bisection in ln T."""
@@ -581,7 +583,7 @@ def _honesty_at(scene: _Scene, n: int, stat: float) -> float:
 
     def h(target: float) -> float:
         strain = _strains(scene, n, target)[0]
-        return max(1.0, *(f.upper(n, strain, HONESTY_QUANTILE) for f in scene.trend))
+        return max(1.0, *(f.upper(n, strain, scene.quantile) for f in scene.trend))
 
     lo, hi = math.log(stat) - 12.0, math.log(stat)  # T h(T) < stat at e^-12 stat (h is bounded there)
     for _ in range(60):
@@ -675,7 +677,7 @@ def _plan_reasons(
     where = "near phi_c " if scene.near else ""
     if scene.trend:
         reasons["rel_err"] = (
-            f"stopping target divided by {best.honesty:.3g}: {where}the {100 * HONESTY_QUANTILE:g}th percentile "
+            f"stopping target divided by {best.honesty:.3g}: {where}the {100 * scene.quantile:g}th percentile "
             f"of how far a stated error undercounts the seed scatter, at this run's {best.config.n} x "
             f"{best.strain50:.3g} particle-strains"
         )

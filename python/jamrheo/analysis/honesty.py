@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
-__all__ = ["HonestyGroup", "HonestyTrend", "fit_trend", "tail_probability", "REF_PARTICLE_STRAINS"]
+__all__ = ["HonestyGroup", "HonestyTrend", "fit_trend", "tail_probability", "variance_ratio", "REF_PARTICLE_STRAINS"]
 
 #: Particle-strains at which the trend's intercept is quoted: N = 2000 over 10 strains.
 REF_PARTICLE_STRAINS = 2.0e4
@@ -35,6 +35,12 @@ _Z = np.linspace(-6.0, 6.0, 241)
 _W = stats.norm.pdf(_Z) / stats.norm.pdf(_Z).sum()
 #: ln of the spread held for a fit without one (exp of it is 1e-13: no spread).
 _NO_SPREAD = -30.0
+
+
+def variance_ratio(means: Sequence[float], errors: Sequence[float]) -> float:
+    """A group's q: the seed variance of its means (ddof 1) over the mean square of their stated errors."""
+    v, e = np.asarray(means, dtype=float), np.asarray(errors, dtype=float)
+    return float(v.var(ddof=1) / np.mean(e**2))
 
 
 @dataclass(frozen=True)
