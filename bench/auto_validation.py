@@ -4,6 +4,8 @@ were not built from.
     python bench/auto_validation.py run [--workers 2]     # resumable: every finished run is kept
     python bench/auto_validation.py report [--lammps]     # the table (docs/tradeoff.md)
     python bench/auto_validation.py chart [--out PNG]     # error against CPU time, LAMMPS beside
+    python bench/auto_validation.py retime --label L      # the 2 % and paper's runs timed again here
+    python bench/auto_validation.py report --lammps --retimed L   # time to 2 % from those, raced here
 
 At each point (off the campaign's phi grid, at rates the tradeoff study did not use):
 * a conservative reference: N = 4000, dt = t_c/100, stopping at 1 %, strain 5-40, 4 seeds;
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -150,6 +153,50 @@ def cmd_run(args: argparse.Namespace) -> None:
             print(f"{p:24s} {k:18s} p={r['p']:.4e} strain={r['strain']:.3g} cpu={r['cpu_s']:.3g}s", flush=True)
 
 
+def _machine() -> dict:
+    import platform
+
+    cpu = next(
+        (ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines() if "model name" in ln),
+        platform.processor(),
+    )
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout
+    return {"cpu": cpu, "nproc": os.cpu_count(), "commit": head.strip()}
+
+
+def retimed_path(label: str) -> Path:
+    return ROOT / "bench" / "results" / f"auto_validation_retime_{label}.json"
+
+
+def races_path(label: str | None) -> Path:
+    return RACES if label is None else ROOT / "bench" / "results" / f"auto_validation_lammps_{label}.txt"
+
+
+def cmd_retime(args: argparse.Namespace) -> None:
+    """The current version's 2 % runs and the paper's runs beside them again, one at a time, with
+    the inputs they were made with: their CPU seconds on this machine and this engine (the time to a
+    2 % answer is then a ratio of times measured on one machine, with races made there too), and a
+    check that every result is the same to the bit as the kept one (the engine's bits do not depend
+    on the CPU's vector path, and engine changes since are meant to keep them)."""
+    done = load()
+    path = retimed_path(args.label)
+    out = json.loads(path.read_text()) if path.exists() else {"machine": _machine(), "runs": {}}
+    wanted = (f"{CURRENT} 0.02 ", f"{PAPER_NOW} ")
+    todo = [
+        (p, k, kw)
+        for p, k, kw in jobs(CURRENT)
+        if k.startswith(wanted) and k in done.get(p, {}) and k not in out["runs"].get(p, {})
+    ]
+    print(f"{len(todo)} runs to time again", flush=True)
+    for p, k, kw in todo:
+        r = one(dict(kw))
+        kept = done[p][k]
+        same = all(r[o] == kept[o] for o in ("p", "tau", "z", "strain"))
+        out["runs"].setdefault(p, {})[k] = {"cpu_s": r["cpu_s"], "kept_cpu_s": kept["cpu_s"], "same_bits": same}
+        path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+        print(f"{p:24s} {k:18s} cpu={r['cpu_s']:.3g}s (kept {kept['cpu_s']:.3g}s) same bits: {same}", flush=True)
+
+
 def _ratio_of(out: str) -> float | None:
     for line in out.splitlines():
         if line.startswith("median ratio jamrheo/LAMMPS"):
@@ -157,20 +204,20 @@ def _ratio_of(out: str) -> float | None:
     return None
 
 
-def speed_ratio(state: dict, python: str) -> float:
+def speed_ratio(state: dict, python: str, races: Path = RACES) -> float:
     """jamrheo's speed over LAMMPS's at its best configuration, measured side by side at the point
     (compare_lammps.py's speed mode: median over interleaved repeats); a race already in RACES is
     reused (delete the file to race again)."""
     head = f"## {state}"
-    if RACES.exists():
-        for block in RACES.read_text().split("\n## "):
+    if races.exists():
+        for block in races.read_text().split("\n## "):
             block = block if block.startswith("## ") else "## " + block
             if block.splitlines()[0] == head and (r := _ratio_of(block)) is not None:
                 return r
     cmd = [python, str(ROOT / "bench" / "compare_lammps.py"), "--phi", str(state["phi"])]
     cmd += ["--mu", str(state["mu"]), "--rate", str(state["rate"]), "--steps", "10000", "--repeats", "3"]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
-    with RACES.open("a") as fh:  # the races' own lines, kept beside the report
+    with races.open("a") as fh:  # the races' own lines, kept beside the report
         fh.write(f"{head}\n{out}\n")
     r = _ratio_of(out)
     if r is None:
@@ -181,6 +228,7 @@ def speed_ratio(state: dict, python: str) -> float:
 def cmd_report(args: argparse.Namespace) -> None:
 
     done = load()
+    retimed = {} if args.retimed is None else json.loads(retimed_path(args.retimed).read_text())["runs"]
     lines = [
         "| point | settings | runs | N, dt/t_c (median) | strain (median) | CPU s (median) | rms error p | rms error tau "
         "| within target | cost vs paper |",
@@ -238,8 +286,11 @@ def cmd_report(args: argparse.Namespace) -> None:
             # LAMMPS's time for the paper's run over jamrheo's for the auto run: the CPU time of
             # jamrheo's own paper run over its auto run (measured here, so per-step costs that
             # differ with dt count), times the speed ratio of the two engines on the paper's run.
-            ratio = speed_ratio(state, args.lammps_python)
-            mine = float(np.median([r["cpu_s"] for k, r in runs.items() if k.startswith(f"{CURRENT} 0.02 ")]))
+            ratio = speed_ratio(state, args.lammps_python, races_path(args.retimed))
+            timed = runs if args.retimed is None else retimed.get(name, {})
+            mine = float(np.median([r["cpu_s"] for k, r in timed.items() if k.startswith(f"{CURRENT} 0.02 ")]))
+            if args.retimed is not None:
+                now_cpu = float(np.median([r["cpu_s"] for k, r in timed.items() if k.startswith(f"{PAPER_NOW} ")]))
             lines.append(
                 f"| {name} | LAMMPS, the paper's run | - | 2000, 1/50 | 20 | | | | jamrheo/LAMMPS speed {ratio:.2f}x "
                 f"| time to a 2 % answer: jamrheo auto {ratio * now_cpu / mine:.1f}x faster |"
@@ -324,11 +375,19 @@ def main() -> None:
         default=sys.executable,
         help="the Python whose environment has the lammps and mpich wheels (runs compare_lammps.py)",
     )
+    rep.add_argument(
+        "--retimed",
+        metavar="LABEL",
+        default=None,
+        help="--lammps from the runs timed again by `retime --label LABEL` and the races made beside them",
+    )
+    rt = sub.add_parser("retime")
+    rt.add_argument("--label", required=True, help="names this machine's files (retime JSON, LAMMPS races)")
     ch = sub.add_parser("chart")
     ch.add_argument("--out", default=str(ROOT / "docs" / "figures" / "time_to_answer.png"))
     ch.add_argument("--lammps-python", default=sys.executable, help="as for report (races are reused if kept)")
     args = ap.parse_args()
-    {"run": cmd_run, "report": cmd_report, "chart": cmd_chart}[args.cmd](args)
+    {"run": cmd_run, "report": cmd_report, "chart": cmd_chart, "retime": cmd_retime}[args.cmd](args)
 
 
 if __name__ == "__main__":
