@@ -4,7 +4,7 @@ were not built from.
     python bench/auto_validation.py run [--workers 2]     # resumable: every finished run is kept
     python bench/auto_validation.py report [--lammps]     # the table (docs/tradeoff.md)
     python bench/auto_validation.py chart [--out PNG]     # error against CPU time, LAMMPS beside
-    python bench/auto_validation.py retime --label L      # the 2 % and paper's runs timed again here
+    python bench/auto_validation.py retime --label L      # the auto and paper's runs timed again here
     python bench/auto_validation.py report --lammps --retimed L   # time to 2 % from those, raced here
 
 At each point (off the campaign's phi grid, at rates the tradeoff study did not use):
@@ -133,8 +133,18 @@ def one(kw: dict) -> dict:
     return out
 
 
-def load() -> dict:
-    return json.loads(OUT.read_text()) if OUT.exists() else {}
+def load(retimed: str | None = None) -> dict:
+    """The kept runs; with `retimed`, the CPU seconds of the runs that `retime --label` ran again
+    are the new ones (their results are the same to the bit, checked when they ran)."""
+    done = json.loads(OUT.read_text()) if OUT.exists() else {}
+    if retimed is not None:
+        again = json.loads(retimed_path(retimed).read_text())["runs"]
+        for point, runs in again.items():
+            for key, r in runs.items():
+                if not r["same_bits"]:
+                    raise RuntimeError(f"{point} {key}: timed again with a different result")
+                done[point][key] = {**done[point][key], "cpu_s": r["cpu_s"]}
+    return done
 
 
 def cmd_run(args: argparse.Namespace) -> None:
@@ -173,7 +183,7 @@ def races_path(label: str | None) -> Path:
 
 
 def cmd_retime(args: argparse.Namespace) -> None:
-    """The current version's 2 % runs and the paper's runs beside them again, one at a time, with
+    """The current version's auto runs and the paper's runs beside them again, one at a time, with
     the inputs they were made with: their CPU seconds on this machine and this engine (the time to a
     2 % answer is then a ratio of times measured on one machine, with races made there too), and a
     check that every result is the same to the bit as the kept one (the engine's bits do not depend
@@ -181,7 +191,7 @@ def cmd_retime(args: argparse.Namespace) -> None:
     done = load()
     path = retimed_path(args.label)
     out = json.loads(path.read_text()) if path.exists() else {"machine": _machine(), "runs": {}}
-    wanted = (f"{CURRENT} 0.02 ", f"{PAPER_NOW} ")
+    wanted = (*(f"{CURRENT} {t:g} " for t in AUTO_TARGETS), f"{PAPER_NOW} ")
     todo = [
         (p, k, kw)
         for p, k, kw in jobs(CURRENT)
@@ -227,8 +237,7 @@ def speed_ratio(state: dict, python: str, races: Path = RACES) -> float:
 
 def cmd_report(args: argparse.Namespace) -> None:
 
-    done = load()
-    retimed = {} if args.retimed is None else json.loads(retimed_path(args.retimed).read_text())["runs"]
+    done = load(args.retimed)
     lines = [
         "| point | settings | runs | N, dt/t_c (median) | strain (median) | CPU s (median) | rms error p | rms error tau "
         "| within target | cost vs paper |",
@@ -287,10 +296,7 @@ def cmd_report(args: argparse.Namespace) -> None:
             # jamrheo's own paper run over its auto run (measured here, so per-step costs that
             # differ with dt count), times the speed ratio of the two engines on the paper's run.
             ratio = speed_ratio(state, args.lammps_python, races_path(args.retimed))
-            timed = runs if args.retimed is None else retimed.get(name, {})
-            mine = float(np.median([r["cpu_s"] for k, r in timed.items() if k.startswith(f"{CURRENT} 0.02 ")]))
-            if args.retimed is not None:
-                now_cpu = float(np.median([r["cpu_s"] for k, r in timed.items() if k.startswith(f"{PAPER_NOW} ")]))
+            mine = float(np.median([r["cpu_s"] for k, r in runs.items() if k.startswith(f"{CURRENT} 0.02 ")]))
             lines.append(
                 f"| {name} | LAMMPS, the paper's run | - | 2000, 1/50 | 20 | | | | jamrheo/LAMMPS speed {ratio:.2f}x "
                 f"| time to a 2 % answer: jamrheo auto {ratio * now_cpu / mine:.1f}x faster |"
@@ -312,7 +318,7 @@ def cmd_chart(args: argparse.Namespace) -> None:
     from matplotlib.figure import Figure
     from matplotlib.ticker import NullFormatter
 
-    done = load()
+    done = load(args.retimed)
     names = [n for n in POINTS if len([k for k in done.get(n, {}) if k.startswith("ref ")]) >= 2]
     ncol = 4
     nrow = math.ceil(len(names) / ncol)
@@ -339,7 +345,7 @@ def cmd_chart(args: argparse.Namespace) -> None:
                 cpu = float(np.median([r["cpu_s"] for r in rs]))
                 ax.scatter([cpu], [_rms_error(rs, refm)], color=color, label=label, zorder=3)
         if paper:
-            ratio = speed_ratio(POINTS[name], args.lammps_python)
+            ratio = speed_ratio(POINTS[name], args.lammps_python, races_path(args.retimed))
             cpu = float(np.median([r["cpu_s"] for r in paper])) * ratio
             ax.scatter(
                 [cpu], [_rms_error(paper, refm)], marker="*", s=90, color="C3", label="LAMMPS, paper's run", zorder=3
@@ -375,17 +381,18 @@ def main() -> None:
         default=sys.executable,
         help="the Python whose environment has the lammps and mpich wheels (runs compare_lammps.py)",
     )
-    rep.add_argument(
-        "--retimed",
-        metavar="LABEL",
-        default=None,
-        help="--lammps from the runs timed again by `retime --label LABEL` and the races made beside them",
-    )
     rt = sub.add_parser("retime")
     rt.add_argument("--label", required=True, help="names this machine's files (retime JSON, LAMMPS races)")
     ch = sub.add_parser("chart")
     ch.add_argument("--out", default=str(ROOT / "docs" / "figures" / "time_to_answer.png"))
     ch.add_argument("--lammps-python", default=sys.executable, help="as for report (races are reused if kept)")
+    for p in (rep, ch):
+        p.add_argument(
+            "--retimed",
+            metavar="LABEL",
+            default=None,
+            help="CPU seconds of the runs timed again by `retime --label LABEL`, LAMMPS races made beside them",
+        )
     args = ap.parse_args()
     {"run": cmd_run, "report": cmd_report, "chart": cmd_chart, "retime": cmd_retime}[args.cmd](args)
 
