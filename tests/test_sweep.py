@@ -205,6 +205,36 @@ def test_failures_are_recorded_and_retried_on_request(tmp_path):
         assert cat.counts()["failed"] == 1 and "SimulationError" in cat.rows("failed")[0]["error"]
 
 
+def test_the_host_recorded_is_the_machine_that_ran_the_point(tmp_path):
+    # A Dask driver marks a point running (with its own host name) when it submits it; the
+    # worker's record says where it ran, and that is what the catalog keeps, done or failed.
+    import socket
+
+    from jamrheo.sweep.local import prepare_folder
+    from jamrheo.sweep.sinks import CatalogSink
+    from jamrheo.sweep.worker import run_point
+
+    pts = sweep.grid([0.56], [2e-2, 1.0], n=200, seed=3, **FAST)
+    good, bad = sorted(pts, key=lambda pt: pt.config.rate)
+    sink = CatalogSink(tmp_path / "runs.sqlite")
+    sink.add([good, bad])
+    recs = {}
+    for pt in (good, bad):
+        sink.started(pt)
+        recs[pt.key] = run_point(prepare_folder(tmp_path / "work", pt, 0.0))
+        assert recs[pt.key]["host"] == socket.gethostname()
+    assert recs[good.key]["ok"] and not recs[bad.key]["ok"]  # rate 1 blows up
+    sink.finished(good, {**recs[good.key], "host": "node-7"})
+    sink.finished(bad, {**recs[bad.key], "host": "node-8"})
+    hosts = {r["key"]: (r["status"], r["host"]) for r in sink.cat.rows("done") + sink.cat.rows("failed")}
+    assert hosts == {good.key: ("done", "node-7"), bad.key: ("failed", "node-8")}
+    # a record without a host (written before workers said) keeps the one marked at the start
+    sink.started(good)
+    sink.finished(good, {k: v for k, v in recs[good.key].items() if k != "host"})
+    assert {r["key"]: r["host"] for r in sink.cat.rows()}[good.key] == socket.gethostname()
+    sink.close()
+
+
 def test_local_pool_and_serial_give_the_same_bits(tmp_path):
     serial = sweep.run_sweep(_points(), tmp_path / "a.sqlite", **FAST)
     pooled = sweep.run_sweep(_points(), tmp_path / "b.sqlite", workers=2, **FAST)

@@ -310,8 +310,9 @@ class Catalog:
         with self._tx():
             self._db.execute("UPDATE points SET status = 'queued' WHERE key = ? AND status = 'running'", (key,))
 
-    def finish(self, key: str, result: Mapping[str, Any]) -> None:
-        """Record a finished point: ``result`` is :meth:`jamrheo.ShearResult.to_dict` output."""
+    def finish(self, key: str, result: Mapping[str, Any], *, host: str | None = None) -> None:
+        """Record a finished point: ``result`` is :meth:`jamrheo.ShearResult.to_dict` output;
+        ``host``, the machine that ran it, if known (else the one that marked it running stays)."""
         from . import __version__
 
         row = result_row(result)
@@ -322,7 +323,7 @@ class Catalog:
         with self._tx():
             cur = self._db.execute(
                 f"UPDATE points SET status = 'done', {sets}, cpu_s = ?, error = NULL, engine_version = ?, "
-                "package_version = ?, ended_at = ?, summary = ? WHERE key = ?",
+                "package_version = ?, ended_at = ?, summary = ?, host = COALESCE(?, host) WHERE key = ?",
                 [
                     *vals,
                     _num(result.get("cpu_s")),
@@ -330,6 +331,7 @@ class Catalog:
                     __version__,
                     _now(),
                     json.dumps(json_safe(summary), allow_nan=False),
+                    host,
                     key,
                 ],
             )
@@ -346,14 +348,14 @@ class Catalog:
                 "INSERT OR REPLACE INTO series VALUES (?, ?, ?, ?, ?, ?)", [pid, n, *(a.tobytes() for a in arrays)]
             )
 
-    def fail(self, key: str, reason: str, *, cpu_s: float | None = None) -> None:
+    def fail(self, key: str, reason: str, *, cpu_s: float | None = None, host: str | None = None) -> None:
         from . import __version__
 
         with self._tx():
             self._db.execute(
                 "UPDATE points SET status = 'failed', error = ?, cpu_s = ?, ended_at = ?, "
-                "package_version = ? WHERE key = ?",
-                (reason, _num(cpu_s), _now(), __version__, key),
+                "package_version = ?, host = COALESCE(?, host) WHERE key = ?",
+                (reason, _num(cpu_s), _now(), __version__, host, key),
             )
 
     # ----- reading -------------------------------------------------------------

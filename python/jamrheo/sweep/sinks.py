@@ -94,10 +94,11 @@ class CatalogSink:
         self.cat.requeue(point.key)
 
     def finished(self, point: Point, record: dict[str, Any]) -> dict[str, Any]:
+        host = record.get("host")  # where the worker ran (the driver marked it running)
         if record.get("ok"):
-            self.cat.finish(point.key, record["result"])
+            self.cat.finish(point.key, record["result"], host=host)
         else:
-            self.cat.fail(point.key, record.get("error", "unknown error"), cpu_s=record.get("cpu_s"))
+            self.cat.fail(point.key, record.get("error", "unknown error"), cpu_s=record.get("cpu_s"), host=host)
         return flat_row(point, record)
 
     def close(self) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import sys
 import time
 import traceback
@@ -97,6 +98,8 @@ def run_point(folder: str | os.PathLike[str], *, checkpoint_every_s: float | Non
             "cpu_s": time.process_time() - c0,
             "wall_s": time.perf_counter() - t0,
         }
+    # the machine that ran it: on a cluster the driver marks a point running when it submits it
+    record["host"] = socket.gethostname()
     atomic_write(folder / RESULT, json.dumps(json_safe(record), allow_nan=False).encode())
     ckpt.unlink(missing_ok=True)
     return record
