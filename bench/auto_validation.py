@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -164,14 +163,13 @@ def cmd_run(args: argparse.Namespace) -> None:
 
 
 def _machine() -> dict:
-    import platform
+    """The CPU (compare_lammps.py's reading of it) and the commit the runs were timed at."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from compare_lammps import machine_info  # noqa: PLC0415 -- a bench script, not a package
 
-    cpu = next(
-        (ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines() if "model name" in ln),
-        platform.processor(),
-    )
+    m = machine_info()
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout
-    return {"cpu": cpu, "nproc": os.cpu_count(), "commit": head.strip()}
+    return {"cpu": m["cpu_model"], "nproc": m["nproc"], "commit": head.strip()}
 
 
 def retimed_path(label: str) -> Path:
@@ -214,10 +212,10 @@ def _ratio_of(out: str) -> float | None:
     return None
 
 
-def speed_ratio(state: dict, python: str, races: Path = RACES) -> float:
+def speed_ratio(state: dict, python: str, races: Path) -> float:
     """jamrheo's speed over LAMMPS's at its best configuration, measured side by side at the point
-    (compare_lammps.py's speed mode: median over interleaved repeats); a race already in RACES is
-    reused (delete the file to race again)."""
+    (compare_lammps.py's speed mode: median over interleaved repeats); a race already in the file
+    ``races`` is reused (delete the file to race again)."""
     head = f"## {state}"
     if races.exists():
         for block in races.read_text().split("\n## "):
